@@ -1,0 +1,5 @@
+import sys
+
+from collabtask.cli import main
+
+sys.exit(main())

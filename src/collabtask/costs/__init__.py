@@ -1,0 +1,14 @@
+"""Cost functions over named constraint axes (paper Section 3, Figures 4-6)."""
+
+from ._encoding import ENCODINGS, CostEncodingError, decode_cost, encode_cost
+from ._function import Axis, CostFunction, FloatArray
+
+__all__ = [
+    "ENCODINGS",
+    "Axis",
+    "CostEncodingError",
+    "CostFunction",
+    "FloatArray",
+    "decode_cost",
+    "encode_cost",
+]

@@ -1,0 +1,1 @@
+"""collabtask.vehicles."""
