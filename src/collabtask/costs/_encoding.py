@@ -36,7 +36,9 @@ def _decode_grid16(axes: tuple[Axis, ...], data: bytes) -> CostFunction:
     shape = tuple(a.count for a in axes)
     n = int(np.prod(shape)) if shape else 1
     if len(data) != 2 * n:
-        raise CostEncodingError(f"grid16: expected {2 * n} bytes for shape {shape}, got {len(data)}")
+        raise CostEncodingError(
+            f"grid16: expected {2 * n} bytes for shape {shape}, got {len(data)}"
+        )
     arr = np.frombuffer(data, dtype="<f2").astype(np.float64).reshape(shape)
     if np.isnan(arr).any():
         raise CostEncodingError("grid16: NaN sample")
@@ -59,7 +61,9 @@ def encode_cost(cost: CostFunction, encoding: str = "grid16") -> bytes:
     try:
         enc, _ = ENCODINGS[encoding]
     except KeyError:
-        raise ValueError(f"unknown cost encoding {encoding!r}; known: {sorted(ENCODINGS)}") from None
+        raise ValueError(
+            f"unknown cost encoding {encoding!r}; known: {sorted(ENCODINGS)}"
+        ) from None
     return enc(cost)
 
 

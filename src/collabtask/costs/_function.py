@@ -52,7 +52,9 @@ class Axis:
         if self.count < 1:
             raise ValueError(f"axis {self.name!r}: count must be >= 1, got {self.count}")
         if not (math.isfinite(self.step) and self.step > 0):
-            raise ValueError(f"axis {self.name!r}: step must be a finite number > 0, got {self.step}")
+            raise ValueError(
+                f"axis {self.name!r}: step must be a finite number > 0, got {self.step}"
+            )
         if not math.isfinite(self.start):
             raise ValueError(f"axis {self.name!r}: start must be finite, got {self.start}")
 
@@ -78,13 +80,13 @@ class Axis:
         """Index of the sample nearest ``value`` (wrapping on periodic axes, clamped otherwise)."""
         pos = (value - self.start) / self.step
         if self.periodic:
-            return int(round(pos)) % self.count
-        return min(max(int(round(pos)), 0), self.count - 1)
+            return round(pos) % self.count
+        return min(max(round(pos), 0), self.count - 1)
 
     @classmethod
     def time(cls, start: float, stop: float, step: float) -> Axis:
         """A time axis sampled every ``step`` seconds from ``start`` to ``stop`` inclusive."""
-        count = int(math.floor((stop - start) / step + 1e-9)) + 1
+        count = math.floor((stop - start) / step + 1e-9) + 1
         return cls("time", start, step, count, periodic=False)
 
     @classmethod

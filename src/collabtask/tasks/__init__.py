@@ -1,6 +1,8 @@
 """Task kinds, composite templates and coupling constraints (the tasking language)."""
 
 from ._model import (
+    Bidder,
+    Commitment,
     Constraint,
     DistinctVehicles,
     ExecutableTask,
@@ -11,6 +13,8 @@ from ._model import (
 )
 
 __all__ = [
+    "Bidder",
+    "Commitment",
     "Constraint",
     "DistinctVehicles",
     "ExecutableTask",

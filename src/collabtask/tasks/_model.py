@@ -13,13 +13,16 @@ list of tasks of one solicitation.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
+from typing import Protocol
 
-from collabtask.costs import Axis
+from collabtask.costs import Axis, CostFunction
 
 __all__ = [
+    "Bidder",
+    "Commitment",
     "Constraint",
     "DistinctVehicles",
     "ExecutableTask",
@@ -108,3 +111,37 @@ class TimeWindow:
 
 
 Constraint = TimeOffset | HeadingSeparation | DistinctVehicles | TimeWindow
+
+
+@dataclass(frozen=True, slots=True)
+class Commitment:
+    """A task a vehicle is assigned and has not yet performed (its pending tasks)."""
+
+    task_id: str
+    task: ExecutableTask
+    values: Mapping[str, float]
+    """The awarded constraint values, e.g. ``{"time": 120.0, "heading": 45.0}``."""
+
+
+class Bidder(Protocol):
+    """What a node needs from its vehicle to bid: the Cost Estimator of the paper's Figure 2.
+
+    Implementations live in :mod:`collabtask.vehicles`; the protocol node only
+    calls these two methods and never looks inside.
+    """
+
+    def cost(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> CostFunction | None:
+        """The cost function over ``task.axes``, or ``None`` if this vehicle cannot do the task."""
+        ...
+
+    def displaced(
+        self,
+        task: ExecutableTask,
+        values: Mapping[str, float],
+        *,
+        commitments: Sequence[Commitment],
+    ) -> list[str]:
+        """Task ids of lower-priority commitments that accepting this award would displace."""
+        ...
