@@ -1,0 +1,103 @@
+"""The simulator's one virtual clock: an event heap that never runs backwards.
+
+Every action of a simulation — a datagram arriving, a node timer, an
+executor performing a task, an operator injecting — is a callback scheduled
+at an absolute mission time.  Callbacks at equal times run in the order they
+were scheduled (a sequence number breaks ties), which with a seeded network
+makes every run reproducible.  Like trio's ``MockClock``, the clock refuses
+to go backwards: scheduling in the past or advancing to an earlier time is a
+:class:`ClockError`, since it would mean an adapter handed a node an earlier
+``now`` than one it has already seen.
+
+The loop is deliberately bare (a ``heapq`` of ``(time, seq, fn, a, b)``
+tuples, callbacks taking two positional arguments) because the fault
+campaigns run it for tens of thousands of seeds.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Callable
+from typing import Any
+
+__all__ = ["Callback", "ClockError", "VirtualClock"]
+
+Callback = Callable[[Any, Any], None]
+"""A scheduled action: called as ``fn(a, b)`` with the two arguments given at scheduling."""
+
+
+class ClockError(RuntimeError):
+    """The virtual clock was asked to go backwards (or to a non-finite time)."""
+
+
+class VirtualClock:
+    """A discrete-event clock: ``call_at`` schedules, ``run_until`` executes in time order."""
+
+    __slots__ = ("_heap", "_now", "_seq", "processed")
+
+    def __init__(self, start: float = 0.0) -> None:
+        if not math.isfinite(start):
+            raise ClockError(f"start time must be finite, got {start}")
+        self._now = float(start)
+        self._seq = 0
+        self._heap: list[tuple[float, int, Callback, Any, Any]] = []
+        self.processed = 0
+        """Number of callbacks run so far."""
+
+    @property
+    def now(self) -> float:
+        """The current mission time (s)."""
+        return self._now
+
+    def __len__(self) -> int:
+        """Number of scheduled (not yet run) callbacks."""
+        return len(self._heap)
+
+    def call_at(self, when: float, fn: Callback, a: Any = None, b: Any = None) -> None:
+        """Schedule ``fn(a, b)`` at absolute time ``when`` (>= now)."""
+        if not when >= self._now:  # also rejects NaN
+            raise ClockError(f"cannot schedule at {when!r}: the clock is already at {self._now!r}")
+        if when == math.inf:
+            raise ClockError("cannot schedule at infinity")
+        self._seq += 1
+        heapq.heappush(self._heap, (when, self._seq, fn, a, b))
+
+    def call_later(self, delay: float, fn: Callback, a: Any = None, b: Any = None) -> None:
+        """Schedule ``fn(a, b)`` ``delay`` (>= 0) seconds from now."""
+        self.call_at(self._now + delay, fn, a, b)
+
+    def advance_to(self, when: float) -> None:
+        """Move the clock to ``when`` without running anything scheduled before it."""
+        if not when >= self._now:
+            raise ClockError(f"cannot move the clock back from {self._now!r} to {when!r}")
+        if self._heap and self._heap[0][0] < when:
+            raise ClockError(
+                f"cannot skip to {when!r}: a callback is scheduled at {self._heap[0][0]!r}"
+            )
+        self._now = float(when)
+
+    def next_time(self) -> float | None:
+        """Time of the earliest scheduled callback, or ``None`` when nothing is scheduled."""
+        return self._heap[0][0] if self._heap else None
+
+    def run_until(self, end: float) -> None:
+        """Run every callback scheduled at or before ``end`` in (time, scheduling) order.
+
+        Callbacks may schedule more callbacks.  Afterwards the clock reads
+        ``end`` (later callbacks stay scheduled).
+        """
+        if not end >= self._now:
+            raise ClockError(f"cannot run back from {self._now!r} to {end!r}")
+        heap = self._heap
+        pop = heapq.heappop
+        n = 0
+        try:
+            while heap and heap[0][0] <= end:
+                when, _, fn, a, b = pop(heap)
+                self._now = when
+                fn(a, b)
+                n += 1
+        finally:
+            self.processed += n
+        self._now = float(end)

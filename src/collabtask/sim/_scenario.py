@@ -1,0 +1,376 @@
+"""Scenario descriptions: what a simulation run contains, from a TOML file or from code.
+
+Theory of operation
+-------------------
+A scenario is plain data (frozen :mod:`msgspec` structs): the team (vehicles
+and operator consoles, each with an optional start time for late joiners),
+the network (i.i.d. loss, delay with jitter, partitions scheduled over time),
+faults (a vehicle lost or restarted at a time), the operators' actions
+(inject, retract, modify a task at a time), node configuration overrides and
+the end time.  It carries no behaviour: :func:`collabtask.sim.run` gives it
+meaning.
+
+Files are parsed with :mod:`tomllib` and converted with
+``msgspec.convert`` (typed decoding is validation), then checked for what a
+type cannot say (ids unique, faults naming known vehicles, times inside the
+run, ...).  Every problem becomes one :class:`ScenarioError` whose message
+names the file, the field path and what was expected, e.g.
+``examples/bad.toml: vehicle[2].at: expected an array of length 3, got 2``.
+Array indices in field paths count from 0, in file order.
+
+Tests and tools build scenarios in code with the same structs, all fields but
+the essential ones defaulted, and call :func:`validate_scenario` (``run``
+does so too).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import msgspec
+
+__all__ = [
+    "Fault",
+    "Injection",
+    "Modification",
+    "Network",
+    "Operator",
+    "Partition",
+    "Retraction",
+    "Scenario",
+    "ScenarioError",
+    "Vehicle",
+    "load_scenario",
+    "parse_scenario",
+    "validate_scenario",
+]
+
+NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
+Probability = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
+NodeId = Annotated[str, msgspec.Meta(min_length=1, max_length=64)]
+Params = dict[str, float | int | str | bool]
+
+
+class ScenarioError(ValueError):
+    """A scenario file or struct is malformed; the message names file, field and expectation."""
+
+
+class Partition(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A network partition: while ``start <= t < end`` no message crosses between groups.
+
+    Nodes named in no group form one more implicit group together.
+    """
+
+    start: NonNegative
+    """Mission time (s) the partition begins (inclusive)."""
+    end: NonNegative
+    """Mission time (s) it heals (exclusive)."""
+    groups: tuple[tuple[NodeId, ...], ...]
+    """Sets of node ids that can talk among themselves."""
+
+
+class Network(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """The fake radio: every copy of every message is lost or delayed independently."""
+
+    loss: Probability = 0.0
+    """Probability that one copy (one receiver of a broadcast) is lost."""
+    delay: NonNegative = 0.01
+    """Minimum one-way delay (s)."""
+    jitter: NonNegative = 0.0
+    """Each copy's delay is ``delay + uniform(0, jitter)`` (copies may reorder)."""
+    partitions: tuple[Partition, ...] = ()
+
+
+class Vehicle(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """One vehicle: a CTM node with a cost estimator and an executor."""
+
+    id: NodeId
+    kind: str = "fixed-wing"
+    """Vehicle kind (chooses the estimator and the executor)."""
+    at: tuple[float, float, float]
+    """Start state: x (m), y (m), heading (degrees, 0 = +x, counter-clockwise)."""
+    speed: Annotated[float, msgspec.Meta(gt=0.0)] | None = None
+    """Cruise speed (m/s); ``None`` takes the kind's default."""
+    fuel: NonNegative | None = None
+    """Fuel (arbitrary units); ``None`` = unlimited."""
+    payload: dict[str, NonNegative] = {}
+    """Consumables on board, e.g. ``{retardant = 2}``."""
+    capabilities: tuple[str, ...] | None = None
+    """Capabilities; ``None`` takes the kind's default."""
+    start: NonNegative = 0.0
+    """Mission time (s) the vehicle joins (late joiners, reinforcements)."""
+
+
+class Operator(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An operator console: a CTM node with no bidder and no executor."""
+
+    id: NodeId
+    start: NonNegative = 0.0
+
+
+class Fault(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A vehicle (or console) ``lost`` (its node stops) or ``restart``-ed (a fresh node)."""
+
+    type: Literal["lost", "restart"]
+    vehicle: NodeId
+    """Id of the vehicle (or operator) concerned."""
+    time: NonNegative
+
+
+class Injection(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An operator injects a task (the paper's Figure 1a)."""
+
+    time: NonNegative
+    operator: NodeId
+    template: str
+    """Task template name (from the task library), e.g. ``"three-phase"``."""
+    at: tuple[float, float]
+    """Target location (x, y) in metres."""
+    params: Params = {}
+    name: str = ""
+    """Label that retractions and modifications refer to; defaults to ``inject[i]``."""
+
+
+class Retraction(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An operator withdraws a task it injected."""
+
+    time: NonNegative
+    operator: NodeId
+    task: str
+    """The injection's ``name``."""
+
+
+class Modification(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """An operator changes a task it injected; unset fields keep the injection's values."""
+
+    time: NonNegative
+    operator: NodeId
+    task: str
+    template: str | None = None
+    at: tuple[float, float] | None = None
+    params: Params | None = None
+
+
+class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """A whole simulation run: team, network, faults, actions and end time."""
+
+    name: str = "scenario"
+    description: str = ""
+    duration: Annotated[float, msgspec.Meta(gt=0.0)]
+    """Mission time (s) at which the run ends."""
+    seed: int = 0
+    """Default seed (``run`` and ``collabtask sim --seed`` may override it)."""
+    network: Network = Network()
+    config: dict[str, float | int | bool | str] = {}
+    """Overrides of :class:`collabtask.protocol.NodeConfig` fields (``t_status``, ``t_peer``...)."""
+    vehicles: tuple[Vehicle, ...] = msgspec.field(default=(), name="vehicle")
+    operators: tuple[Operator, ...] = msgspec.field(default=(), name="operator")
+    faults: tuple[Fault, ...] = msgspec.field(default=(), name="fault")
+    injections: tuple[Injection, ...] = msgspec.field(default=(), name="inject")
+    retractions: tuple[Retraction, ...] = msgspec.field(default=(), name="retract")
+    modifications: tuple[Modification, ...] = msgspec.field(default=(), name="modify")
+
+    def label(self, index: int) -> str:
+        """The label of injection ``index`` (its ``name``, or ``inject[index]``)."""
+        return self.injections[index].name or f"inject[{index}]"
+
+
+# --------------------------------------------------------------------------- parsing
+
+_AT_RE = re.compile(r"^(?P<msg>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.DOTALL)
+
+# TOML key -> struct field, for turning msgspec's paths into the file's words.
+_TOML_NAMES = {"vehicles": "vehicle", "operators": "operator"}
+
+
+def _field_path(raw: str) -> str:
+    path = raw.lstrip(".")
+    return path or "(top level)"
+
+
+def _humanize(msg: str) -> str:
+    msg = msg.replace("`", "")
+    return msg[:1].lower() + msg[1:]
+
+
+def _from_validation_error(source: str, exc: msgspec.ValidationError) -> ScenarioError:
+    m = _AT_RE.match(str(exc))
+    assert m is not None  # the pattern matches every string
+    path = _field_path(m.group("path") or "")
+    msg = _humanize(m.group("msg"))
+    for pattern, replacement in (
+        (r"object contains unknown field (\S+)", "unknown field"),
+        (r"object missing required field (\S+)", "missing required field"),
+    ):
+        m2 = re.match(pattern, msg)
+        if m2:
+            field = m2.group(1)
+            path = field if path == "(top level)" else f"{path}.{field}"
+            msg = replacement
+    if msg.startswith("invalid enum value") and path.endswith(".type"):
+        msg = f"expected 'lost' or 'restart', got {msg.removeprefix('invalid enum value ')}"
+    msg = re.sub(r"\bfloat\b", "a number", msg)
+    msg = re.sub(r"\bstr\b", "a string", msg)
+    msg = re.sub(r"\bint\b", "an integer", msg)
+    msg = re.sub(r"\bexpected array\b", "expected an array", msg)
+    msg = re.sub(r"\bexpected object\b", "expected a table", msg)
+    msg = re.sub(r"\bgot object\b", "got a table", msg)
+    msg = re.sub(r"\bgot array\b", "got an array", msg)
+    return ScenarioError(f"{source}: {path}: {msg}")
+
+
+def parse_scenario(data: Mapping[str, Any], *, source: str = "<scenario>") -> Scenario:
+    """Convert decoded TOML (a mapping) into a validated :class:`Scenario`."""
+    try:
+        scenario = msgspec.convert(dict(data), Scenario, strict=False)
+    except msgspec.ValidationError as exc:
+        raise _from_validation_error(source, exc) from None
+    validate_scenario(scenario, source=source)
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read, convert and validate the TOML scenario file at ``path``."""
+    p = Path(path)
+    source = str(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{source}: is a directory, expected a TOML file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{source}: cannot read: {exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
+    return parse_scenario(data, source=source)
+
+
+# --------------------------------------------------------------------------- semantics
+
+
+def _check_finite(source: str, path: str, values: Iterable[float]) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise ScenarioError(f"{source}: {path}: expected finite numbers, got {v}")
+
+
+def _check_time(source: str, path: str, t: float, duration: float) -> None:
+    if not math.isfinite(t) or t < 0:
+        raise ScenarioError(f"{source}: {path}: expected a time >= 0, got {t}")
+    if t > duration:
+        raise ScenarioError(
+            f"{source}: {path}: expected a time within the run (<= duration {duration:g}), got {t:g}"
+        )
+
+
+def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None:
+    """Check what types cannot: unique ids, known references, times inside the run.
+
+    Raises :class:`ScenarioError` naming ``source`` and the field.  Also
+    re-checks ranges, so scenarios built in code get the same errors as files.
+    """
+    s = scenario
+    if not math.isfinite(s.duration) or s.duration <= 0:
+        raise ScenarioError(f"{source}: duration: expected a time > 0, got {s.duration}")
+    net = s.network
+    if not 0.0 <= net.loss <= 1.0:
+        raise ScenarioError(
+            f"{source}: network.loss: expected a probability in [0, 1], got {net.loss}"
+        )
+    for name in ("delay", "jitter"):
+        v = getattr(net, name)
+        if not math.isfinite(v) or v < 0:
+            raise ScenarioError(f"{source}: network.{name}: expected seconds >= 0, got {v}")
+
+    ids: dict[str, str] = {}
+    for i, v in enumerate(s.vehicles):
+        path = f"vehicle[{i}]"
+        if v.id in ids:
+            raise ScenarioError(f"{source}: {path}.id: duplicate id {v.id!r} (also {ids[v.id]})")
+        ids[v.id] = path
+        _check_finite(source, f"{path}.at", v.at)
+        _check_time(source, f"{path}.start", v.start, s.duration)
+        if v.speed is not None and not (math.isfinite(v.speed) and v.speed > 0):
+            raise ScenarioError(f"{source}: {path}.speed: expected a speed > 0, got {v.speed}")
+    operator_ids: set[str] = set()
+    for i, o in enumerate(s.operators):
+        path = f"operator[{i}]"
+        if o.id in ids:
+            raise ScenarioError(f"{source}: {path}.id: duplicate id {o.id!r} (also {ids[o.id]})")
+        ids[o.id] = path
+        operator_ids.add(o.id)
+        _check_time(source, f"{path}.start", o.start, s.duration)
+
+    for i, p in enumerate(net.partitions):
+        path = f"network.partitions[{i}]"
+        _check_time(source, f"{path}.start", p.start, math.inf)
+        if not p.end > p.start:
+            raise ScenarioError(
+                f"{source}: {path}.end: expected a time after start ({p.start:g}), got {p.end:g}"
+            )
+        seen: set[str] = set()
+        for g, group in enumerate(p.groups):
+            for node in group:
+                if node not in ids:
+                    raise ScenarioError(f"{source}: {path}.groups[{g}]: unknown node {node!r}")
+                if node in seen:
+                    raise ScenarioError(
+                        f"{source}: {path}.groups[{g}]: node {node!r} is in more than one group"
+                    )
+                seen.add(node)
+
+    for i, f in enumerate(s.faults):
+        path = f"fault[{i}]"
+        if f.vehicle not in ids:
+            raise ScenarioError(f"{source}: {path}.vehicle: unknown vehicle {f.vehicle!r}")
+        _check_time(source, f"{path}.time", f.time, s.duration)
+
+    labels: dict[str, int] = {}
+    for i, inj in enumerate(s.injections):
+        path = f"inject[{i}]"
+        if inj.operator not in operator_ids:
+            raise ScenarioError(f"{source}: {path}.operator: unknown operator {inj.operator!r}")
+        if not inj.template:
+            raise ScenarioError(f"{source}: {path}.template: expected a template name")
+        _check_time(source, f"{path}.time", inj.time, s.duration)
+        _check_finite(source, f"{path}.at", inj.at)
+        label = s.label(i)
+        if label in labels:
+            raise ScenarioError(
+                f"{source}: {path}.name: duplicate task name {label!r} (also inject[{labels[label]}])"
+            )
+        labels[label] = i
+
+    actions: list[tuple[str, Retraction | Modification]] = [
+        *((f"retract[{i}]", r) for i, r in enumerate(s.retractions)),
+        *((f"modify[{i}]", m) for i, m in enumerate(s.modifications)),
+    ]
+    for path, act in actions:
+        if act.operator not in operator_ids:
+            raise ScenarioError(f"{source}: {path}.operator: unknown operator {act.operator!r}")
+        _check_time(source, f"{path}.time", act.time, s.duration)
+        if act.task not in labels:
+            raise ScenarioError(f"{source}: {path}.task: unknown task {act.task!r}")
+        inj = s.injections[labels[act.task]]
+        if act.time < inj.time:
+            raise ScenarioError(
+                f"{source}: {path}.time: expected a time after the injection of {act.task!r} "
+                f"({inj.time:g}), got {act.time:g}"
+            )
+        if act.operator != inj.operator:
+            # The node keeps a task's issuer; another console's retraction is a
+            # different protocol path (lead-side), not what a scenario means.
+            raise ScenarioError(
+                f"{source}: {path}.operator: task {act.task!r} was injected by "
+                f"{inj.operator!r}, not {act.operator!r}"
+            )
+        if isinstance(act, Modification) and act.at is not None:
+            _check_finite(source, f"{path}.at", act.at)
