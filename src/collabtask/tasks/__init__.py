@@ -1,5 +1,13 @@
-"""Task kinds, composite templates and coupling constraints (the tasking language)."""
+"""Task kinds, composite templates and coupling constraints (the tasking language).
 
+Kinds and templates are data (``collabtask/data/tasks/*.toml``; see
+``docs/tasks.md``), so a new kind of task needs no code change (paper
+Section 6).  A task lead turns an injected task into executable tasks and
+coupling constraints with :meth:`TaskLibrary.decompose`.
+"""
+
+from ._errors import TaskLanguageError
+from ._library import AXIS_NAMES, PARAMS, Decomposition, GridSpec, Role, TaskLibrary, Template
 from ._model import (
     Bidder,
     Commitment,
@@ -11,15 +19,25 @@ from ._model import (
     TimeOffset,
     TimeWindow,
 )
+from ._reoffer import reoffer_constraints
 
 __all__ = [
+    "AXIS_NAMES",
+    "PARAMS",
     "Bidder",
     "Commitment",
     "Constraint",
+    "Decomposition",
     "DistinctVehicles",
     "ExecutableTask",
+    "GridSpec",
     "HeadingSeparation",
+    "Role",
     "TaskKind",
+    "TaskLanguageError",
+    "TaskLibrary",
+    "Template",
     "TimeOffset",
     "TimeWindow",
+    "reoffer_constraints",
 ]

@@ -1,0 +1,71 @@
+"""Re-offering one task of a coupled group whose other tasks stay as assigned.
+
+When an assignee is lost mid-mission (paper Section 2: a peer challenges,
+claims the lead and re-offers the task), its siblings in the same composite
+are still assigned, with fixed performance times and headings.  The
+re-offered task must still satisfy its couplings *with those fixed values*:
+the three-phase "act" must still come 4-6 s after the verify that is already
+flying, on a heading clear of the verifier's.  This module reduces the
+original coupling constraints to what they imply for the one task.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+
+from ._model import Constraint, HeadingSeparation, TimeOffset, TimeWindow
+
+__all__ = ["reoffer_constraints"]
+
+
+def reoffer_constraints(
+    constraints: Iterable[Constraint],
+    assigned: Mapping[int, Mapping[str, float]],
+    task: int,
+) -> tuple[float, float, tuple[tuple[float, float], ...]]:
+    """The window and heading exclusions for re-offering ``task`` with its siblings fixed.
+
+    ``constraints`` are the group's original constraints (task indices, as in
+    :class:`~collabtask.tasks.Decomposition`); ``assigned`` maps the index of
+    each sibling that stays assigned to its awarded values (``{"time": ...,
+    "heading": ...}``).  Returns ``(lo, hi, exclusions)``:
+
+    * ``lo, hi``: the absolute performance-time window for ``task``, the
+      intersection of what every :class:`TimeOffset` with a fixed sibling and
+      every :class:`TimeWindow` on ``task`` allow; ``(-inf, inf)`` when
+      nothing constrains it.  ``lo > hi`` means no time works (the caller
+      should not re-offer, or should re-offer the whole group).
+    * ``exclusions``: one ``(heading, min_sep)`` per :class:`HeadingSeparation`
+      with a fixed sibling: ``task``'s heading must be at least ``min_sep``
+      degrees (on the circle) from ``heading``.
+
+    Constraints between ``task`` and siblings that are not in ``assigned``
+    (themselves being re-offered) and :class:`DistinctVehicles` are not
+    reflected: the caller knows which vehicles hold the siblings and must
+    exclude them.  A sibling in ``assigned`` without a ``"time"`` (or
+    ``"heading"``) value imposes no time (or heading) restriction.
+    """
+    lo, hi = -math.inf, math.inf
+    exclusions: list[tuple[float, float]] = []
+    for c in constraints:
+        if isinstance(c, TimeOffset):
+            # t_second - t_first in [c.lo, c.hi]
+            if c.second == task and c.first != task and c.first in assigned:
+                t = assigned[c.first].get("time")
+                if t is not None:
+                    lo, hi = max(lo, t + c.lo), min(hi, t + c.hi)
+            elif c.first == task and c.second != task and c.second in assigned:
+                t = assigned[c.second].get("time")
+                if t is not None:
+                    lo, hi = max(lo, t - c.hi), min(hi, t - c.lo)
+        elif isinstance(c, TimeWindow):
+            if c.task == task:
+                lo, hi = max(lo, c.lo), min(hi, c.hi)
+        elif isinstance(c, HeadingSeparation):
+            other = c.second if c.first == task else c.first if c.second == task else None
+            if other is not None and other != task and other in assigned:
+                h = assigned[other].get("heading")
+                if h is not None:
+                    exclusions.append((float(h), float(c.min_deg)))
+    return float(lo), float(hi), tuple(exclusions)
