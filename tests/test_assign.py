@@ -283,7 +283,7 @@ def test_empty_problem_is_feasible_with_zero_cost() -> None:
 
 
 def test_unknown_solver_names_known_ones() -> None:
-    with pytest.raises(ValueError, match="brute-force.*exact.*greedy"):
+    with pytest.raises(ValueError, match=r"brute-force.*exact.*greedy"):
         solve(Problem(0, ()), solver="simplex")
 
 
