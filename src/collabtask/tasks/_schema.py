@@ -20,6 +20,7 @@ import re
 from typing import Annotated, Any, TypeVar
 
 import msgspec
+import msgspec.inspect as mi
 from msgspec import Meta, Struct
 
 __all__ = [
@@ -211,7 +212,53 @@ def _join(path: str, field: str | None = None) -> str:
     return out
 
 
-def _rewrite(message: str, raw: object) -> tuple[str, str]:
+def _field_type(spec: type[Any], raw: object, path: str) -> mi.Type | None:
+    """The msgspec type declared at ``path`` in ``spec`` (following tagged unions via ``raw``)."""
+    node: mi.Type = mi.type_info(spec)
+    value: object = raw
+    for key, index in _SEGMENT.findall(path):
+        if isinstance(node, mi.UnionType):
+            node = _pick_member(node, value)
+        if key and isinstance(node, mi.StructType):
+            fields = {f.encode_name: f.type for f in node.fields}
+            if key not in fields:
+                return None
+            node = fields[key]
+            value = value.get(key) if isinstance(value, dict) else None
+        elif index and isinstance(node, mi.ListType):
+            node = node.item_type
+            i = int(index)
+            value = value[i] if isinstance(value, list) and i < len(value) else None
+        else:
+            return None
+    if isinstance(node, mi.UnionType):
+        node = _pick_member(node, value)
+    return node
+
+
+def _pick_member(union: mi.UnionType, value: object) -> mi.Type:
+    """The member of ``union`` that ``value`` is meant to be: its tagged struct, else the non-null one."""
+    members = [t for t in union.types if not isinstance(t, mi.NoneType)]
+    if isinstance(value, dict):
+        for t in members:
+            if isinstance(t, mi.StructType) and t.tag_field and value.get(t.tag_field) == t.tag:
+                return t
+    return members[0] if len(members) == 1 else union
+
+
+def _bounds(t: mi.Type | None) -> str:
+    """``" >= 0"``, ``" > 0 and <= 180"``: the numeric bounds a declared type carries."""
+    if not isinstance(t, mi.FloatType | mi.IntType):
+        return ""
+    parts = [
+        f"{op} {bound:g}"
+        for op, bound in ((">", t.gt), (">=", t.ge), ("<", t.lt), ("<=", t.le))
+        if bound is not None
+    ]
+    return (" " + " and ".join(parts)) if parts else ""
+
+
+def _rewrite(message: str, raw: object, spec: type[Any]) -> tuple[str, str]:
     """``(field path, what was expected)`` for one msgspec validation message."""
     m = _AT.match(message)
     assert m is not None  # the pattern matches any string
@@ -227,6 +274,9 @@ def _rewrite(message: str, raw: object) -> tuple[str, str]:
         return _join(path), f"expected one of {allowed}, got {got}"
     if mm := _EXPECTED.match(msg):
         expected = _type_words(mm.group("type")) + _tidy_numbers(mm.group("rest"))
+        if mm.group("got") and not mm.group("rest").strip():
+            # A wrong type is reported without the field's bounds: add them back.
+            expected += _bounds(_field_type(spec, raw, path))
         found, value = _lookup(raw, path)
         if found:
             return _join(path), f"expected {expected}, got {describe_value(value)}"
@@ -239,5 +289,5 @@ def convert_entry(raw: object, spec: type[T], where: str) -> T | str:
     try:
         return msgspec.convert(raw, spec)
     except msgspec.ValidationError as exc:
-        path, expected = _rewrite(str(exc), raw)
+        path, expected = _rewrite(str(exc), raw, spec)
         return f"{where} {path}: {expected}" if path else f"{where}: {expected}"
