@@ -42,7 +42,8 @@ def test_time_axis_starts_on_the_lattice_after_now_and_covers_the_horizon(
         time = task.axes[0]
         assert time.name == "time" and not time.periodic
         assert time.step == grid.time_step
-        tol = 1e-9 * max(1.0, abs(origin))
+        # decompose tolerates 1e-9 of a step when rounding up (so 15.0 stays 15.0).
+        tol = 1e-9 * grid.time_step + 1e-12 * abs(origin)
         assert origin - tol <= time.start < origin + grid.time_step + tol
         k = time.start / grid.time_step
         assert abs(k - round(k)) < 1e-6
