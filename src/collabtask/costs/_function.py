@@ -263,7 +263,7 @@ class CostFunction:
                     idx.append(lo_idx[d])
             v = self._values[tuple(idx)] if idx else np.full(out_shape, self._values[()])
             # 0 * inf is NaN; a zero-weight corner must not contribute at all.
-            total = total + np.where(weight > 0, weight * v, 0.0)
+            total = total + weight * np.where(weight > 0, v, 0.0)
         return np.where(outside, np.inf, total)
 
     # -- reductions and slices (the paper's Figures 5 and 6) ------------------

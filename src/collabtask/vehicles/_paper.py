@@ -32,7 +32,7 @@ def paper_axes() -> tuple[Axis, Axis]:
 
 
 def paper_task(
-    kind: str = "VerifyTarget", capabilities: frozenset[str] = frozenset({"sense"})
+    kind: str = "VerifyTarget", capabilities: frozenset[str] = frozenset({"sensor"})
 ) -> ExecutableTask:
     """One executable task of the three-phase mission at the paper's target."""
     return ExecutableTask(
