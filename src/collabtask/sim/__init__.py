@@ -6,7 +6,19 @@ scenario file format.
 
 from ._bidder import DistanceDelayBidder
 from ._clock import Callback, ClockError, VirtualClock
+from ._executor import (
+    EXECUTORS,
+    SIMPLE_KIND,
+    ExecutorFactory,
+    ExecutorHost,
+    StaticExecutor,
+    VehicleExecutor,
+    default_bidder,
+    known_kinds,
+)
 from ._network import NetworkModel
+from ._random import random_fault_scenario
+from ._report import Arrival, CompositeRecord, CopyCounts, Execution, LogEntry, Report, TaskCounts
 from ._scenario import (
     Fault,
     Injection,
@@ -24,22 +36,38 @@ from ._scenario import (
 )
 
 __all__ = [
+    "EXECUTORS",
+    "SIMPLE_KIND",
+    "Arrival",
     "Callback",
     "ClockError",
+    "CompositeRecord",
+    "CopyCounts",
     "DistanceDelayBidder",
+    "Execution",
+    "ExecutorFactory",
+    "ExecutorHost",
     "Fault",
     "Injection",
+    "LogEntry",
     "Modification",
     "Network",
     "NetworkModel",
     "Operator",
     "Partition",
+    "Report",
     "Retraction",
     "Scenario",
     "ScenarioError",
+    "StaticExecutor",
+    "TaskCounts",
     "Vehicle",
+    "VehicleExecutor",
     "VirtualClock",
+    "default_bidder",
+    "known_kinds",
     "load_scenario",
     "parse_scenario",
+    "random_fault_scenario",
     "validate_scenario",
 ]

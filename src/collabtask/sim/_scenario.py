@@ -34,6 +34,8 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
+from collabtask.tasks import TaskLibrary
+
 __all__ = [
     "Fault",
     "Injection",
@@ -53,7 +55,7 @@ __all__ = [
 NonNegative = Annotated[float, msgspec.Meta(ge=0.0)]
 Probability = Annotated[float, msgspec.Meta(ge=0.0, le=1.0)]
 NodeId = Annotated[str, msgspec.Meta(min_length=1, max_length=64)]
-Params = dict[str, float | int | str | bool]
+Params = dict[str, float]
 
 
 class ScenarioError(ValueError):
@@ -203,6 +205,11 @@ def _from_validation_error(source: str, exc: msgspec.ValidationError) -> Scenari
     assert m is not None  # the pattern matches every string
     path = _field_path(m.group("path") or "")
     msg = _humanize(m.group("msg"))
+    if "[...]" in path:
+        # msgspec does not name the key of a bad dict value; say which table.
+        path, _, rest = path.partition("[...]")
+        path += rest
+        msg = f"every value must match: {msg}"
     for pattern, replacement in (
         (r"object contains unknown field (\S+)", "unknown field"),
         (r"object missing required field (\S+)", "missing required field"),
@@ -271,11 +278,14 @@ def _check_time(source: str, path: str, t: float, duration: float) -> None:
         )
 
 
-def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None:
+def validate_scenario(
+    scenario: Scenario, *, source: str = "<scenario>", library: TaskLibrary | None = None
+) -> None:
     """Check what types cannot: unique ids, known references, times inside the run.
 
     Raises :class:`ScenarioError` naming ``source`` and the field.  Also
     re-checks ranges, so scenarios built in code get the same errors as files.
+    Templates are looked up in ``library`` (default: the packaged one).
     """
     s = scenario
     if not math.isfinite(s.duration) or s.duration <= 0:
@@ -290,6 +300,9 @@ def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None
         if not math.isfinite(v) or v < 0:
             raise ScenarioError(f"{source}: network.{name}: expected seconds >= 0, got {v}")
 
+    from ._executor import known_kinds  # late: the executor module imports this one
+
+    kinds = known_kinds()
     ids: dict[str, str] = {}
     for i, v in enumerate(s.vehicles):
         path = f"vehicle[{i}]"
@@ -298,6 +311,10 @@ def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None
         ids[v.id] = path
         _check_finite(source, f"{path}.at", v.at)
         _check_time(source, f"{path}.start", v.start, s.duration)
+        if v.kind not in kinds:
+            raise ScenarioError(
+                f"{source}: {path}.kind: unknown vehicle kind {v.kind!r} (known: {', '.join(sorted(kinds))})"
+            )
         if v.speed is not None and not (math.isfinite(v.speed) and v.speed > 0):
             raise ScenarioError(f"{source}: {path}.speed: expected a speed > 0, got {v.speed}")
     operator_ids: set[str] = set()
@@ -338,8 +355,7 @@ def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None
         path = f"inject[{i}]"
         if inj.operator not in operator_ids:
             raise ScenarioError(f"{source}: {path}.operator: unknown operator {inj.operator!r}")
-        if not inj.template:
-            raise ScenarioError(f"{source}: {path}.template: expected a template name")
+        _check_template(source, f"{path}.template", inj.template, library)
         _check_time(source, f"{path}.time", inj.time, s.duration)
         _check_finite(source, f"{path}.at", inj.at)
         label = s.label(i)
@@ -374,3 +390,14 @@ def validate_scenario(scenario: Scenario, *, source: str = "<scenario>") -> None
             )
         if isinstance(act, Modification) and act.at is not None:
             _check_finite(source, f"{path}.at", act.at)
+        if isinstance(act, Modification) and act.template is not None:
+            _check_template(source, f"{path}.template", act.template, library)
+
+
+def _check_template(source: str, path: str, name: str, library: TaskLibrary | None) -> None:
+    lib = library if library is not None else TaskLibrary.default()
+    if name not in lib:
+        raise ScenarioError(
+            f"{source}: {path}: unknown template or task kind {name!r} "
+            f"(known: {', '.join(lib.names)})"
+        )

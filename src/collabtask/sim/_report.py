@@ -1,0 +1,131 @@
+"""What a simulation run reports: message and byte counts, task outcomes, records, log."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import msgspec
+
+__all__ = [
+    "Arrival",
+    "CompositeRecord",
+    "CopyCounts",
+    "Execution",
+    "LogEntry",
+    "Report",
+    "TaskCounts",
+]
+
+
+class TaskCounts(msgspec.Struct, kw_only=True):
+    """Outcomes counted over executable tasks (``"<composite>/<index>"``).
+
+    ``completed`` counts tasks executed at least once; ``duplicated`` those
+    executed more than once (by more than one vehicle, or by one vehicle
+    before and after a restart); ``lost`` those injected, not retracted and
+    never executed by the end of the run (the paper's "fall on the floor").
+    """
+
+    injected: int = 0
+    completed: int = 0
+    lost: int = 0
+    duplicated: int = 0
+    retracted: int = 0
+
+
+class CopyCounts(msgspec.Struct, kw_only=True):
+    """The fate of every copy of every message (a broadcast makes one copy per receiver)."""
+
+    delivered: int = 0
+    loss: int = 0
+    """Dropped by i.i.d. loss."""
+    partition: int = 0
+    """Blocked by an active partition."""
+    dead: int = 0
+    """Arrived at a node that was not running."""
+    unknown: int = 0
+    """Unicast to a node id that does not exist in the scenario."""
+
+
+class Execution(msgspec.Struct, frozen=True, kw_only=True):
+    """Ground truth: a vehicle performed an executable task (what the report counts)."""
+
+    task: str
+    vehicle: str
+    time: float
+    incarnation: int
+    """How many times this vehicle had been (re)started, from 1."""
+
+
+class Arrival(msgspec.Struct, frozen=True, kw_only=True):
+    """Timing of one execution against its award (the paper's Figure 7 timeline)."""
+
+    task: str
+    vehicle: str
+    assigned_time: float | None
+    actual_time: float
+    assigned_heading: float | None
+    actual_heading: float | None
+
+
+class CompositeRecord(msgspec.Struct, kw_only=True):
+    """One injected (high-level) task and what became of its executable tasks."""
+
+    id: str
+    """Composite task id returned by the injecting node, e.g. ``"op1#1"``."""
+    label: str
+    """The scenario's name for it (``inject[i].name``)."""
+    template: str
+    operator: str
+    injected_at: float
+    parts: list[str]
+    """Its executable task ids."""
+    executed: dict[str, list[str]]
+    """Executable task id -> vehicles that executed it, in order."""
+    retracted_at: float | None = None
+    modified_at: list[float] = []
+
+
+class LogEntry(msgspec.Struct, frozen=True, array_like=True):
+    """One line of the event log: ``[time, node, what, task, detail]``."""
+
+    time: float
+    node: str
+    what: str
+    task: str
+    detail: str
+
+
+class Report(msgspec.Struct, kw_only=True):
+    """Everything ``run(scenario, seed)`` returns; ``summary()`` is the ``--json`` object."""
+
+    scenario: str
+    seed: int
+    sim_time: float
+    wall_time: float
+    messages: dict[str, int]
+    """Transmissions per message type (a broadcast counts once)."""
+    bytes: dict[str, int]
+    """Bytes transmitted per message type (one datagram per transmission)."""
+    copies: CopyCounts
+    tasks: TaskCounts
+    composites: list[CompositeRecord]
+    executions: list[Execution]
+    arrivals: list[Arrival]
+    node_stats: dict[str, int]
+    """Sum over every node instance of :attr:`collabtask.protocol.Node.stats`."""
+    callbacks: int
+    """Simulator events processed (deliveries, timers, actions)."""
+    events: list[LogEntry] = []
+
+    @property
+    def total_messages(self) -> int:
+        return sum(self.messages.values())
+
+    def summary(self, *, events: bool = False) -> dict[str, Any]:
+        """A JSON-ready dict; the event log only when ``events``."""
+        out: dict[str, Any] = msgspec.to_builtins(self)
+        if not events:
+            out.pop("events", None)
+        out["speedup"] = self.sim_time / self.wall_time if self.wall_time > 0 else None
+        return out
