@@ -445,3 +445,13 @@ def test_reoffer_ignores_constraints_not_involving_the_task() -> None:
     )
     assigned = {0: {"time": 1.0, "heading": 0.0}, 2: {"time": 2.5, "heading": 90.0}}
     assert reoffer_constraints(constraints, assigned, 1) == (-math.inf, math.inf, ())
+
+
+def test_the_documented_example_template_loads_and_decomposes(tmp_path: Path) -> None:
+    """docs/tasks.md's "Adding a template" example stays valid."""
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "tasks.md").read_text("utf-8")
+    section = doc.split("## Adding a template with no code change", 1)[1]
+    example = section.split("```toml\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "pincer.toml").write_text(example, encoding="utf-8")
+    d = TaskLibrary.default().extended(tmp_path).decompose("pincer", (0.0, 0.0), now=0.0)
+    assert (len(d.tasks), len(d.constraints)) == (3, 4)
