@@ -6,6 +6,7 @@ scenario file format.
 
 from ._bidder import DistanceDelayBidder
 from ._clock import Callback, ClockError, VirtualClock
+from ._engine import NodeFactory, NodeLike, Simulation, SimulationError, run
 from ._executor import (
     EXECUTORS,
     SIMPLE_KIND,
@@ -53,12 +54,16 @@ __all__ = [
     "Modification",
     "Network",
     "NetworkModel",
+    "NodeFactory",
+    "NodeLike",
     "Operator",
     "Partition",
     "Report",
     "Retraction",
     "Scenario",
     "ScenarioError",
+    "Simulation",
+    "SimulationError",
     "StaticExecutor",
     "TaskCounts",
     "Vehicle",
@@ -69,5 +74,6 @@ __all__ = [
     "load_scenario",
     "parse_scenario",
     "random_fault_scenario",
+    "run",
     "validate_scenario",
 ]

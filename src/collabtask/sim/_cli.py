@@ -1,0 +1,131 @@
+"""``collabtask sim SCENARIO [--seed N] [--json]``: run a scenario file in the simulator."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+__all__ = ["configure", "run"]
+
+
+def _seed(text: str) -> int:
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "scenario", metavar="SCENARIO", help="scenario file (TOML, see docs/scenarios.md)"
+    )
+    parser.add_argument(
+        "--seed", type=_seed, default=None, help="random seed (default: the scenario's seed)"
+    )
+    parser.add_argument(
+        "--json", action="store_true", help="print one JSON object instead of tables"
+    )
+    parser.add_argument(
+        "--events", action="store_true", help="include the event log (JSON) or print it (tables)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from collabtask.sim import ScenarioError, load_scenario
+    from collabtask.sim import run as simulate
+
+    try:
+        scenario = load_scenario(args.scenario)
+        report = simulate(scenario, args.seed, log_events=True)
+    except ScenarioError as exc:
+        print(f"collabtask sim: error: {exc}", file=sys.stderr)
+        return 2
+    summary = report.summary(events=args.events)
+    if args.json:
+        print(json.dumps(summary, allow_nan=False, default=_finite))
+        return 0
+    _print_tables(summary, events=args.events)
+    return 0
+
+
+def _finite(value: Any) -> Any:  # pragma: no cover - msgspec builtins are JSON-ready
+    return str(value)
+
+
+def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    tasks = summary["tasks"]
+    speedup = summary["speedup"]
+    console.print(
+        f"[bold]{summary['scenario']}[/bold]  seed {summary['seed']}  "
+        f"sim {summary['sim_time']:g} s in {summary['wall_time']:.3f} s wall"
+        + (f"  ({speedup:,.0f}x real time)" if speedup else "")
+    )
+
+    t = Table(title="Tasks (executable)")
+    for col in ("injected", "completed", "lost", "duplicated", "retracted"):
+        t.add_column(col, justify="right")
+    t.add_row(
+        *(str(tasks[c]) for c in ("injected", "completed", "lost", "duplicated", "retracted"))
+    )
+    console.print(t)
+
+    m = Table(title="Messages")
+    m.add_column("type")
+    m.add_column("count", justify="right")
+    m.add_column("bytes", justify="right")
+    for kind, count in summary["messages"].items():
+        m.add_row(kind, str(count), str(summary["bytes"].get(kind, 0)))
+    m.add_row(
+        "[bold]total[/bold]",
+        str(sum(summary["messages"].values())),
+        str(sum(summary["bytes"].values())),
+    )
+    console.print(m)
+    c = summary["copies"]
+    console.print(
+        "copies: " + ", ".join(f"{k} {v}" for k, v in c.items()),
+    )
+
+    if summary["arrivals"]:
+        a = Table(title="Executions")
+        for col in ("task", "vehicle", "assigned time", "time", "assigned heading", "heading"):
+            a.add_column(col, justify="right" if col != "task" else "left")
+        for r in summary["arrivals"]:
+            a.add_row(
+                r["task"],
+                r["vehicle"],
+                _num(r["assigned_time"]),
+                _num(r["actual_time"]),
+                _num(r["assigned_heading"]),
+                _num(r["actual_heading"]),
+            )
+        console.print(a)
+    lost = [
+        (rec["label"], part)
+        for rec in summary["composites"]
+        for part in rec["parts"]
+        if part not in rec["executed"] and rec["retracted_at"] is None
+    ]
+    if lost:
+        console.print("[red]lost:[/red] " + ", ".join(f"{part} ({label})" for label, part in lost))
+    if summary["node_stats"]:
+        console.print(
+            "node stats: " + ", ".join(f"{k} {v}" for k, v in summary["node_stats"].items())
+        )
+    if events:
+        e = Table(title="Event log")
+        for col in ("time", "node", "what", "task", "detail"):
+            e.add_column(col)
+        for time, node, what, task, detail in summary.get("events", []):
+            e.add_row(f"{time:.3f}", node, what, task, detail)
+        console.print(e)
+
+
+def _num(v: float | None) -> str:
+    return "-" if v is None else f"{v:.2f}"
