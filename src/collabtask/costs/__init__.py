@@ -1,10 +1,19 @@
 """Cost functions over named constraint axes (paper Section 3, Figures 4-6)."""
 
-from ._encoding import ENCODINGS, CostEncodingError, decode_cost, encode_cost
+from ._encoding import (
+    ENCODINGS,
+    PWL16_ABS_ERROR,
+    PWL16_REL_ERROR,
+    CostEncodingError,
+    decode_cost,
+    encode_cost,
+)
 from ._function import Axis, CostFunction, FloatArray
 
 __all__ = [
     "ENCODINGS",
+    "PWL16_ABS_ERROR",
+    "PWL16_REL_ERROR",
     "Axis",
     "CostEncodingError",
     "CostFunction",

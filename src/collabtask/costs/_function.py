@@ -337,7 +337,8 @@ class CostFunction:
         factor = float(factor)
         if not (factor >= 0 and math.isfinite(factor)):
             raise ValueError(f"scale factor must be finite and >= 0, got {factor}")
-        vals = np.where(np.isfinite(self._values), self._values * factor, np.inf)
+        finite = np.isfinite(self._values)
+        vals = np.where(finite, np.where(finite, self._values, 0.0) * factor, np.inf)
         return CostFunction(self._axes, vals)
 
     def __mul__(self, factor: float) -> CostFunction:
