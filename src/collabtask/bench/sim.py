@@ -97,7 +97,8 @@ def bench_scenario(
             at=(rng.uniform(-2000, 2000), rng.uniform(-2000, 2000)),
         )
         for k in range(n_tasks)
-        if 1.0 + k * interval < duration
+        # Leave the last minute for the final tasks to be performed.
+        if 1.0 + k * interval < max(duration - 60.0, duration / 2)
     )
     return Scenario(
         name=f"bench-{vehicles}",
@@ -182,5 +183,7 @@ def run(args: argparse.Namespace) -> int:
             f"{r['copies_per_s']:,.0f}" if r["copies_per_s"] else "-",
             f"{r['tasks']['completed']}/{r['tasks']['injected']}",
         )
-    Console().print(table)
+    out = Console()
+    out.width = max(out.width, 110)  # keep headers whole when piped
+    out.print(table)
     return 0

@@ -59,6 +59,7 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
     from rich.table import Table
 
     console = Console()
+    console.width = max(console.width, 100)  # keep headers whole when piped
     tasks = summary["tasks"]
     speedup = summary["speedup"]
     console.print(
