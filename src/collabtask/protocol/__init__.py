@@ -1,1 +1,86 @@
-"""collabtask.protocol."""
+"""The sans-IO Collaborative Tasking Module node and the protocol's wire format.
+
+Nothing in this package reads a clock, opens a socket, sleeps, spawns a
+thread or draws global randomness (a test checks its imports).
+"""
+
+from ._events import (
+    Alert,
+    Event,
+    Executing,
+    ExecutionFailed,
+    LeadAcknowledged,
+    LinkRestored,
+    Report,
+    TaskAssigned,
+    TaskCompleted,
+    TaskReleased,
+    TaskRequest,
+)
+from ._node import BROADCAST, Node, NodeConfig, Outgoing, RemoteProtocolError
+from ._state import LocalProtocolError, mermaid
+from ._wire import (
+    MAX_DATAGRAM,
+    PROTOCOL_VERSION,
+    Award,
+    AwardAck,
+    Bid,
+    BidAck,
+    Challenge,
+    ClaimLead,
+    Complete,
+    Envelope,
+    GroupRecord,
+    LeadAck,
+    Message,
+    Modify,
+    Retract,
+    Solicitation,
+    Status,
+    TaskOffer,
+    WireError,
+    decode,
+    encode,
+)
+
+__all__ = [
+    "BROADCAST",
+    "MAX_DATAGRAM",
+    "PROTOCOL_VERSION",
+    "Alert",
+    "Award",
+    "AwardAck",
+    "Bid",
+    "BidAck",
+    "Challenge",
+    "ClaimLead",
+    "Complete",
+    "Envelope",
+    "Event",
+    "Executing",
+    "ExecutionFailed",
+    "GroupRecord",
+    "LeadAck",
+    "LeadAcknowledged",
+    "LinkRestored",
+    "LocalProtocolError",
+    "Message",
+    "Modify",
+    "Node",
+    "NodeConfig",
+    "Outgoing",
+    "RemoteProtocolError",
+    "Report",
+    "Retract",
+    "Solicitation",
+    "Status",
+    "TaskAssigned",
+    "TaskCompleted",
+    "TaskOffer",
+    "TaskReleased",
+    "TaskRequest",
+    "WireError",
+    "decode",
+    "encode",
+    "mermaid",
+]

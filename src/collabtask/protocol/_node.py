@@ -1,0 +1,1794 @@
+"""The sans-IO Collaborative Tasking Module node.
+
+Theory of operation
+-------------------
+One :class:`Node` runs on every vehicle and every operator console (paper
+Figure 2: "each vehicle and operator console has an identical instance of the
+CTM").  It never reads a clock, opens a socket or draws global randomness:
+time arrives as ``now`` with every input, randomness comes from the injected
+``random.Random``, and output is pulled (``messages_to_send``,
+``next_event``, ``get_timer``), as in aioquic.
+
+Knowledge.  Each node keeps, per composite task ("group"), the operator's
+request, its decomposition into executable tasks and their coupling
+constraints, and one *slot* per executable task: its epoch, assignee, awarded
+constraint values and whether it is done.  Every Solicitation, Award, Status
+and Challenge carries the sender's whole record of the group, and records are
+merged by a rule every node applies identically:
+
+* a higher *group epoch* supersedes everything (the group was re-solicited:
+  modification, or its lead lost before awarding);
+* within a group epoch, a higher *task epoch* supersedes a slot (the task was
+  re-offered after an unanswered challenge);
+* two assignees at the same epochs are resolved to the smaller vehicle id.
+  This is the paper's partition recovery (Claim 2) made deterministic: every
+  node that hears both reports reaches the same verdict, broadcasts a
+  challenge carrying it, and the loser releases the task.
+
+Roles (paper Figure 1; tables in ``_state.py``).  The *injector* broadcasts a
+TaskOffer until some vehicle claims the lead, then acknowledges that claim.
+The *lead* decomposes the request, solicits bids until ``reply_by``, solves the
+assignment over the bids (``collabtask.assign``), broadcasts the award and
+collects acknowledgements; a declined (or unanswered) award goes to the next
+best bidder by re-solving over the bids already in hand.  A *bidder* answers a
+solicitation with its cost functions and retransmits until acknowledged.  The
+*assignee* broadcasts a status report every ``t_status`` (phase-jittered),
+answers challenges at once, and broadcasts Complete just before execution.
+Every other node is a *peer monitor*: after ``t_peer`` without a report it
+challenges, and if the challenge goes unanswered it claims the lead at the
+next epoch and re-offers the task, with the constraint values of its already
+assigned siblings held fixed so that the coupled mission still holds.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+import math
+import random
+from collections import Counter, deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from collabtask.assign import Bid as AssignBid
+from collabtask.assign import Problem, Solution, solve
+from collabtask.costs import Axis, CostFunction, decode_cost, encode_cost
+from collabtask.tasks import (
+    Bidder,
+    Commitment,
+    Constraint,
+    DistinctVehicles,
+    ExecutableTask,
+    GridSpec,
+    HeadingSeparation,
+    TaskLibrary,
+    TimeOffset,
+    TimeWindow,
+)
+
+from . import _state as st
+from ._events import (
+    Alert,
+    Event,
+    Executing,
+    ExecutionFailed,
+    LeadAcknowledged,
+    LinkRestored,
+    Report,
+    TaskAssigned,
+    TaskCompleted,
+    TaskReleased,
+    TaskRequest,
+)
+from ._wire import (
+    MAX_DATAGRAM,
+    PROTOCOL_VERSION,
+    Award,
+    AwardAck,
+    AwardItem,
+    Bid,
+    BidAck,
+    Challenge,
+    ClaimLead,
+    Complete,
+    Envelope,
+    GroupRecord,
+    LeadAck,
+    Message,
+    Modify,
+    Retract,
+    Solicitation,
+    Status,
+    TaskOffer,
+    WireConstraint,
+    WireCost,
+    WireError,
+    WireRequest,
+    WireSlot,
+    WireTask,
+    constraint_from_wire,
+    constraint_to_wire,
+    decode,
+    encode,
+    task_from_wire,
+    task_to_wire,
+)
+
+__all__ = ["BROADCAST", "Node", "NodeConfig", "Outgoing", "RemoteProtocolError"]
+
+log = logging.getLogger("collabtask.protocol")
+
+BROADCAST: None = None
+"""``Outgoing.dest`` of a message for every node."""
+
+MAX_GROUP_TASKS = 16
+
+
+class RemoteProtocolError(ValueError):
+    """A peer sent something well-formed on the wire but meaningless; ``reason`` is its counter."""
+
+    def __init__(self, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+
+
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    """One datagram to transmit.
+
+    ``dest`` is ``None`` for a broadcast, else a node id -- possibly this
+    node's own (a lead bidding on its own solicitation): adapters deliver
+    such messages back to the node like any other, and they count as traffic,
+    as they do in the paper's Claim 3.
+    """
+
+    dest: str | None
+    data: bytes
+    kind: str
+    """Message type name (``"Bid"``, ``"Status"`` ...), for accounting."""
+
+
+@dataclass(frozen=True, slots=True)
+class NodeConfig:
+    """Protocol timing and policy.  Seconds throughout."""
+
+    t_status: float = 5.0
+    """Period of an assignee's status reports (Claim 3's t_status)."""
+    status_jitter: float = 0.5
+    """Each report is sent up to this many seconds either side of its slot (Claim 1:
+    randomised so reports do not synchronise with periodic outages)."""
+    t_peer: float | None = None
+    """Override every task kind's t_peer (None: use the task's own)."""
+    t_bid: float = 1.0
+    """How long a lead collects bids (reply_by = solicitation time + t_bid)."""
+    t_retry: float = 0.4
+    """Retransmission interval for offers, claims, bids and awards."""
+    award_tries: int = 6
+    """Award transmissions before an unacknowledged award counts as declined."""
+    claim_tries: int = 4
+    """Claim transmissions waiting for the injector's acknowledgement."""
+    t_claim_backoff: float = 0.3
+    """Upper bound of the random delay before answering an offer with a claim."""
+    t_claim: float = 0.8
+    """How long a re-offer claim stands unopposed before the claimer leads."""
+    t_challenge: float = 1.5
+    """How long a challenger waits for an answer before challenging again."""
+    challenge_tries: int = 3
+    """Unanswered challenges before the challenger claims the lead."""
+    t_resolicit: float = 5.0
+    """Back-off before soliciting again when no assignment was feasible (doubles, to 60 s)."""
+    t_monitor_spread: float = 1.0
+    """Peers challenge up to this much later than t_peer (a per-node offset), so that
+    usually one peer challenges and the others hear it and hold back."""
+    grid: GridSpec = field(default_factory=GridSpec)
+    """The constraint grid leads request cost functions on."""
+    solver: str = "exact"
+    """Assigner strategy (``collabtask.assign.SOLVERS``)."""
+    encoding: str = "grid16"
+    """Cost-function encoding for bids (``collabtask.costs.ENCODINGS``)."""
+    can_lead: bool | None = None
+    """Whether this node claims leads (default: only nodes with a bidder, i.e. vehicles)."""
+
+
+# --------------------------------------------------------------------------
+# Internal state
+
+
+@dataclass
+class _Slot:
+    epoch: int = 0
+    assignee: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+    done: bool = False
+    lead: str = ""
+    last_heard: float = 0.0
+    peer: st.Peer = st.Peer.MONITORING
+    challenged_at: float = -math.inf
+    mine: st.Assignee | None = None
+    """Set while this node is (or was) the assignee at the current epoch."""
+    accepted_at: float = 0.0
+    status_k: int = 0
+
+    def wire(self, index: int) -> WireSlot:
+        return WireSlot(index, self.epoch, self.assignee, dict(self.values), self.done, self.lead)
+
+
+@dataclass
+class _Group:
+    id: str
+    request: WireRequest
+    epoch: int = 0
+    lead: str = ""
+    tasks: list[WireTask] = field(default_factory=list)
+    constraints: tuple[WireConstraint, ...] = ()
+    slots: list[_Slot] = field(default_factory=list)
+    lead_heard: float = 0.0
+    """When the lead of a not yet decomposed group was last heard from."""
+    challenged_at: float = -math.inf
+    peer: st.Peer = st.Peer.MONITORING
+
+    def record(self) -> GroupRecord:
+        return GroupRecord(
+            group=self.id,
+            request=self.request,
+            epoch=self.epoch,
+            lead=self.lead,
+            tasks=tuple(self.tasks),
+            constraints=self.constraints,
+            slots=tuple(s.wire(i) for i, s in enumerate(self.slots)),
+        )
+
+    def done(self) -> bool:
+        return bool(self.slots) and all(s.done for s in self.slots)
+
+
+@dataclass
+class _Injector:
+    group: str
+    request: WireRequest
+    state: st.Injector = st.Injector.OFFERING
+    lead: str = ""
+    interval: float = 0.0
+    modify: bool = False
+
+
+@dataclass
+class _Claim:
+    group: str
+    index: int
+    """-1 for the whole group."""
+    epoch: int
+    kind: str
+    """``offer`` (answering a TaskOffer or Modify; the injector acknowledges) or ``reoffer``."""
+    tries: int = 0
+    base_epoch: int = 0
+    """The slot epoch whose assignee's reappearance cancels a re-offer claim."""
+    competitors: set[str] = field(default_factory=set)
+
+
+@dataclass
+class _Round:
+    rid: int
+    group: str
+    gepoch: int
+    epoch: int
+    indices: tuple[int, ...]
+    tasks: dict[int, ExecutableTask]
+    reply_by: float
+    state: st.Lead = st.Lead.SOLICITING
+    bids: dict[str, dict[int, CostFunction]] = field(default_factory=dict)
+    excluded: set[tuple[str, int]] = field(default_factory=set)
+    items: dict[int, AwardItem] = field(default_factory=dict)
+    accepted: set[int] = field(default_factory=set)
+    award_tries: int = 0
+    relaxed: bool = False
+    next_epoch: dict[int, int] = field(default_factory=dict)
+    """Task epoch of the next award of each index (raised by every decline)."""
+
+
+@dataclass
+class _BidState:
+    key: tuple[str, int, int, str]
+    lead: str
+    parts: list[Bid]
+    acked: set[int]
+    reply_by: float
+    state: st.Bidder = st.Bidder.BIDDING
+
+
+def _angdist(a: float, b: float) -> float:
+    d = abs(a - b) % 360.0
+    return min(d, 360.0 - d)
+
+
+# --------------------------------------------------------------------------
+
+
+class Node:
+    """One CTM instance (vehicle or console).  See the module docstring."""
+
+    def __init__(
+        self,
+        node_id: str,
+        config: NodeConfig | None = None,
+        *,
+        bidder: Bidder | None = None,
+        library: TaskLibrary | None = None,
+        rng: random.Random | None = None,
+    ) -> None:
+        if not node_id or len(node_id) > 64:
+            raise ValueError("node id must be 1..64 characters")
+        self.id = node_id
+        self.config = config or NodeConfig()
+        self.bidder = bidder
+        self.library = library if library is not None else TaskLibrary.default()
+        self.rng = rng if rng is not None else random.Random(0)
+        self.can_lead = (
+            self.config.can_lead if self.config.can_lead is not None else bidder is not None
+        )
+        self.stats: Counter[str] = Counter()
+        self._seq = 0
+        self._out: list[Outgoing] = []
+        self._events: deque[Event] = deque()
+        self._timers: dict[tuple[Any, ...], float] = {}
+        self._heap: list[tuple[float, int, tuple[Any, ...]]] = []
+        self._tseq = 0
+        self._groups: dict[str, _Group] = {}
+        self._tombstones: set[str] = set()
+        self._retract_answered: dict[str, float] = {}
+        self._injected: dict[str, _Injector] = {}
+        self._claims: dict[tuple[str, int], _Claim] = {}
+        self._rounds: dict[int, _Round] = {}
+        self._round_of: dict[tuple[str, int], int] = {}
+        self._rid = 0
+        self._bids: dict[tuple[str, int, int, str], _BidState] = {}
+        self._award_answers: dict[tuple[str, int, int, int], bool] = {}
+        self._answered: dict[tuple[str, int], float] = {}
+        self._sent_costs: dict[tuple[str, int, int], tuple[CostFunction, frozenset[str]]] = {}
+        self._n_injected = 0
+        self._boot = self.rng.getrandbits(16)
+        self._monitor_offset = self.rng.uniform(0.0, self.config.t_monitor_spread)
+        self._resolicits: Counter[tuple[str, tuple[int, ...]]] = Counter()
+        self._now = 0.0
+
+    # ------------------------------------------------------------------
+    # Public API: inputs
+
+    def inject(self, request: TaskRequest, now: float) -> str:
+        """Figure 1a: transmit a new task; returns its (composite) task id."""
+        self._now = now
+        if request.template not in self.library:
+            raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
+        self._n_injected += 1
+        group = f"{self.id}#{self._boot:04x}.{self._n_injected}"
+        wreq = WireRequest(
+            template=request.template,
+            x=float(request.location[0]),
+            y=float(request.location[1]),
+            params={k: float(v) for k, v in request.params.items()},
+            version=0,
+            issuer=self.id,
+        )
+        inj = _Injector(group, wreq, interval=self.config.t_retry)
+        self._injected[group] = inj
+        self._groups.setdefault(group, _Group(group, wreq, lead_heard=now))
+        self._send(TaskOffer(group, wreq))
+        self._set_timer(("offer", group), now + inj.interval)
+        return group
+
+    def retract(self, group: str, now: float) -> None:
+        """Withdraw a task at any stage (offered, being bid, assigned, about to execute)."""
+        self._now = now
+        group = group.split("/")[0]
+        inj = self._injected.get(group)
+        if inj is not None and inj.state is not st.Injector.RETRACTED:
+            inj.state = st.advance(st.INJECTOR, inj.state, "retract")
+        self._apply_retract(group)
+        self._send(Retract(group))
+        # Repeat a few times: a retraction must reach the assignee even over lossy links;
+        # afterwards every node holding the tombstone answers stale reports with it.
+        self._set_timer(("retract", group, 1), now + self.config.t_retry)
+
+    def modify(self, group: str, request: TaskRequest, now: float) -> None:
+        """Change a task underway: the group is re-offered at a new version (and group epoch)."""
+        self._now = now
+        group = group.split("/")[0]
+        if group in self._tombstones:
+            raise st.LocalProtocolError(f"task {group} was retracted")
+        if request.template not in self.library:
+            raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
+        g = self._groups.get(group)
+        old = g.request if g else None
+        version = (old.version if old else 0) + 1
+        wreq = WireRequest(
+            template=request.template,
+            x=float(request.location[0]),
+            y=float(request.location[1]),
+            params={k: float(v) for k, v in request.params.items()},
+            version=version,
+            issuer=old.issuer if old else self.id,
+        )
+        inj = self._injected.get(group)
+        if inj is None:
+            inj = _Injector(group, wreq)
+            self._injected[group] = inj
+        else:
+            inj.state = st.advance(st.INJECTOR, inj.state, "modify")
+        inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.config.t_retry, ""
+        if g is None:
+            g = self._groups[group] = _Group(group, wreq, lead_heard=now)
+        g.request = wreq
+        self._send(Modify(group, wreq))
+        self._set_timer(("offer", group), now + inj.interval)
+
+    def receive(self, data: bytes, now: float) -> None:
+        """Handle one datagram from the network.  Never raises: bad input is counted and dropped."""
+        self._now = now
+        try:
+            env = decode(data)
+        except WireError as exc:
+            self.stats[f"drop.{exc.reason}"] += 1
+            log.debug("%s: dropped datagram: %s", self.id, exc)
+            return
+        if env.dest and env.dest != self.id:
+            self.stats["ignored.not_for_me"] += 1
+            return
+        if env.sender == self.id and not env.dest:
+            self.stats["ignored.own_broadcast"] += 1
+            return
+        try:
+            self._dispatch(env.body, env.sender, now)
+        except RemoteProtocolError as exc:
+            self.stats[f"drop.{exc.reason}"] += 1
+            log.debug(
+                "%s: dropped %s from %s: %s", self.id, type(env.body).__name__, env.sender, exc
+            )
+        except (ValueError, KeyError, IndexError, OverflowError, ZeroDivisionError) as exc:
+            # Well-typed but nonsensical content that slipped past the checks above
+            # (a constraint naming a missing task, an axis too short...).  Counted apart
+            # from the reasons above so that tests can insist it stays at zero.
+            self.stats["drop.semantic"] += 1
+            log.warning(
+                "%s: rejected %s from %s: %r", self.id, type(env.body).__name__, env.sender, exc
+            )
+        else:
+            self.stats[f"recv.{type(env.body).__name__}"] += 1
+
+    def report(self, event: Report, now: float) -> None:
+        """Input from the executor: performing a task, failing it, or the link is back."""
+        self._now = now
+        if isinstance(event, LinkRestored):
+            for g in self._groups.values():
+                for i, s in enumerate(g.slots):
+                    if s.mine is st.Assignee.ASSIGNED:
+                        self._send(Status(g.record(), i, s.values.get("time", 0.0)))
+            return
+        gid, idx = self._split_task_id(event.task_id)
+        grp = self._groups.get(gid)
+        if grp is None or idx >= len(grp.slots) or grp.slots[idx].mine is not st.Assignee.ASSIGNED:
+            self.stats["report.stale"] += 1
+            return
+        g = grp
+        s = g.slots[idx]
+        if isinstance(event, Executing):
+            s.mine = st.advance(st.ASSIGNEE, st.Assignee.ASSIGNED, "executing")
+            s.done = True
+            self._cancel_timer(("status", gid, idx))
+            self._send(
+                Complete(gid, g.epoch, idx, s.epoch, self.id, float(s.values.get("time", now)))
+            )
+            self._events.append(TaskCompleted(event.task_id, self.id, now))
+        else:  # ExecutionFailed: give the task back to the team, not to the floor
+            assert isinstance(event, ExecutionFailed)
+            self._release(g, idx, "failed")
+            self._start_claim(g, idx, "reoffer", now, settle=0.0)
+
+    def handle_timer(self, now: float) -> None:
+        """Fire every timer due at or before ``now``."""
+        self._now = now
+        while self._heap and self._heap[0][0] <= now:
+            when, _, key = heapq.heappop(self._heap)
+            if self._timers.get(key) != when:
+                continue  # re-armed or cancelled
+            del self._timers[key]
+            handler = getattr(self, f"_on_timer_{key[0]}")
+            handler(now, *key[1:])
+
+    # ------------------------------------------------------------------
+    # Public API: outputs
+
+    def get_timer(self) -> float | None:
+        """Absolute time at which :meth:`handle_timer` wants to be called, if any."""
+        while self._heap and self._timers.get(self._heap[0][2]) != self._heap[0][0]:
+            heapq.heappop(self._heap)
+        return self._heap[0][0] if self._heap else None
+
+    def messages_to_send(self) -> list[Outgoing]:
+        out, self._out = self._out, []
+        return out
+
+    def next_event(self) -> Event | None:
+        return self._events.popleft() if self._events else None
+
+    # ------------------------------------------------------------------
+    # Introspection (consoles, tests)
+
+    def known_groups(self) -> list[GroupRecord]:
+        """This node's current knowledge of every group, as records."""
+        return [g.record() for g in self._groups.values()]
+
+    def assigned(self) -> list[Commitment]:
+        """Tasks this vehicle is assigned and has not yet performed."""
+        return self._commitments()
+
+    # ------------------------------------------------------------------
+    # Sending and timers
+
+    def _send(self, body: Message, dest: str | None = None) -> None:
+        self._seq += 1
+        env = Envelope(PROTOCOL_VERSION, self.id, self._seq, self._now, body, dest or "")
+        kind = type(body).__name__
+        self._out.append(Outgoing(dest, encode(env), kind))
+        self.stats[f"sent.{kind}"] += 1
+
+    def _set_timer(self, key: tuple[Any, ...], when: float) -> None:
+        self._timers[key] = when
+        self._tseq += 1
+        heapq.heappush(self._heap, (when, self._tseq, key))
+        if len(self._heap) > 64 and len(self._heap) > 4 * len(self._timers):
+            self._heap = [(t, n, k) for (t, n, k) in self._heap if self._timers.get(k) == t]
+            heapq.heapify(self._heap)
+
+    def _cancel_timer(self, key: tuple[Any, ...]) -> None:
+        self._timers.pop(key, None)
+
+    def _jitter(self, spread: float) -> float:
+        return self.rng.uniform(-spread, spread) if spread > 0 else 0.0
+
+    # ------------------------------------------------------------------
+    # Helpers
+
+    @staticmethod
+    def _split_task_id(task_id: str) -> tuple[str, int]:
+        gid, _, idx = task_id.rpartition("/")
+        if not gid or not idx.isdigit():
+            raise st.LocalProtocolError(f"not an executable task id: {task_id!r}")
+        return gid, int(idx)
+
+    def _t_peer(self, g: _Group, idx: int) -> float:
+        if self.config.t_peer is not None:
+            return self.config.t_peer
+        if 0 <= idx < len(g.tasks):
+            return g.tasks[idx].t_peer
+        return max((t.t_peer for t in g.tasks), default=30.0)
+
+    def _default_t_peer(self) -> float:
+        return self.config.t_peer if self.config.t_peer is not None else 30.0
+
+    def _commitments(self, exclude: tuple[str, int] | None = None) -> list[Commitment]:
+        out = []
+        for g in self._groups.values():
+            for i, s in enumerate(g.slots):
+                if s.mine is st.Assignee.ASSIGNED and (g.id, i) != exclude:
+                    out.append(
+                        Commitment(f"{g.id}/{i}", task_from_wire(g.tasks[i]), dict(s.values))
+                    )
+        return out
+
+    def _release(self, g: _Group, idx: int, reason: str) -> None:
+        s = g.slots[idx]
+        if s.mine is st.Assignee.ASSIGNED:
+            s.mine = st.advance(
+                st.ASSIGNEE,
+                s.mine,
+                reason
+                if reason in ("retracted", "superseded", "displaced", "failed")
+                else "superseded",
+            )
+            self._cancel_timer(("status", g.id, idx))
+            self._events.append(TaskReleased(f"{g.id}/{idx}", reason))
+        if s.assignee == self.id and reason != "executed":
+            s.assignee = ""
+            s.values = {}
+
+    def _schedule_monitor(self, g: _Group) -> None:
+        """Arm the peer monitor at the earliest moment a report becomes overdue."""
+        if g.id in self._tombstones:
+            return
+        deadlines = []
+        if not g.slots:
+            deadlines.append(g.lead_heard + self._default_t_peer() + self._monitor_offset)
+        for i, s in enumerate(g.slots):
+            if s.done or s.mine is st.Assignee.ASSIGNED:
+                continue
+            if self._responsible(g, i) == self.id:
+                continue
+            deadlines.append(s.last_heard + self._t_peer(g, i) + self._monitor_offset)
+        if deadlines:
+            self._set_timer(("monitor", g.id), min(deadlines))
+        else:
+            self._cancel_timer(("monitor", g.id))
+
+    def _responsible(self, g: _Group, idx: int) -> str:
+        s = g.slots[idx]
+        return s.assignee or s.lead or g.lead
+
+    def _heard(self, g: _Group, idx: int, now: float) -> None:
+        s = g.slots[idx]
+        s.last_heard = now
+        if s.peer in (st.Peer.CHALLENGING, st.Peer.CLAIMING):
+            s.peer = st.advance(st.PEER, s.peer, "status_heard")
+            claim = self._claims.get((g.id, idx))
+            if claim is not None and claim.kind == "reoffer":
+                self._drop_claim(claim)
+
+    # ------------------------------------------------------------------
+    # Dispatch
+
+    def _dispatch(self, body: Message, sender: str, now: float) -> None:
+        handler = getattr(self, f"_on_{type(body).__name__}")
+        handler(body, sender, now)
+
+    def _answer_tombstone(self, group: str, now: float) -> bool:
+        """If ``group`` was retracted, tell the sender (rate-limited) and return True."""
+        base = group.split("/")[0]
+        if base not in self._tombstones:
+            return False
+        last = self._retract_answered.get(base, -math.inf)
+        if now - last >= self.config.t_retry:
+            self._retract_answered[base] = now
+            self._send(Retract(base))
+        self.stats["answered.retracted"] += 1
+        return True
+
+    # ---- knowledge merge --------------------------------------------
+
+    def _validate(self, rec: GroupRecord) -> None:
+        n = len(rec.tasks)
+        if n > MAX_GROUP_TASKS:
+            raise RemoteProtocolError("bad_record", f"{n} tasks")
+        for c in rec.constraints:
+            constraint_from_wire(c, n)
+        seen = set()
+        for s in rec.slots:
+            if s.index >= n or s.index in seen:
+                raise RemoteProtocolError("bad_record", f"slot index {s.index}")
+            seen.add(s.index)
+        for t in rec.tasks:
+            task_from_wire(t)
+
+    def _merge(self, rec: GroupRecord, now: float) -> _Group | None:
+        """Merge a peer's record of a group into ours (see the module docstring)."""
+        if self._answer_tombstone(rec.group, now):
+            return None
+        self._validate(rec)
+        g = self._groups.get(rec.group)
+        if g is None or (not g.slots and rec.tasks) or rec.epoch > g.epoch:
+            if g is not None and g.slots:
+                for i, s in enumerate(g.slots):
+                    if s.mine is st.Assignee.ASSIGNED:
+                        new = next((x for x in rec.slots if x.index == i), None)
+                        if new is None or new.assignee != self.id:
+                            self._release(g, i, "superseded")
+                self._abandon_rounds(g.id, below=rec.epoch)
+            old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
+            request = rec.request
+            if g is not None and g.request.version > request.version:
+                request = g.request
+            g2 = _Group(rec.group, request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints)
+            g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
+            for ws in rec.slots:
+                s = g2.slots[ws.index]
+                s.epoch, s.assignee, s.values, s.done, s.lead = (
+                    ws.epoch,
+                    ws.assignee,
+                    dict(ws.values),
+                    ws.done,
+                    ws.lead,
+                )
+                prev = old_mine.get(ws.index)
+                if (
+                    prev is not None
+                    and prev.mine is st.Assignee.ASSIGNED
+                    and ws.assignee == self.id
+                    and g is not None
+                    and g.epoch == rec.epoch
+                ):
+                    s.mine = prev.mine
+            g2.lead_heard = now
+            self._groups[rec.group] = g2
+            self._schedule_monitor(g2)
+            return g2
+        if rec.epoch < g.epoch:
+            self.stats["stale.group_epoch"] += 1
+            return g
+        if rec.request.version > g.request.version:
+            g.request = rec.request
+        if rec.lead and not g.lead:
+            g.lead = rec.lead
+        conflict = False
+        for ws in rec.slots:
+            s = g.slots[ws.index]
+            if s.done:
+                continue
+            if ws.done:
+                s.done = True
+                if s.mine is st.Assignee.ASSIGNED:
+                    self._release(g, ws.index, "superseded")
+                continue
+            if ws.epoch > s.epoch:
+                if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.id:
+                    self._release(g, ws.index, "superseded")
+                s.epoch, s.assignee, s.values, s.lead = (
+                    ws.epoch,
+                    ws.assignee,
+                    dict(ws.values),
+                    ws.lead,
+                )
+                g.tasks[ws.index] = rec.tasks[ws.index]
+                s.last_heard = now
+            elif ws.epoch == s.epoch:
+                if ws.assignee and s.assignee and ws.assignee != s.assignee:
+                    # Two assignees for one task (partition recovery, Claim 2).
+                    winner = min(ws.assignee, s.assignee)
+                    conflict = True
+                    self.stats["duplicate.resolved"] += 1
+                    self._events.append(
+                        Alert(
+                            "duplicate",
+                            g.id,
+                            ws.index,
+                            f"{s.assignee} and {ws.assignee}: {winner} keeps it",
+                        )
+                    )
+                    if winner != s.assignee:
+                        if s.mine is st.Assignee.ASSIGNED:
+                            self._release(g, ws.index, "superseded")
+                        s.assignee, s.values = ws.assignee, dict(ws.values)
+                elif ws.assignee and not s.assignee:
+                    s.assignee, s.values = ws.assignee, dict(ws.values)
+                    s.last_heard = now
+                if ws.lead and not s.lead:
+                    s.lead = ws.lead
+            elif ws.assignee and ws.assignee != s.assignee:
+                # The sender believes in an older assignment: tell it (Claim 2's challenge).
+                conflict = True
+                self.stats["stale.slot_epoch"] += 1
+        if conflict:
+            self._send(Challenge(g.record(), -1))
+        self._schedule_monitor(g)
+        return g
+
+    def _abandon_rounds(self, group: str, below: int) -> None:
+        for r in list(self._rounds.values()):
+            if (
+                r.group == group
+                and r.gepoch < below
+                and r.state not in (st.Lead.DONE, st.Lead.ABANDONED)
+            ):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
+                self._forget_round(r)
+        for _key, c in list(self._claims.items()):
+            if c.group == group and c.kind == "reoffer":
+                self._drop_claim(c)
+
+    # ---- injection: Figure 1a/1b -------------------------------------
+
+    def _on_TaskOffer(self, m: TaskOffer, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        g = self._groups.get(m.group)
+        if g is None:
+            g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+        elif g.lead or g.slots:
+            # Already led: the injector missed our part of the handshake.  The lead
+            # (only) repeats its claim so the injector can acknowledge it.
+            if g.lead == self.id:
+                self._send(ClaimLead(m.group, g.epoch, -1, None))
+            return
+        self._offer_claim(g, now)
+
+    def _on_Modify(self, m: Modify, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        g = self._groups.get(m.group)
+        if g is None:
+            g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            self._offer_claim(g, now)
+            return
+        if m.request.version <= g.request.version and g.request.version > 0:
+            # Already known.  If this node leads the new version, repeat the claim.
+            if g.lead == self.id and self._claims.get((g.id, -1)) is None:
+                self._send(ClaimLead(m.group, g.epoch, -1, None))
+            return
+        g.request = m.request
+        g.lead = ""
+        self._offer_claim(g, now)
+
+    def _offer_claim(self, g: _Group, now: float) -> None:
+        if not self.can_lead or (g.request.template not in self.library):
+            return
+        key = (g.id, -1)
+        if key in self._claims:
+            return
+        epoch = g.epoch + 1 if g.slots else g.epoch
+        self._claims[key] = _Claim(g.id, -1, epoch, "offer")
+        # Back off a random moment so that usually one vehicle answers (Claim 3 counts one).
+        self._set_timer(("claim", g.id, -1), now + self.rng.uniform(0, self.config.t_claim_backoff))
+
+    def _on_ClaimLead(self, m: ClaimLead, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        g = self._groups.get(m.group)
+        if m.record is not None:
+            g = self._merge(m.record, now)
+            if g is None:
+                return
+        if g is None:
+            self.stats["drop.unknown_group"] += 1
+            return
+        inj = self._injected.get(m.group)
+        if m.index < 0 and inj is not None and inj.state is not st.Injector.RETRACTED:
+            # Figure 1a: acknowledge the first claimer; repeat the same answer to later ones.
+            if inj.state is st.Injector.OFFERING:
+                inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
+                inj.lead = sender
+                self._cancel_timer(("offer", m.group))
+                self._events.append(LeadAcknowledged(m.group, sender))
+            self._send(LeadAck(m.group, inj.lead))
+        claim = self._claims.get((m.group, m.index))
+        if claim is not None and sender != self.id and m.epoch >= claim.epoch:
+            if claim.kind == "offer" and claim.tries == 0:
+                self._drop_claim(claim)  # someone answered first: stay a peer
+            else:
+                claim.competitors.add(sender)
+        if m.index < 0:
+            g.lead_heard = now
+        elif m.index < len(g.slots):
+            s = g.slots[m.index]
+            s.last_heard = now  # a claim in progress: do not pile on with our own challenge
+            if s.mine is st.Assignee.ASSIGNED and m.epoch > s.epoch:
+                # We are alive and assigned: object at once with a status report.
+                self._send(Status(g.record(), m.index, s.values.get("time", 0.0)))
+            self._schedule_monitor(g)
+
+    def _on_LeadAck(self, m: LeadAck, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        g = self._groups.get(m.group)
+        if g is None:
+            return
+        claim = self._claims.get((m.group, -1))
+        g.lead_heard = now
+        if claim is not None and claim.kind == "offer":
+            if m.lead == self.id:
+                self._drop_claim(claim)
+                self._lead_group(g, claim.epoch, now)
+            else:
+                self._drop_claim(claim)
+                g.lead = m.lead
+        elif m.lead != self.id and not g.slots:
+            g.lead = m.lead
+        self._schedule_monitor(g)
+
+    def _on_timer_offer(self, now: float, group: str) -> None:
+        inj = self._injected.get(group)
+        if inj is None or inj.state is not st.Injector.OFFERING:
+            return
+        g = self._groups.get(group)
+        if inj.modify:
+            self._send(Modify(group, inj.request))
+        else:
+            self._send(TaskOffer(group, inj.request))
+        if g is not None:
+            g.lead_heard = now
+        inj.interval = min(inj.interval * 1.5, 5.0)
+        self._set_timer(("offer", group), now + inj.interval)
+
+    def _on_timer_retract(self, now: float, group: str, n: int) -> None:
+        self._send(Retract(group))
+        if n < 3:
+            self._set_timer(("retract", group, n + 1), now + self.config.t_retry * (2**n))
+
+    def _drop_claim(self, claim: _Claim) -> None:
+        self._claims.pop((claim.group, claim.index), None)
+        self._cancel_timer(("claim", claim.group, claim.index))
+
+    def _start_claim(
+        self, g: _Group, idx: int, kind: str, now: float, settle: float | None = None
+    ) -> None:
+        """Claim the lead of a task (idx >= 0) or group (idx < 0) to re-offer it."""
+        if not self.can_lead:
+            return
+        key = (g.id, idx)
+        if key in self._claims:
+            return
+        if idx < 0:
+            epoch = g.epoch + 1
+            base = g.epoch
+        else:
+            base = g.slots[idx].epoch
+            epoch = base + 1
+        claim = _Claim(g.id, idx, epoch, kind, base_epoch=base)
+        self._claims[key] = claim
+        self._send(ClaimLead(g.id, epoch, idx, g.record()))
+        claim.tries = 1
+        if idx >= 0:
+            g.slots[idx].peer = st.Peer.CLAIMING
+        self._events.append(
+            Alert("claim", g.id, idx, f"{self.id} claims the lead at epoch {epoch}")
+        )
+        self._set_timer(
+            ("claim", g.id, idx), now + (self.config.t_claim if settle is None else settle)
+        )
+
+    def _on_timer_claim(self, now: float, group: str, idx: int) -> None:
+        claim = self._claims.get((group, idx))
+        g = self._groups.get(group)
+        if claim is None or g is None or group in self._tombstones:
+            return
+        if claim.competitors and min(claim.competitors) < self.id:
+            # Simultaneous claims: the smaller id leads (a deterministic tie-break).
+            self._drop_claim(claim)
+            return
+        if claim.kind == "offer":
+            if claim.tries < self.config.claim_tries:
+                claim.tries += 1
+                self._send(ClaimLead(group, claim.epoch, -1, None))
+                self._set_timer(("claim", group, -1), now + self.config.t_retry * claim.tries)
+                return
+            # The injector has gone silent before acknowledging anyone: lead anyway
+            # rather than let the task fall on the floor (Claim 1).
+            self._drop_claim(claim)
+            self._lead_group(g, claim.epoch, now)
+            return
+        self._drop_claim(claim)
+        if idx < 0:
+            self._events.append(Alert("reoffer", group, -1, f"{self.id} re-offers the group"))
+            self._lead_group(g, claim.epoch, now)
+        else:
+            s = g.slots[idx]
+            if s.done or s.epoch >= claim.epoch:
+                return
+            if s.mine is st.Assignee.ASSIGNED:
+                self._release(g, idx, "superseded")
+            s.peer = st.Peer.CLOSED
+            s.epoch, s.assignee, s.values, s.lead = claim.epoch, "", {}, self.id
+            s.last_heard = now
+            self._events.append(
+                Alert("reoffer", group, idx, f"{self.id} re-offers at epoch {s.epoch}")
+            )
+            self._solicit(g, (idx,), s.epoch, now)
+
+    # ---- leading: Figure 1c -----------------------------------------
+
+    def _lead_group(self, g: _Group, epoch: int, now: float) -> None:
+        """Decompose the request and solicit every executable task not yet done."""
+        try:
+            dec = self.library.decompose(
+                g.request.template,
+                (g.request.x, g.request.y),
+                now=now,
+                grid=self.config.grid,
+                params=g.request.params,
+            )
+        except Exception as exc:  # a template we cannot instantiate: let others try
+            self.stats["lead.decompose_failed"] += 1
+            log.warning("%s: cannot decompose %s: %s", self.id, g.id, exc)
+            return
+        done = {i: s for i, s in enumerate(g.slots) if s.done}
+        for i, s in enumerate(g.slots):
+            if s.mine is st.Assignee.ASSIGNED:
+                self._release(g, i, "superseded")
+        self._abandon_rounds(g.id, below=epoch + 1)
+        g.epoch, g.lead = epoch, self.id
+        g.tasks = [task_to_wire(t) for t in dec.tasks]
+        g.constraints = tuple(constraint_to_wire(c) for c in dec.constraints)
+        g.slots = [_Slot(last_heard=now) for _ in dec.tasks]
+        for i, s in done.items():
+            if i < len(g.slots):
+                g.slots[i] = s
+        todo = tuple(i for i, s in enumerate(g.slots) if not s.done)
+        if todo:
+            self._solicit(g, todo, 0, now)
+
+    def _solicit(self, g: _Group, indices: tuple[int, ...], epoch: int, now: float) -> None:
+        fixed = self._fixed_siblings(g, indices)
+        tasks: dict[int, ExecutableTask] = {}
+        relaxed = False
+        for i in indices:
+            task = task_from_wire(g.tasks[i])
+            if fixed:
+                lo, hi = self._window(g, i, fixed)
+                axes = self._reoffer_axes(task, lo, hi, now)
+                if axes is None:
+                    relaxed = True
+                    axes = self._reoffer_axes(task, -math.inf, math.inf, now)
+                    assert axes is not None
+                task = _with_axes(task, axes)
+                g.tasks[i] = task_to_wire(task)
+            elif epoch > 0 or any(a.name == "time" and a.stop < now for a in task.axes):
+                axes = self._reoffer_axes(task, -math.inf, math.inf, now)
+                assert axes is not None
+                task = _with_axes(task, axes)
+                g.tasks[i] = task_to_wire(task)
+            tasks[i] = task
+        if relaxed:
+            self._events.append(Alert("relaxed", g.id, indices[0], "coupling window already past"))
+        self._rid += 1
+        r = _Round(self._rid, g.id, g.epoch, epoch, indices, tasks, now + self.config.t_bid)
+        r.relaxed = relaxed
+        self._rounds[r.rid] = r
+        for i in indices:
+            self._round_of[(g.id, i)] = r.rid
+            g.slots[i].last_heard = now
+        sol = Solicitation(g.record(), indices, epoch, r.reply_by)
+        self._send(sol)
+        self._set_timer(("reply_by", r.rid), r.reply_by)
+        self._set_timer(("lead_status", r.rid), now + self.config.t_status)
+        # The lead is one of the team: it bids on its own solicitation like everyone else.
+        self._bid_on(sol, self.id, now)
+
+    def _fixed_siblings(self, g: _Group, indices: tuple[int, ...]) -> dict[int, _Slot]:
+        return {
+            i: s
+            for i, s in enumerate(g.slots)
+            if i not in indices and (s.assignee or s.done) and s.values
+        }
+
+    def _window(self, g: _Group, i: int, fixed: Mapping[int, _Slot]) -> tuple[float, float]:
+        lo, hi = -math.inf, math.inf
+        n = len(g.tasks)
+        for wc in g.constraints:
+            c = constraint_from_wire(wc, n)
+            if isinstance(c, TimeOffset):
+                if c.second == i and c.first in fixed and "time" in fixed[c.first].values:
+                    t = fixed[c.first].values["time"]
+                    lo, hi = max(lo, t + c.lo), min(hi, t + c.hi)
+                elif c.first == i and c.second in fixed and "time" in fixed[c.second].values:
+                    t = fixed[c.second].values["time"]
+                    lo, hi = max(lo, t - c.hi), min(hi, t - c.lo)
+            elif isinstance(c, TimeWindow) and c.task == i:
+                lo, hi = max(lo, c.lo), min(hi, c.hi)
+        return lo, hi
+
+    def _reoffer_axes(
+        self, task: ExecutableTask, lo: float, hi: float, now: float
+    ) -> tuple[Axis, ...] | None:
+        grid = self.config.grid
+        start = max(now + grid.lead_time, lo)
+        out = []
+        for a in task.axes:
+            if a.name != "time":
+                out.append(a)
+                continue
+            if math.isfinite(hi):
+                if hi < start - 1e-9:
+                    return None
+                span = hi - start
+                if span < 1e-9:
+                    out.append(Axis("time", start, 1.0, 1))
+                    continue
+                step = min(grid.time_step, span / 4)
+                out.append(Axis.time(start, hi, step))
+            else:
+                start = math.ceil(start / grid.time_step) * grid.time_step
+                out.append(Axis.time(start, start + grid.time_horizon, grid.time_step))
+        return tuple(out)
+
+    def _on_timer_lead_status(self, now: float, rid: int) -> None:
+        r = self._rounds.get(rid)
+        if r is None or r.state in (st.Lead.DONE, st.Lead.ABANDONED):
+            return
+        g = self._groups.get(r.group)
+        if g is None:
+            return
+        self._send(Status(g.record(), -1, 0.0))
+        self._set_timer(
+            ("lead_status", rid),
+            now + self.config.t_status + self._jitter(self.config.status_jitter),
+        )
+
+    def _on_Bid(self, m: Bid, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        rid = None
+        for wc in m.costs:
+            rid = self._round_of.get((m.group, wc.index))
+            if rid is not None:
+                break
+        r = self._rounds.get(rid) if rid is not None else None
+        if r is None or r.gepoch != m.group_epoch or r.epoch != m.epoch:
+            self.stats["drop.unknown_round"] += 1
+            return
+        # Acknowledge even late bids, so the bidder stops retransmitting.
+        self._send(BidAck(m.group, m.group_epoch, m.epoch, m.part), dest=sender)
+        if r.state is not st.Lead.SOLICITING or now > r.reply_by + 1e-9:
+            self.stats["bid.late"] += 1
+            return
+        got = r.bids.setdefault(sender, {})
+        for wc in m.costs:
+            task = r.tasks.get(wc.index)
+            if task is None:
+                raise RemoteProtocolError("bad_bid", f"task {wc.index} was not solicited")
+            try:
+                cf = decode_cost(task.axes, wc.data, wc.encoding)
+            except ValueError as exc:
+                raise RemoteProtocolError("bad_cost", str(exc)) from None
+            got[wc.index] = cf
+
+    def _on_timer_reply_by(self, now: float, rid: int) -> None:
+        r = self._rounds.get(rid)
+        g = self._groups.get(r.group) if r is not None else None
+        if r is None or g is None or r.state is not st.Lead.SOLICITING:
+            return
+        if g.epoch != r.gepoch or all(g.slots[i].done for i in r.indices):
+            r.state = st.advance(st.LEAD, r.state, "superseded")
+            self._forget_round(r)
+            return
+        sol = self._assign(g, r)
+        if not sol.feasible:
+            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            self._events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
+            self._set_timer(("resolicit", rid), now + self._backoff(g.id, r.indices))
+            return
+        r.state = st.advance(st.LEAD, r.state, "reply_by_passed")
+        self._award(g, r, sol, now)
+
+    def _assign(self, g: _Group, r: _Round, hold: set[int] | None = None) -> Solution:
+        """Solve the round's assignment problem over the bids in hand.
+
+        Tasks in ``hold`` keep their current award and constrain the others
+        exactly as already-assigned siblings do.
+        """
+        # A relaxed round (the coupling window with already-assigned siblings is
+        # past) drops every coupling with them: late is better than never (Claim 1).
+        fixed = {} if r.relaxed else self._fixed_siblings(g, r.indices)
+        for i in hold or ():
+            item = r.items[i]
+            fixed[i] = _Slot(assignee=item.vehicle, values=dict(item.values))
+        for i in r.indices:
+            if g.slots[i].done:  # completed meanwhile (a late completion report)
+                fixed[i] = g.slots[i]
+        open_idx = [i for i in r.indices if i not in fixed]
+        local = {gi: k for k, gi in enumerate(open_idx)}
+        n = len(g.tasks)
+        constraints: list[Constraint] = []
+        masks: dict[int, list[tuple[float, float]]] = {i: [] for i in open_idx}
+        banned: dict[int, set[str]] = {i: set() for i in open_idx}
+        windows: dict[int, tuple[float, float]] = {}
+        for wc in g.constraints:
+            c = constraint_from_wire(wc, n)
+            if isinstance(c, TimeOffset):
+                if c.first in local and c.second in local:
+                    constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
+            elif isinstance(c, HeadingSeparation):
+                a, b = c.first, c.second
+                if a in local and b in local:
+                    constraints.append(HeadingSeparation(local[a], local[b], c.min_deg))
+                elif a in local and b in fixed and "heading" in fixed[b].values:
+                    masks[a].append((fixed[b].values["heading"], c.min_deg))
+                elif b in local and a in fixed and "heading" in fixed[a].values:
+                    masks[b].append((fixed[a].values["heading"], c.min_deg))
+            elif isinstance(c, DistinctVehicles):
+                inside = tuple(local[t] for t in c.tasks if t in local)
+                if len(inside) > 1:
+                    constraints.append(DistinctVehicles(inside))
+                taken = {fixed[t].assignee for t in c.tasks if t in fixed and fixed[t].assignee}
+                for t in c.tasks:
+                    if t in local:
+                        banned[t] |= taken
+        if not r.relaxed:
+            for i in open_idx:
+                windows[i] = self._window(g, i, fixed)
+        for i, (lo, hi) in windows.items():
+            if math.isfinite(lo) or math.isfinite(hi):
+                constraints.append(TimeWindow(local[i], lo, hi))
+        bids = []
+        for vehicle in sorted(r.bids):
+            for i, cf in r.bids[vehicle].items():
+                if i not in local or (vehicle, i) in r.excluded or vehicle in banned[i]:
+                    continue
+                if masks[i]:
+                    cf = _mask_headings(cf, masks[i])
+                bids.append(AssignBid(vehicle, local[i], cf))
+        sol = solve(
+            Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=self.config.solver
+        )
+        if not sol.feasible:
+            return sol
+        # Map back to group indices.
+        return Solution(
+            True,
+            tuple(
+                type(a)(open_idx[a.task], a.vehicle, a.values, a.cost)  # Assignment
+                for a in sol.assignments
+            ),
+            sol.total_cost,
+            None,
+            sol.solver,
+        )
+
+    def _award(self, g: _Group, r: _Round, sol: Solution, now: float) -> None:
+        new_items = []
+        for a in sol.assignments:
+            if a.task in r.items:
+                continue  # held fixed while re-solving around a decline
+            item = AwardItem(
+                a.task,
+                a.vehicle,
+                {k: float(v) for k, v in a.values.items()},
+                float(a.cost),
+                r.next_epoch.get(a.task, r.epoch),
+            )
+            r.items[a.task] = item
+            new_items.append(item)
+            s = g.slots[a.task]
+            s.assignee, s.values, s.epoch = a.vehicle, dict(item.values), item.epoch
+            s.last_heard = now
+        r.award_tries = 1
+        award = Award(g.record(), r.epoch, tuple(new_items))
+        self._send(award)
+        self._on_Award(award, self.id, now)  # our own share of the award, if any
+        self._set_timer(("award", r.rid), now + self.config.t_retry)
+
+    def _on_timer_award(self, now: float, rid: int) -> None:
+        r = self._rounds.get(rid)
+        g = self._groups.get(r.group) if r is not None else None
+        if r is None or g is None or r.state is not st.Lead.AWARDING:
+            return
+        pending = [it for i, it in r.items.items() if i not in r.accepted]
+        if not pending:
+            return
+        if r.award_tries >= self.config.award_tries:
+            # No answer: treat as declined and give the task to the next best bidder.
+            for it in pending:
+                self._declined(g, r, it.index, it.vehicle, now)
+            return
+        r.award_tries += 1
+        self._send(Award(g.record(), r.epoch, tuple(pending)))
+        self._set_timer(("award", rid), now + self.config.t_retry)
+
+    def _on_AwardAck(self, m: AwardAck, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        rid = self._round_of.get((m.group, m.index))
+        r = self._rounds.get(rid) if rid is not None else None
+        g = self._groups.get(m.group)
+        if r is None or g is None or r.gepoch != m.group_epoch:
+            self.stats["drop.unknown_round"] += 1
+            return
+        item = r.items.get(m.index)
+        if (
+            item is None
+            or item.vehicle != sender
+            or item.epoch != m.epoch
+            or r.state is not st.Lead.AWARDING
+        ):
+            self.stats["drop.unexpected_ack"] += 1
+            return
+        if m.index in r.accepted:
+            return
+        if m.accept:
+            r.accepted.add(m.index)
+            if all(i in r.accepted or g.slots[i].done for i in r.indices):
+                r.state = st.advance(st.LEAD, r.state, "all_awards_accepted")
+                self._forget_round(r)
+        else:
+            self._declined(g, r, m.index, sender, now)
+
+    def _declined(self, g: _Group, r: _Round, index: int, vehicle: str, now: float) -> None:
+        """Award declined or unanswered: next best bidder from the bids in hand (no new round)."""
+        r.excluded.add((vehicle, index))
+        old = r.items.pop(index, None)
+        if old is not None:
+            r.next_epoch[index] = old.epoch + 1
+        s = g.slots[index]
+        s.epoch = max(s.epoch, r.next_epoch.get(index, s.epoch))
+        if s.assignee == vehicle:
+            s.assignee, s.values = "", {}
+        r.state = st.advance(st.LEAD, r.state, "award_declined")
+        # First try to move only the declined task, holding every other award fixed;
+        # failing that, re-solve every task not yet accepted.
+        sol = self._assign(g, r, hold=set(r.items))
+        if not sol.feasible and len(r.items) > len(r.accepted):
+            for i in [i for i in r.items if i not in r.accepted]:
+                r.next_epoch[i] = r.items.pop(i).epoch + 1
+                g.slots[i].epoch = r.next_epoch[i]
+            sol = self._assign(g, r, hold=set(r.accepted))
+        if not sol.feasible:
+            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            self._events.append(Alert("infeasible", g.id, index, sol.reason or ""))
+            # Tell the peers the award is void, so nobody monitors the decliner.
+            self._send(Status(g.record(), -1, 0.0))
+            self._set_timer(("resolicit", r.rid), now + self._backoff(g.id, r.indices))
+            return
+        self._award(g, r, sol, now)
+
+    def _on_timer_resolicit(self, now: float, rid: int) -> None:
+        r = self._rounds.get(rid)
+        g = self._groups.get(r.group) if r is not None else None
+        if r is None or g is None or r.state is not st.Lead.WAITING or g.id in self._tombstones:
+            return
+        r.state = st.advance(st.LEAD, r.state, "resolicit")
+        self._forget_round(r)
+        self._rounds.pop(r.rid, None)
+        todo = tuple(i for i in r.indices if i not in r.accepted and not g.slots[i].done)
+        if not todo:
+            return
+        epoch = max(g.slots[i].epoch for i in todo) + 1
+        for i in todo:
+            g.slots[i].epoch, g.slots[i].lead, g.slots[i].assignee = epoch, self.id, ""
+        self._solicit(g, todo, epoch, now)
+
+    def _backoff(self, group: str, indices: tuple[int, ...]) -> float:
+        n = self._resolicits[(group, indices)]
+        self._resolicits[(group, indices)] += 1
+        return float(min(self.config.t_resolicit * 2.0**n, 60.0))
+
+    def _forget_round(self, r: _Round) -> None:
+        self._cancel_timer(("reply_by", r.rid))
+        self._cancel_timer(("award", r.rid))
+        self._cancel_timer(("lead_status", r.rid))
+        if r.state in (st.Lead.DONE, st.Lead.ABANDONED):
+            self._rounds.pop(r.rid, None)
+            for i in r.indices:
+                if self._round_of.get((r.group, i)) == r.rid:
+                    del self._round_of[(r.group, i)]
+
+    # ---- bidding: Figure 1d -----------------------------------------
+
+    def _on_Solicitation(self, m: Solicitation, sender: str, now: float) -> None:
+        g = self._merge(m.record, now)
+        if g is None:
+            return
+        if m.record.epoch < g.epoch:
+            return
+        for i in m.indices:
+            if i >= len(g.slots):
+                raise RemoteProtocolError("bad_solicitation", f"index {i}")
+            s = g.slots[i]
+            s.last_heard = now
+            if m.epoch > 0 and s.epoch <= m.epoch:
+                s.lead = sender
+        # Competing leads of one round: the smaller id keeps it.
+        for i in m.indices:
+            rid = self._round_of.get((g.id, i))
+            r = self._rounds.get(rid) if rid is not None else None
+            if (
+                r is not None
+                and r.gepoch == m.record.epoch
+                and r.epoch == m.epoch
+                and sender < self.id
+            ) and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                r.state = (
+                    st.advance(st.LEAD, r.state, "superseded")
+                    if r.state
+                    in (
+                        st.Lead.SOLICITING,
+                        st.Lead.AWARDING,
+                        st.Lead.WAITING,
+                    )
+                    else r.state
+                )
+                self._forget_round(r)
+        if m.epoch == 0 and not any(g.slots[i].lead for i in m.indices):
+            g.lead = sender
+        self._schedule_monitor(g)
+        self._bid_on(m, sender, now)
+
+    def _bid_on(self, m: Solicitation, lead: str, now: float) -> None:
+        if self.bidder is None:
+            return
+        key = (m.record.group, m.record.epoch, m.epoch, lead)
+        if key in self._bids or now > m.reply_by:
+            return
+        g = self._groups[m.record.group]
+        commitments = self._commitments()
+        costs: list[WireCost] = []
+        for i in m.indices:
+            if g.slots[i].done:
+                continue
+            task = task_from_wire(g.tasks[i])
+            if any(c.task_id == f"{g.id}/{i}" for c in commitments):
+                continue
+            cf = self.bidder.cost(task, now=now, commitments=commitments)
+            if cf is None or not cf.feasible():
+                continue
+            self._sent_costs[(g.id, g.epoch, i)] = (cf, frozenset(c.task_id for c in commitments))
+            costs.append(WireCost(i, self.config.encoding, encode_cost(cf, self.config.encoding)))
+        if not costs:
+            self.stats["bid.none"] += 1
+            return
+        parts = self._split_bid(m.record.group, m.record.epoch, m.epoch, costs)
+        bs = _BidState(key, lead, parts, set(), m.reply_by)
+        self._bids[key] = bs
+        for p in parts:
+            self._send(p, dest=lead)
+        self._set_timer(("bid", *key), now + self.config.t_retry)
+
+    def _split_bid(self, group: str, gepoch: int, epoch: int, costs: list[WireCost]) -> list[Bid]:
+        """Pack cost functions into as few datagrams as fit (docs/protocol.md: large bids)."""
+        overhead = len(
+            encode(
+                Envelope(
+                    PROTOCOL_VERSION,
+                    self.id,
+                    2**31,
+                    1e6,
+                    Bid(group, gepoch, epoch, (), 255, 255),
+                    "x" * 64,
+                )
+            )
+        )
+        budget = MAX_DATAGRAM - overhead - 8
+        chunks: list[list[WireCost]] = [[]]
+        size = 0
+        for c in costs:
+            need = len(c.data) + len(c.encoding) + 8
+            if need > budget:
+                raise st.LocalProtocolError(
+                    f"one cost function needs {need} bytes, over the {budget} a datagram leaves; "
+                    "use a coarser grid or a compact encoding"
+                )
+            if chunks[-1] and size + need > budget:
+                chunks.append([])
+                size = 0
+            chunks[-1].append(c)
+            size += need
+        n = len(chunks)
+        return [Bid(group, gepoch, epoch, tuple(ch), k, n) for k, ch in enumerate(chunks)]
+
+    def _on_timer_bid(self, now: float, group: str, gepoch: int, epoch: int, lead: str) -> None:
+        bs = self._bids.get((group, gepoch, epoch, lead))
+        if bs is None or bs.state is not st.Bidder.BIDDING:
+            return
+        if now > bs.reply_by:
+            bs.state = st.advance(st.BIDDER, bs.state, "reply_by_passed")
+            return
+        for p in bs.parts:
+            if p.part not in bs.acked:
+                self._send(p, dest=lead)
+        self._set_timer(("bid", group, gepoch, epoch, lead), now + self.config.t_retry)
+
+    def _on_BidAck(self, m: BidAck, sender: str, now: float) -> None:
+        bs = self._bids.get((m.group, m.group_epoch, m.epoch, sender))
+        if bs is None:
+            self.stats["drop.unknown_bid"] += 1
+            return
+        bs.acked.add(m.part)
+        if bs.state is st.Bidder.BIDDING and len(bs.acked) >= len(bs.parts):
+            bs.state = st.advance(st.BIDDER, bs.state, "bid_acknowledged")
+            self._cancel_timer(("bid", m.group, m.group_epoch, m.epoch, sender))
+
+    # ---- award ---------------------------------------------------------
+
+    def _on_Award(self, m: Award, sender: str, now: float) -> None:
+        g = self._merge(m.record, now) if sender != self.id else self._groups.get(m.record.group)
+        if g is None or m.record.epoch < g.epoch:
+            return
+        for item in m.items:
+            if item.index >= len(g.slots):
+                raise RemoteProtocolError("bad_award", f"index {item.index}")
+        for key, bs in self._bids.items():
+            if (
+                key[0] == g.id
+                and key[1] == m.record.epoch
+                and key[2] == m.epoch
+                and bs.state is not st.Bidder.CLOSED
+            ):
+                bs.state = st.advance(st.BIDDER, bs.state, "award_seen")
+                self._cancel_timer(("bid", *key))
+        for item in m.items:
+            s = g.slots[item.index]
+            if s.done or item.epoch < s.epoch:
+                continue
+            s.last_heard = now
+            if item.vehicle != self.id:
+                if s.mine is st.Assignee.ASSIGNED:
+                    self._release(g, item.index, "superseded")
+                s.epoch, s.assignee, s.values = item.epoch, item.vehicle, dict(item.values)
+                s.lead = sender if m.epoch > 0 else s.lead
+                continue
+            answer_key = (g.id, g.epoch, item.epoch, item.index)
+            if answer_key in self._award_answers:
+                accept = self._award_answers[answer_key]
+            else:
+                accept = self._accept(g, item, sender, now)
+                self._award_answers[answer_key] = accept
+            self._send(AwardAck(g.id, g.epoch, item.epoch, item.index, accept), dest=sender)
+        self._schedule_monitor(g)
+
+    def _accept(self, g: _Group, item: AwardItem, lead: str, now: float) -> bool:
+        """Decide on our award: still feasible?  Then queue it (and displace what it bumps).
+
+        If nothing was added to our pending tasks since we bid, the bid we sent
+        still stands and is honoured; otherwise the cost is estimated afresh.
+        """
+        epoch = item.epoch
+        s = g.slots[item.index]
+        task = task_from_wire(g.tasks[item.index])
+        commitments = self._commitments(exclude=(g.id, item.index))
+        mine = frozenset(c.task_id for c in commitments)
+        sent = self._sent_costs.get((g.id, g.epoch, item.index))
+        cf: CostFunction | None
+        if sent is not None and sent[1] == mine:
+            cf = sent[0]
+        elif self.bidder is not None:
+            cf = self.bidder.cost(task, now=now, commitments=commitments)
+        else:
+            cf = None
+        idx = {}
+        if cf is not None:
+            idx = {
+                a.name: a.nearest_index(item.values[a.name])
+                for a in cf.axes
+                if a.name in item.values
+            }
+        if cf is None or len(idx) != len(cf.axes) or not math.isfinite(cf.sample(idx)):
+            self.stats["award.declined"] += 1
+            if s.assignee == self.id:
+                s.assignee, s.values = "", {}
+            return False
+        assert self.bidder is not None
+        s.epoch, s.assignee, s.values = epoch, self.id, dict(item.values)
+        s.mine = st.Assignee.ASSIGNED
+        s.accepted_at = now
+        s.status_k = 0
+        if epoch > 0:
+            s.lead = lead
+        task_id = f"{g.id}/{item.index}"
+        self._events.append(TaskAssigned(task_id, task, dict(item.values), epoch))
+        self._schedule_status(g, item.index, now)
+        # A higher-priority award displaces lower-priority pending tasks: re-offer them.
+        for other in self.bidder.displaced(task, item.values, commitments=commitments):
+            og, oi = self._split_task_id(other)
+            gg = self._groups.get(og)
+            if gg is not None and oi < len(gg.slots) and gg.slots[oi].mine is st.Assignee.ASSIGNED:
+                self._release(gg, oi, "displaced")
+                self._start_claim(gg, oi, "reoffer", now, settle=0.0)
+        return True
+
+    # ---- assignee: status reports -----------------------------------
+
+    def _schedule_status(self, g: _Group, idx: int, now: float) -> None:
+        s = g.slots[idx]
+        s.status_k += 1
+        base = s.accepted_at + s.status_k * self.config.t_status
+        spread = min(self.config.status_jitter, 0.45 * self.config.t_status)
+        self._set_timer(("status", g.id, idx), max(now, base + self._jitter(spread)))
+
+    def _on_timer_status(self, now: float, group: str, idx: int) -> None:
+        g = self._groups.get(group)
+        if g is None or idx >= len(g.slots):
+            return
+        s = g.slots[idx]
+        if s.mine is not st.Assignee.ASSIGNED:
+            return
+        s.mine = st.advance(st.ASSIGNEE, s.mine, "status_due")
+        self._send(Status(g.record(), idx, s.values.get("time", 0.0)))
+        self._schedule_status(g, idx, now)
+
+    def _on_Status(self, m: Status, sender: str, now: float) -> None:
+        g = self._merge(m.record, now)
+        if g is None or m.record.epoch < g.epoch:
+            return
+        if m.index < 0:
+            for i, s in enumerate(g.slots):
+                if not s.assignee and self._responsible(g, i) == sender:
+                    self._heard(g, i, now)
+            g.lead_heard = now
+        elif m.index < len(g.slots):
+            s = g.slots[m.index]
+            ws = next((x for x in m.record.slots if x.index == m.index), None)
+            if ws is not None and ws.epoch < s.epoch:
+                return  # a stale assignee; the merge has already challenged it
+            if sender == s.assignee or s.done:
+                self._heard(g, m.index, now)
+        self._schedule_monitor(g)
+
+    # ---- peer monitoring: Figure 1e ---------------------------------
+
+    def _on_timer_monitor(self, now: float, group: str) -> None:
+        g = self._groups.get(group)
+        if g is None or group in self._tombstones or g.done():
+            return
+        if not g.slots:
+            if now - g.lead_heard >= self._default_t_peer() + self._monitor_offset - 1e-9:
+                self._challenge(g, -1, now)
+            self._schedule_monitor(g)
+            return
+        overdue = [
+            i
+            for i, s in enumerate(g.slots)
+            if not s.done
+            and s.mine is not st.Assignee.ASSIGNED
+            and self._responsible(g, i) != self.id
+            and now - s.last_heard >= self._t_peer(g, i) + self._monitor_offset - 1e-9
+        ]
+        if overdue:
+            pending = [i for i, s in enumerate(g.slots) if not s.done]
+            never_awarded = all(not g.slots[i].assignee and not g.slots[i].lead for i in pending)
+            if never_awarded and set(pending) <= set(overdue):
+                self._challenge(g, -1, now)
+            else:
+                for i in overdue:
+                    self._challenge(g, i, now)
+        self._schedule_monitor(g)
+
+    def _challenge(self, g: _Group, idx: int, now: float, attempt: int = 1) -> None:
+        self.stats["challenges"] += 1
+        self._send(Challenge(g.record(), idx))
+        if attempt == 1:
+            self._events.append(Alert("challenge", g.id, idx, f"{self.id} challenges"))
+        targets = range(len(g.slots)) if idx < 0 else (idx,)
+        for i in targets:
+            s = g.slots[i]
+            s.last_heard = now  # re-arm: challenge again after another t_peer if need be
+            if s.peer is st.Peer.MONITORING:
+                s.peer = st.advance(st.PEER, s.peer, "t_peer_passed")
+        g.lead_heard = now
+        g.challenged_at = now
+        self._set_timer(("challenge", g.id, idx, attempt), now + self.config.t_challenge)
+
+    def _on_timer_challenge(self, now: float, group: str, idx: int, attempt: int) -> None:
+        g = self._groups.get(group)
+        if g is None or group in self._tombstones or g.done():
+            return
+        if idx >= 0:
+            s = g.slots[idx]
+            if s.done or s.peer is not st.Peer.CHALLENGING:
+                return
+        elif g.lead_heard > g.challenged_at or (
+            g.slots and all(s.peer is not st.Peer.CHALLENGING for s in g.slots if not s.done)
+        ):
+            return  # answered
+        if attempt < self.config.challenge_tries:
+            # Over a lossy link one unanswered challenge proves little: ask again.
+            self._challenge(g, idx, now, attempt + 1)
+            return
+        if idx >= 0:
+            s.peer = st.advance(st.PEER, s.peer, "challenge_unanswered")
+        self._start_claim(g, idx, "reoffer", now)
+        if idx >= 0 and not self.can_lead:
+            g.slots[idx].peer = st.Peer.MONITORING
+
+    def _on_Challenge(self, m: Challenge, sender: str, now: float) -> None:
+        g = self._merge(m.record, now)
+        if g is None:
+            return
+        targets = (
+            range(len(g.slots)) if m.index < 0 else (m.index,) if m.index < len(g.slots) else ()
+        )
+        for i in targets:
+            s = g.slots[i]
+            if s.done:
+                self._answer_done(g, i, now)
+                continue
+            if s.mine is st.Assignee.ASSIGNED:
+                s.mine = st.advance(st.ASSIGNEE, s.mine, "challenged")
+                self._send(Status(g.record(), i, s.values.get("time", 0.0)))
+            elif self._responsible(g, i) == self.id:
+                self._send(Status(g.record(), -1, 0.0))
+            else:
+                # Someone else is already challenging: don't pile on before another t_peer.
+                s.last_heard = max(s.last_heard, now)
+        if m.index < 0 and not g.slots:
+            if g.lead == self.id:
+                self._send(Status(g.record(), -1, 0.0))
+            g.lead_heard = now
+        self._schedule_monitor(g)
+
+    # ---- completion, retraction ---------------------------------------
+
+    def _on_Complete(self, m: Complete, sender: str, now: float) -> None:
+        if self._answer_tombstone(m.group, now):
+            return
+        g = self._groups.get(m.group)
+        if g is None or m.group_epoch < g.epoch or m.index >= len(g.slots):
+            return
+        s = g.slots[m.index]
+        self._cancel_timer(("answer_done", g.id, m.index))
+        if s.done:
+            return
+        if s.mine is st.Assignee.ASSIGNED and m.vehicle != self.id:
+            self._release(g, m.index, "superseded")
+        s.done = True
+        s.assignee = m.vehicle
+        s.peer = st.Peer.CLOSED
+        self._events.append(TaskCompleted(f"{g.id}/{m.index}", m.vehicle, m.time))
+        self._schedule_monitor(g)
+
+    def _answer_done(self, g: _Group, idx: int, now: float) -> None:
+        """Someone thinks a completed task is pending: repeat its completion report.
+
+        The assignee answers at once; any other node that knows waits a random
+        moment and stays silent if someone answers first (one answer, not V).
+        """
+        key = ("answer_done", g.id, idx)
+        if key in self._timers:
+            return
+        s = g.slots[idx]
+        delay = (
+            0.0
+            if s.assignee == self.id
+            else self.rng.uniform(0.05, self.config.t_claim_backoff + 0.05)
+        )
+        self._set_timer(key, now + delay)
+
+    def _on_timer_answer_done(self, now: float, group: str, idx: int) -> None:
+        g = self._groups.get(group)
+        if g is None or not g.slots[idx].done:
+            return
+        s = g.slots[idx]
+        last = self._answered.get((group, idx), -math.inf)
+        if now - last < self.config.t_retry:
+            return
+        self._answered[(group, idx)] = now
+        vehicle = s.assignee or self.id
+        self._send(Complete(g.id, g.epoch, idx, s.epoch, vehicle, float(s.values.get("time", 0.0))))
+
+    def _throttled_status(self, g: _Group, idx: int, now: float) -> None:
+        last = self._answered.get((g.id, idx), -math.inf)
+        if now - last < self.config.t_retry:
+            return
+        self._answered[(g.id, idx)] = now
+        s = g.slots[idx]
+        index = idx if s.assignee == self.id else -1
+        self._send(Status(g.record(), index, s.values.get("time", 0.0)))
+
+    def _on_Retract(self, m: Retract, sender: str, now: float) -> None:
+        if m.group in self._tombstones:
+            return
+        self._apply_retract(m.group)
+
+    def _apply_retract(self, group: str) -> None:
+        self._tombstones.add(group)
+        g = self._groups.get(group)
+        if g is not None:
+            for i in range(len(g.slots)):
+                self._release(g, i, "retracted")
+            self._cancel_timer(("monitor", group))
+        for r in list(self._rounds.values()):
+            if r.group == group and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
+                self._forget_round(r)
+        for c in list(self._claims.values()):
+            if c.group == group:
+                self._drop_claim(c)
+        inj = self._injected.get(group)
+        if inj is not None:
+            self._cancel_timer(("offer", group))
+
+
+def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
+    return ExecutableTask(
+        kind=task.kind,
+        location=task.location,
+        axes=axes,
+        capabilities=task.capabilities,
+        consumes=task.consumes,
+        priority=task.priority,
+        t_peer=task.t_peer,
+        duration=task.duration,
+        name=task.name,
+    )
+
+
+def _mask_headings(cf: CostFunction, exclusions: Sequence[tuple[float, float]]) -> CostFunction:
+    """Make headings closer than the minimum separation to a fixed sibling's infeasible."""
+    try:
+        k = cf.axis_index("heading")
+    except KeyError:
+        return cf
+    headings = cf.axes[k].values()
+    bad = np.zeros(headings.shape, dtype=bool)
+    for h, sep in exclusions:
+        bad |= np.array([_angdist(x, h) < sep - 1e-9 for x in headings])
+    shape = [1] * cf.values.ndim
+    shape[k] = len(headings)
+    vals = np.where(bad.reshape(shape), np.inf, cf.values)
+    return CostFunction(cf.axes, vals)

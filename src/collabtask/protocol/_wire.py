@@ -1,0 +1,473 @@
+"""The Collaborative Tasking Protocol's messages and their binary codec.
+
+Theory of operation
+-------------------
+Every message is a frozen, typed ``msgspec.Struct`` encoded as a MessagePack
+array (``array_like``: field names never travel) and tagged with a small
+integer, inside an :class:`Envelope` that carries the protocol version, the
+sender, a per-sender sequence number, the send time and an authentication
+tag.  Typed decoding *is* validation: a datagram that does not match the
+schema raises :class:`WireError` with msgspec's description of where it went
+wrong (``Expected `int`, got `str` - at `$[4][2]```).
+
+Knowledge about a task travels as a :class:`GroupRecord`: the composite task
+(the operator's request, its decomposition into executable tasks and their
+coupling constraints) together with what the sender knows of each executable
+task's assignment.  Status reports and challenges carry it, which is what lets
+a vehicle that joins late start a peer monitor from any one of them (the
+paper's Claim 1 proof requires exactly this of both messages).
+
+Every encoded datagram must fit :data:`MAX_DATAGRAM` bytes (one UDP datagram
+on any path with a 1,280-byte IPv6 minimum MTU).  Bids larger than that are
+split by the bidder into several ``Bid`` parts (see ``docs/protocol.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Final
+
+import msgspec
+from msgspec import Meta, Struct
+
+from collabtask.costs import Axis
+from collabtask.tasks import (
+    Constraint,
+    DistinctVehicles,
+    ExecutableTask,
+    HeadingSeparation,
+    TimeOffset,
+    TimeWindow,
+)
+
+__all__ = [
+    "MAX_DATAGRAM",
+    "PROTOCOL_VERSION",
+    "Award",
+    "AwardAck",
+    "AwardItem",
+    "Bid",
+    "BidAck",
+    "Challenge",
+    "ClaimLead",
+    "Complete",
+    "Envelope",
+    "GroupRecord",
+    "LeadAck",
+    "Message",
+    "Modify",
+    "Retract",
+    "Solicitation",
+    "Status",
+    "TaskOffer",
+    "WireAxis",
+    "WireConstraint",
+    "WireCost",
+    "WireError",
+    "WireRequest",
+    "WireSlot",
+    "WireTask",
+    "axes_from_wire",
+    "constraint_from_wire",
+    "constraint_to_wire",
+    "decode",
+    "encode",
+    "task_from_wire",
+    "task_to_wire",
+]
+
+PROTOCOL_VERSION: Final = 1
+MAX_DATAGRAM: Final = 1200
+
+Name = Annotated[str, Meta(min_length=1, max_length=64)]
+"""Node and task identifiers on the wire."""
+Short = Annotated[str, Meta(max_length=64)]
+Count = Annotated[int, Meta(ge=0, le=2**31)]
+Index = Annotated[int, Meta(ge=0, le=255)]
+Epoch = Annotated[int, Meta(ge=0, le=2**31)]
+Seconds = Annotated[float, Meta(ge=0.0, le=1e6)]
+
+
+class WireError(ValueError):
+    """A datagram could not be decoded; ``reason`` is a short counter key."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+# --------------------------------------------------------------------------
+# Building blocks
+
+
+class WireAxis(Struct, array_like=True, frozen=True):
+    """A regularly sampled constraint axis (see :class:`collabtask.costs.Axis`)."""
+
+    name: Name
+    start: float
+    step: Annotated[float, Meta(gt=0.0)]
+    count: Annotated[int, Meta(ge=1, le=4096)]
+    periodic: bool
+
+
+class WireTask(Struct, array_like=True, frozen=True):
+    """An executable task as solicited (paper Figure 3: kind, location, requested axes)."""
+
+    kind: Name
+    """Task kind name from the task library, e.g. ``"verify"``."""
+    x: float
+    """Target x (metres)."""
+    y: float
+    """Target y (metres)."""
+    axes: tuple[WireAxis, ...]
+    """Constraint axes the lead requests cost functions over."""
+    capabilities: tuple[Name, ...] = ()
+    """Capabilities a bidder must have."""
+    consumes: dict[Name, float] = {}
+    """Payload used by performing the task."""
+    priority: int = 0
+    """Higher-priority tasks may displace lower ones on a vehicle."""
+    t_peer: Annotated[float, Meta(gt=0.0, le=1e6)] = 30.0
+    """Seconds a peer waits for a status report before challenging (Claim 2)."""
+    duration: Seconds = 0.0
+    """Seconds the vehicle stays busy after the performance time."""
+    name: Short = ""
+    """The task's role in its composite, e.g. ``"verify"``."""
+
+
+class WireRequest(Struct, array_like=True, frozen=True):
+    """What an operator asked for: a template (or task kind) at a location."""
+
+    template: Name
+    x: float
+    y: float
+    params: dict[Name, float] = {}
+    version: Count = 0
+    """Raised by every modification of the task."""
+    issuer: Short = ""
+    """The node that injected the task."""
+
+
+class WireConstraint(Struct, array_like=True, frozen=True):
+    """A coupling constraint: ``kind`` 0 time offset, 1 heading separation, 2 distinct, 3 window."""
+
+    kind: Annotated[int, Meta(ge=0, le=3)]
+    tasks: tuple[Index, ...]
+    lo: float = 0.0
+    hi: float = 0.0
+
+
+class WireSlot(Struct, array_like=True, frozen=True):
+    """What the sender knows of one executable task's assignment."""
+
+    index: Index
+    epoch: Epoch
+    """Incremented at every single-task re-offer; compared after the group epoch."""
+    assignee: Short = ""
+    """Assigned vehicle, empty if unassigned."""
+    values: dict[Name, float] = {}
+    """Awarded constraint values (``time``, ``heading``, ...)."""
+    done: bool = False
+    """Reported complete."""
+    lead: Short = ""
+    """Lead of the current single-task re-offer, if any."""
+
+
+class GroupRecord(Struct, array_like=True, frozen=True):
+    """A composite task and the sender's knowledge of it: enough to start a peer monitor."""
+
+    group: Name
+    """Composite task id, e.g. ``"op1#3"``; executable task ids are ``"op1#3/0"`` ..."""
+    request: WireRequest
+    epoch: Epoch
+    """Group epoch: raised whenever the whole group is re-solicited (modification, lead lost)."""
+    lead: Short
+    tasks: tuple[WireTask, ...]
+    constraints: tuple[WireConstraint, ...] = ()
+    slots: tuple[WireSlot, ...] = ()
+
+
+class WireCost(Struct, array_like=True, frozen=True):
+    """One cost function of a bid: samples over the solicited task's axes."""
+
+    index: Index
+    """Which solicited task."""
+    encoding: Short
+    """Name in :data:`collabtask.costs.ENCODINGS`."""
+    data: bytes
+
+
+class AwardItem(Struct, array_like=True, frozen=True):
+    """One task's award: who performs it, with which constraint values."""
+
+    index: Index
+    vehicle: Name
+    values: dict[Name, float]
+    cost: float
+    epoch: Epoch = 0
+    """The task epoch of this award; a re-award after a decline raises it so that
+    every node can tell the newer award from the declined one."""
+
+
+# --------------------------------------------------------------------------
+# Messages (tags are stable wire identifiers: never reuse one)
+
+
+class TaskOffer(Struct, tag=1, array_like=True, frozen=True):
+    """User -> all: a new task (Figure 1a).  Retransmitted until a claim is seen."""
+
+    group: Name
+    request: WireRequest
+
+
+class ClaimLead(Struct, tag=2, array_like=True, frozen=True):
+    """Vehicle -> all: claim the lead of a group (``index`` < 0) or of one task's re-offer."""
+
+    group: Name
+    epoch: Epoch
+    """The epoch the claimer will solicit at (group epoch, or the task's epoch)."""
+    index: Annotated[int, Meta(ge=-1, le=255)] = -1
+    record: GroupRecord | None = None
+    """The claimer's knowledge (absent in the answer to a fresh TaskOffer)."""
+
+
+class LeadAck(Struct, tag=3, array_like=True, frozen=True):
+    """User -> all: the injector confirms which claimer leads its task (Figure 1a/b)."""
+
+    group: Name
+    lead: Name
+
+
+class Solicitation(Struct, tag=4, array_like=True, frozen=True):
+    """Lead -> all: request bids on some executable tasks of a group (Figure 1c, Figure 3)."""
+
+    record: GroupRecord
+    indices: tuple[Index, ...]
+    """The executable tasks being solicited."""
+    epoch: Epoch
+    """Task epoch of a single re-offer (0 for a group round)."""
+    reply_by: Seconds
+    """Bids after this mission time are ignored."""
+
+
+class Bid(Struct, tag=5, array_like=True, frozen=True):
+    """Bidder -> lead: cost functions, one per solicited task it can do (Figure 1d)."""
+
+    group: Name
+    group_epoch: Epoch
+    epoch: Epoch
+    costs: tuple[WireCost, ...]
+    part: Index = 0
+    parts: Annotated[int, Meta(ge=1, le=255)] = 1
+
+
+class BidAck(Struct, tag=6, array_like=True, frozen=True):
+    """Lead -> bidder: bid received."""
+
+    group: Name
+    group_epoch: Epoch
+    epoch: Epoch
+    part: Index = 0
+
+
+class Award(Struct, tag=7, array_like=True, frozen=True):
+    """Lead -> all: the chosen vehicle and constraint values for each task (broadcast so peers learn it)."""
+
+    record: GroupRecord
+    epoch: Epoch
+    items: tuple[AwardItem, ...]
+
+
+class AwardAck(Struct, tag=8, array_like=True, frozen=True):
+    """Winner -> lead: accept, or decline when the award is no longer feasible."""
+
+    group: Name
+    group_epoch: Epoch
+    epoch: Epoch
+    """The award item's epoch."""
+    index: Index
+    accept: bool
+
+
+class Status(Struct, tag=9, array_like=True, frozen=True):
+    """Assignee (or lead, before award) -> all: every ``t_status``; carries the whole group record."""
+
+    record: GroupRecord
+    index: Annotated[int, Meta(ge=-1, le=255)]
+    """The task reported on; -1 for a lead's report on a group still being assigned."""
+    eta: float = 0.0
+    """Estimated (assigned) performance time."""
+
+
+class Challenge(Struct, tag=10, array_like=True, frozen=True):
+    """Peer -> all: status missed for ``t_peer``, or two assignees seen for one task."""
+
+    record: GroupRecord
+    index: Annotated[int, Meta(ge=-1, le=255)]
+    """Challenged task; -1 challenges the group's lead."""
+
+
+class Complete(Struct, tag=11, array_like=True, frozen=True):
+    """Assignee -> all: the task is being performed now (sent just before execution)."""
+
+    group: Name
+    group_epoch: Epoch
+    index: Index
+    epoch: Epoch
+    vehicle: Name
+    time: float
+
+
+class Retract(Struct, tag=12, array_like=True, frozen=True):
+    """Issuer or lead -> all: withdraw a task at any stage."""
+
+    group: Name
+
+
+class Modify(Struct, tag=13, array_like=True, frozen=True):
+    """Issuer -> all: change a task underway; the group is re-offered at a new version."""
+
+    group: Name
+    request: WireRequest
+
+
+Message = (
+    TaskOffer
+    | ClaimLead
+    | LeadAck
+    | Solicitation
+    | Bid
+    | BidAck
+    | Award
+    | AwardAck
+    | Status
+    | Challenge
+    | Complete
+    | Retract
+    | Modify
+)
+
+
+class Envelope(Struct, array_like=True, frozen=True):
+    """What travels in one datagram."""
+
+    version: int
+    """Protocol version (:data:`PROTOCOL_VERSION`)."""
+    sender: Name
+    seq: Count
+    """Per-sender sequence number, strictly increasing."""
+    sent_at: float
+    """Sender's mission clock at transmission."""
+    body: Message
+    dest: Short = ""
+    """Addressee of a unicast message; empty for a broadcast.  Receivers drop what is not theirs."""
+    auth: bytes = b""
+    """Authentication tag over the other fields (filled by the security layer)."""
+
+
+_encoder = msgspec.msgpack.Encoder()
+_decoder = msgspec.msgpack.Decoder(Envelope)
+
+
+def encode(envelope: Envelope) -> bytes:
+    """Encode an envelope; raises ``ValueError`` if it would not fit one datagram."""
+    data = _encoder.encode(envelope)
+    if len(data) > MAX_DATAGRAM:
+        raise ValueError(
+            f"{type(envelope.body).__name__} encodes to {len(data)} bytes, over {MAX_DATAGRAM}"
+        )
+    return data
+
+
+def decode(data: bytes) -> Envelope:
+    """Decode and validate one datagram.  Raises :class:`WireError` (never anything else)."""
+    if len(data) > MAX_DATAGRAM:
+        raise WireError("oversize", f"{len(data)} bytes")
+    try:
+        env = _decoder.decode(data)
+    except msgspec.ValidationError as exc:
+        raise WireError("invalid", str(exc)) from None
+    except msgspec.DecodeError as exc:
+        raise WireError("malformed", str(exc)) from None
+    except Exception as exc:  # defensive: msgspec should raise only the above
+        raise WireError("malformed", repr(exc)) from None
+    if env.version != PROTOCOL_VERSION:
+        raise WireError("version", f"protocol version {env.version}, expected {PROTOCOL_VERSION}")
+    if not math.isfinite(env.sent_at):
+        raise WireError("invalid", "sent_at is not finite")
+    return env
+
+
+# --------------------------------------------------------------------------
+# Conversions between wire structs and the pure layers' types
+
+
+def axes_from_wire(axes: tuple[WireAxis, ...]) -> tuple[Axis, ...]:
+    """Axes from the wire; raises ``ValueError`` on nonsense values."""
+    return tuple(Axis(a.name, a.start, a.step, a.count, a.periodic) for a in axes)
+
+
+def task_to_wire(task: ExecutableTask) -> WireTask:
+    x, y = task.location
+    return WireTask(
+        kind=task.kind,
+        x=float(x),
+        y=float(y),
+        axes=tuple(WireAxis(a.name, a.start, a.step, a.count, a.periodic) for a in task.axes),
+        capabilities=tuple(sorted(task.capabilities)),
+        consumes=dict(task.consumes),
+        priority=task.priority,
+        t_peer=task.t_peer,
+        duration=task.duration,
+        name=task.name,
+    )
+
+
+def task_from_wire(task: WireTask) -> ExecutableTask:
+    """Executable task from the wire; raises ``ValueError`` on nonsense values."""
+    for v in (task.x, task.y, task.t_peer, task.duration, *task.consumes.values()):
+        if not math.isfinite(v):
+            raise ValueError("non-finite number in task")
+    return ExecutableTask(
+        kind=task.kind,
+        location=(task.x, task.y),
+        axes=axes_from_wire(task.axes),
+        capabilities=frozenset(task.capabilities),
+        consumes=dict(task.consumes),
+        priority=task.priority,
+        t_peer=task.t_peer,
+        duration=task.duration,
+        name=task.name,
+    )
+
+
+def constraint_to_wire(c: Constraint) -> WireConstraint:
+    if isinstance(c, TimeOffset):
+        return WireConstraint(0, (c.first, c.second), c.lo, c.hi)
+    if isinstance(c, HeadingSeparation):
+        return WireConstraint(1, (c.first, c.second), c.min_deg, 0.0)
+    if isinstance(c, DistinctVehicles):
+        return WireConstraint(2, tuple(c.tasks))
+    return WireConstraint(3, (c.task,), c.lo, c.hi)
+
+
+def constraint_from_wire(c: WireConstraint, n_tasks: int) -> Constraint:
+    """Constraint from the wire; raises ``ValueError`` on bad arity, indices or numbers."""
+    if any(i >= n_tasks for i in c.tasks):
+        raise ValueError("constraint names a task outside the group")
+    if c.kind == 2:
+        return DistinctVehicles(tuple(c.tasks))
+    if math.isnan(c.lo) or math.isnan(c.hi):
+        raise ValueError("NaN bound in constraint")
+    if c.kind == 3:
+        if len(c.tasks) != 1:
+            raise ValueError("time window takes one task")
+        return TimeWindow(c.tasks[0], c.lo, c.hi)
+    if len(c.tasks) != 2:
+        raise ValueError("pairwise constraint takes two tasks")
+    if c.kind == 0:
+        if c.lo > c.hi:
+            raise ValueError("time offset lo > hi")
+        return TimeOffset(c.tasks[0], c.tasks[1], c.lo, c.hi)
+    return HeadingSeparation(c.tasks[0], c.tasks[1], c.lo)
