@@ -19,8 +19,8 @@ approach heading), built from:
 3. **Effort** -- the estimator's shortest approach per heading gives the
    earliest arrival; fuel and distance for every later time (Figure 4's
    tower and surface).
-4. **Waiting** -- ``wait_weight`` per second past the earliest arrival on
-   that heading (Figure 6: costs rise with delay).
+4. **Waiting** -- ``wait_weight`` per second past the vehicle's earliest
+   arrival over all headings of the grid (Figure 6: costs rise with delay).
 5. **Consumables** -- a point is infeasible if it would leave less than the
    kind's fuel reserve; a task consuming more payload than is left (after
    pending tasks) is infeasible everywhere.
@@ -119,7 +119,7 @@ class Preferences:
     distance_weight: float = 5.0
     """Cost per kilometre travelled."""
     wait_weight: float = 1.0
-    """Cost per second of delay past the earliest arrival (Figure 6)."""
+    """Cost per second of delay past the earliest arrival on any heading (Figure 6)."""
     time_weight: float = 0.0
     """Cost per second from now to the performance time (urgency)."""
     kind_multiplier: Mapping[str, float] = field(default_factory=lambda: _frozen(None))
@@ -346,8 +346,11 @@ class VehicleBidder:
         app = self._approach(ready.pose, task.location, headings)
         earliest = ready.time + app.min_duration  # (H,)
         times = t_axis.values()[:, None] if t_axis is not None else earliest[None, :]  # (T,1)|(1,H)
-        delay = times - earliest  # (T, H)
-        feasible = delay >= -_TIME_EPS
+        feasible = times - earliest >= -_TIME_EPS  # (T, H)
+        # Waiting is measured from the earliest arrival on any heading: at a
+        # given time a shorter path that then waits must not look worse than a
+        # longer path that arrives just in time (both burn the same time).
+        delay = times - float(earliest.min())
         duration = np.maximum(times - ready.time, app.min_duration)
         fuel, distance = self._estimator.effort(kind=kind, approach=app, duration=duration)
         fuel_needed = fuel + self._busy_fuel(task.duration)
