@@ -226,7 +226,9 @@ class _Group:
     constraints: tuple[WireConstraint, ...] = ()
     slots: list[_Slot] = field(default_factory=list)
     lead_heard: float = 0.0
-    """When the lead of a not yet decomposed group was last heard from."""
+    """Last activity about a not yet decomposed group (re-arms the peer monitor)."""
+    lead_answered: float = -math.inf
+    """When its lead itself was last heard from (only this answers a challenge)."""
     challenged_at: float = -math.inf
     peer: st.Peer = st.Peer.MONITORING
 
@@ -847,6 +849,8 @@ class Node:
                 claim.competitors.add(sender)
         if m.index < 0:
             g.lead_heard = now
+            if sender == g.lead:
+                g.lead_answered = now
         elif m.index < len(g.slots):
             s = g.slots[m.index]
             s.last_heard = now  # a claim in progress: do not pile on with our own challenge
@@ -864,12 +868,14 @@ class Node:
         claim = self._claims.get((m.group, -1))
         g.lead_heard = now
         if claim is not None and claim.kind == "offer":
+            self._drop_claim(claim)
             if m.lead == self.id:
-                self._drop_claim(claim)
                 self._lead_group(g, claim.epoch, now)
             else:
-                self._drop_claim(claim)
                 g.lead = m.lead
+        elif m.lead == self.id and g.lead != self.id and self.can_lead:
+            # The injector's word is final, even if we had given up our claim.
+            self._lead_group(g, g.epoch + 1 if g.slots else g.epoch, now)
         elif m.lead != self.id and not g.slots:
             g.lead = m.lead
         self._schedule_monitor(g)
@@ -930,16 +936,17 @@ class Node:
         g = self._groups.get(group)
         if claim is None or g is None or group in self._tombstones:
             return
+        if claim.kind == "offer" and claim.tries < self.config.claim_tries:
+            # The injector acknowledges one claimer: keep asking until it answers.
+            claim.tries += 1
+            self._send(ClaimLead(group, claim.epoch, -1, None))
+            self._set_timer(("claim", group, -1), now + self.config.t_retry * claim.tries)
+            return
         if claim.competitors and min(claim.competitors) < self.id:
-            # Simultaneous claims: the smaller id leads (a deterministic tie-break).
+            # Simultaneous claims and nobody to arbitrate: the smaller id leads.
             self._drop_claim(claim)
             return
         if claim.kind == "offer":
-            if claim.tries < self.config.claim_tries:
-                claim.tries += 1
-                self._send(ClaimLead(group, claim.epoch, -1, None))
-                self._set_timer(("claim", group, -1), now + self.config.t_retry * claim.tries)
-                return
             # The injector has gone silent before acknowledging anyone: lead anyway
             # rather than let the task fall on the floor (Claim 1).
             self._drop_claim(claim)
@@ -1245,8 +1252,7 @@ class Node:
             return
         if r.award_tries >= self.config.award_tries:
             # No answer: treat as declined and give the task to the next best bidder.
-            for it in pending:
-                self._declined(g, r, it.index, it.vehicle, now)
+            self._declined(g, r, [(it.index, it.vehicle) for it in pending], now)
             return
         r.award_tries += 1
         self._send(Award(g.record(), r.epoch, tuple(pending)))
@@ -1278,18 +1284,20 @@ class Node:
                 r.state = st.advance(st.LEAD, r.state, "all_awards_accepted")
                 self._forget_round(r)
         else:
-            self._declined(g, r, m.index, sender, now)
+            self._declined(g, r, [(m.index, sender)], now)
 
-    def _declined(self, g: _Group, r: _Round, index: int, vehicle: str, now: float) -> None:
-        """Award declined or unanswered: next best bidder from the bids in hand (no new round)."""
-        r.excluded.add((vehicle, index))
-        old = r.items.pop(index, None)
-        if old is not None:
-            r.next_epoch[index] = old.epoch + 1
-        s = g.slots[index]
-        s.epoch = max(s.epoch, r.next_epoch.get(index, s.epoch))
-        if s.assignee == vehicle:
-            s.assignee, s.values = "", {}
+    def _declined(self, g: _Group, r: _Round, declined: list[tuple[int, str]], now: float) -> None:
+        """Awards declined or unanswered: next best bidders from the bids in hand (no new round)."""
+        for index, vehicle in declined:
+            r.excluded.add((vehicle, index))
+            old = r.items.pop(index, None)
+            if old is not None:
+                r.next_epoch[index] = old.epoch + 1
+            s = g.slots[index]
+            s.epoch = max(s.epoch, r.next_epoch.get(index, s.epoch))
+            if s.assignee == vehicle:
+                s.assignee, s.values = "", {}
+        index = declined[0][0]
         r.state = st.advance(st.LEAD, r.state, "award_declined")
         # First try to move only the declined task, holding every other award fixed;
         # failing that, re-solve every task not yet accepted.
@@ -1581,6 +1589,8 @@ class Node:
                 if not s.assignee and self._responsible(g, i) == sender:
                     self._heard(g, i, now)
             g.lead_heard = now
+            if sender == g.lead or sender == m.record.lead:
+                g.lead_answered = now
         elif m.index < len(g.slots):
             s = g.slots[m.index]
             ws = next((x for x in m.record.slots if x.index == m.index), None)
@@ -1642,7 +1652,7 @@ class Node:
             s = g.slots[idx]
             if s.done or s.peer is not st.Peer.CHALLENGING:
                 return
-        elif g.lead_heard > g.challenged_at or (
+        elif g.lead_answered > g.challenged_at or (
             g.slots and all(s.peer is not st.Peer.CHALLENGING for s in g.slots if not s.done)
         ):
             return  # answered
