@@ -342,3 +342,14 @@ def test_kind_file_errors_name_the_file_and_the_field(tmp_path: Path) -> None:
         load_vehicle_kinds(tmp_path / "missing.toml")
     with pytest.raises(KeyError, match="unknown vehicle kind"):
         vehicle_kind("zeppelin")
+
+
+def test_kind_replace_validates_overrides() -> None:
+    ucav = vehicle_kind("ucav")
+    slow = ucav.replace(max_speed=100.0, capabilities={"sensor"})
+    assert slow.max_speed == 100.0 and slow.capabilities == frozenset({"sensor"})
+    assert slow.min_turn_radius == ucav.min_turn_radius
+    with pytest.raises(VehicleKindError, match="min_speed"):
+        ucav.replace(max_speed=50.0)  # below its min_speed of 80
+    with pytest.raises(VehicleKindError, match="unknown fields"):
+        ucav.replace(colour="grey")

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from functools import cache
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import msgspec
 
@@ -83,6 +84,22 @@ class VehicleKind(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_on
             problems.append("payload amounts must be >= 0")
         if problems:
             raise ValueError(f"vehicle kind {self.name!r}: " + "; ".join(problems))
+
+    def replace(self, **changes: Any) -> VehicleKind:
+        """A copy with some fields changed, validated like a file entry.
+
+        For per-vehicle overrides (a scenario's ``speed``, ``capabilities``):
+        ``kind.replace(max_speed=30.0, capabilities={"sensor"})``.
+        """
+        fields = msgspec.structs.asdict(self)
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise VehicleKindError(f"vehicle kind {self.name!r}: unknown fields {unknown}")
+        fields.update(changes)
+        try:
+            return msgspec.convert(fields, VehicleKind, strict=False)
+        except (msgspec.ValidationError, ValueError) as exc:
+            raise VehicleKindError(f"vehicle kind {self.name!r}: {exc}") from None
 
 
 _DEFAULT = "vehicles.toml"
