@@ -902,6 +902,11 @@ class Node:
     def _drop_claim(self, claim: _Claim) -> None:
         self._claims.pop((claim.group, claim.index), None)
         self._cancel_timer(("claim", claim.group, claim.index))
+        g = self._groups.get(claim.group)
+        if g is not None and 0 <= claim.index < len(g.slots):
+            s = g.slots[claim.index]
+            if s.peer is st.Peer.CLAIMING:
+                s.peer = st.advance(st.PEER, s.peer, "claim_lost")
 
     def _start_claim(
         self, g: _Group, idx: int, kind: str, now: float, settle: float | None = None
@@ -1638,6 +1643,9 @@ class Node:
         for i in targets:
             s = g.slots[i]
             s.last_heard = now  # re-arm: challenge again after another t_peer if need be
+            if s.peer is st.Peer.CLOSED and not s.done:
+                # We led its re-offer earlier; now it is someone's again, and overdue.
+                s.peer = st.advance(st.PEER, s.peer, "reassigned")
             if s.peer is st.Peer.MONITORING:
                 s.peer = st.advance(st.PEER, s.peer, "t_peer_passed")
         g.lead_heard = now

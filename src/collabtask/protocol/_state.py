@@ -85,6 +85,7 @@ class Peer(Enum):
     CHALLENGING = "challenging"
     CLAIMING = "claiming"
     CLOSED = "closed"
+    """Completed, or handed over to a re-offer this node leads."""
 
 
 INJECTOR: dict[tuple[Injector, str], Injector] = {
@@ -140,6 +141,7 @@ PEER: dict[tuple[Peer, str], Peer] = {
     (Peer.MONITORING, "completed"): Peer.CLOSED,
     (Peer.CHALLENGING, "completed"): Peer.CLOSED,
     (Peer.CLAIMING, "completed"): Peer.CLOSED,
+    (Peer.CLOSED, "reassigned"): Peer.MONITORING,
 }
 
 ROLES: dict[str, dict[tuple[Enum, str], Enum]] = {
