@@ -4,6 +4,7 @@ Nothing in this package reads a clock, opens a socket, sleeps, spawns a
 thread or draws global randomness (a test checks its imports).
 """
 
+from ._auth import Authenticator
 from ._events import (
     Alert,
     Event,
@@ -48,6 +49,7 @@ __all__ = [
     "MAX_DATAGRAM",
     "PROTOCOL_VERSION",
     "Alert",
+    "Authenticator",
     "Award",
     "AwardAck",
     "Bid",

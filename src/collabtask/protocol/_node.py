@@ -51,6 +51,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from collabtask.assign import Bid as AssignBid
@@ -70,6 +71,7 @@ from collabtask.tasks import (
 )
 
 from . import _state as st
+from ._auth import Authenticator
 from ._events import (
     Alert,
     Event,
@@ -320,6 +322,7 @@ class Node:
         bidder: Bidder | None = None,
         library: TaskLibrary | None = None,
         rng: random.Random | None = None,
+        authenticator: Authenticator | None = None,
     ) -> None:
         if not node_id or len(node_id) > 64:
             raise ValueError("node id must be 1..64 characters")
@@ -328,6 +331,7 @@ class Node:
         self.bidder = bidder
         self.library = library if library is not None else TaskLibrary.default()
         self.rng = rng if rng is not None else random.Random(0)
+        self.authenticator = authenticator
         self.can_lead = (
             self.config.can_lead if self.config.can_lead is not None else bidder is not None
         )
@@ -435,6 +439,15 @@ class Node:
             self.stats[f"drop.{exc.reason}"] += 1
             log.debug("%s: dropped datagram: %s", self.id, exc)
             return
+        if self.authenticator is not None:
+            unsigned = encode(msgspec.structs.replace(env, auth=b""))
+            why = self.authenticator.verify(
+                env.sender, env.seq, env.sent_at, unsigned, env.auth, now
+            )
+            if why is not None:
+                self.stats[f"reject.{why}"] += 1
+                log.debug("%s: rejected datagram from %r: %s", self.id, env.sender, why)
+                return
         if env.dest and env.dest != self.id:
             self.stats["ignored.not_for_me"] += 1
             return
@@ -533,7 +546,10 @@ class Node:
         self._seq += 1
         env = Envelope(PROTOCOL_VERSION, self.id, self._seq, self._now, body, dest or "")
         kind = type(body).__name__
-        self._out.append(Outgoing(dest, encode(env), kind))
+        data = encode(env)
+        if self.authenticator is not None:
+            data = encode(msgspec.structs.replace(env, auth=self.authenticator.sign(data)))
+        self._out.append(Outgoing(dest, data, kind))
         self.stats[f"sent.{kind}"] += 1
 
     def _set_timer(self, key: tuple[Any, ...], when: float) -> None:
