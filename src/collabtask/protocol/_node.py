@@ -1453,6 +1453,8 @@ class Node:
                 )
             )
         )
+        if self.authenticator is not None:
+            overhead += self.authenticator.overhead + 2
         budget = MAX_DATAGRAM - overhead - 8
         chunks: list[list[WireCost]] = [[]]
         size = 0
