@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
@@ -97,6 +98,38 @@ def _implied_windows(group: Group) -> dict[tuple[int, int], tuple[float, float]]
     return out
 
 
+def _matching(
+    tasks: list[int], rows: dict[int, FloatArray], clash: Callable[[int, int], bool]
+) -> float:
+    """Min-cost matching of a greedy clique of pairwise-clashing ``tasks`` to resources.
+
+    Tasks outside the clique contribute their own cheapest resource.
+    """
+    clique: list[int] = []
+    for j in tasks:
+        if all(clash(j, c) for c in clique):
+            clique.append(j)
+    total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
+    m = len(clique)
+    if m <= 1:
+        return total + sum(float(rows[j].min()) for j in clique)
+    cmat = np.stack([rows[j] for j in clique])  # (m, resources)
+    # Only each task's m cheapest resources can matter (exchange argument).
+    keep = np.unique(np.argsort(cmat, axis=1, kind="stable")[:, :m])
+    cmat = cmat[:, keep]
+    masks = np.arange(1 << m)
+    dp = np.full(1 << m, np.inf)
+    dp[0] = 0.0
+    for v in range(cmat.shape[1]):
+        new = dp.copy()
+        for j in range(m):
+            bit = 1 << j
+            without = masks[(masks & bit) == 0]
+            new[without | bit] = np.minimum(new[without | bit], dp[without] + cmat[j, v])
+        dp = new
+    return total + float(dp[(1 << m) - 1])
+
+
 class Exact(Solver):
     """Optimum over the sample points by bidder reduction and branch and bound."""
 
@@ -116,7 +149,10 @@ class Exact(Solver):
                 return GroupResult(None)
             v, t, h = np.unravel_index(flat, td.cost.shape)
             return GroupResult(((int(v), int(t), int(h)),))
-        return _Search(group).run()
+        search = _Search(group)
+        result = search.run()
+        self.nodes = search.nodes
+        return result
 
 
 class _Search:
@@ -159,6 +195,20 @@ class _Search:
                 if hc is not None:
                     self.hcomp[(a, b)] = hc
         self.differ = [[group.must_differ(a, b) for b in range(n)] for a in range(n)]
+        self.n_vehicles = len(group.vehicles)
+        # heading_clash[a][b]: a and b may never share a heading sample.
+        self.heading_clash: list[list[bool]] = [
+            [
+                a != b
+                and (a, b) in self.hcomp
+                and np.array_equal(group.tasks[a].headings, group.tasks[b].headings)
+                and not bool(np.diag(self.hcomp[(a, b)]).any())
+                for b in range(n)
+            ]
+            for a in range(n)
+        ]
+        if not any(any(row) for row in self.heading_clash):
+            self.heading_clash = []
         self.order = self._bfs_order()
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
@@ -201,6 +251,43 @@ class _Search:
         for i, (r, t, h) in enumerate(self.best_choice):
             out.append((int(self.vloc[i][r, t, h]), t, h))
         return GroupResult(tuple(out))
+
+    def _matching_bound(
+        self,
+        tasks: list[int],
+        tmask: list[BoolArray],
+        hmask: list[BoolArray],
+        banned: list[list[int]],
+    ) -> float:
+        """Lower bound on the cost of ``tasks`` that keeps one all-different, dropping the rest.
+
+        Two relaxations, of which the larger is returned.  (a) Tasks that
+        must pairwise use distinct vehicles: each task's cost for each
+        vehicle is its cheapest bid in its domain, and the tasks form a
+        min-cost matching to vehicles.  (b) Tasks whose heading separations
+        forbid equal headings: the same with headings as the resource.
+        Every solution is feasible for both relaxations, so both are lower
+        bounds; matchings are solved exactly by DP over subsets (k is small).
+        """
+        n = len(self.group.tasks)
+        masked: dict[int, FloatArray] = {}
+        for j in tasks:
+            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], self.cost[j], np.inf)
+            if banned[j]:
+                m = np.where(np.isin(self.vgrp[j], banned[j]), np.inf, m)
+            masked[j] = m
+        # (a) vehicles
+        vrows: dict[int, FloatArray] = {}
+        for j in tasks:
+            per_v = np.full(self.n_vehicles, np.inf)
+            np.minimum.at(per_v, self.vgrp[j].ravel(), masked[j].ravel())
+            vrows[j] = per_v
+        best = _matching(tasks, vrows, lambda a, b: self.differ[a][b])
+        # (b) headings
+        if self.heading_clash and n > 1:
+            hrows = {j: masked[j].min(axis=(0, 1)) for j in tasks}
+            best = max(best, _matching(tasks, hrows, lambda a, b: self.heading_clash[a][b]))
+        return best
 
     def _lookahead(
         self,

@@ -1,0 +1,323 @@
+"""``collabtask bench assign``: solve time and cost of each assigner strategy over a sweep.
+
+The sweep crosses team size V (3 .. 1000), coupled group size k (1, 3, 6:
+a chain of time offsets, pairwise heading separation, distinct vehicles),
+the paper's 21 x 8 grid and a fine 101 x 36 grid, and exact 5 s offsets
+against 3..8 s offset windows.  Bids are seeded random but shaped like real
+ones (paper Figure 4): infeasible before a vehicle's earliest arrival, which
+depends on the approach heading, and rising with the time spent waiting
+after it.  ``brute-force`` runs only within a budget of pairings and is
+skipped (marked) beyond it; ``greedy`` is checked with :func:`violations`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collabtask.assign import Problem
+
+__all__ = ["configure", "make_problem", "run"]
+
+GRIDS: dict[str, tuple[int, int]] = {"21x8": (21, 8), "101x36": (101, 36)}
+VEHICLES = (3, 10, 30, 100, 300, 1000)
+GROUPS = (1, 3, 6)
+CONSTRAINTS = ("exact", "window")
+BRUTE_FORCE_PAIRS = 30_000_000
+"""Pairings brute force may check per instance before it is skipped (about 1-2 s here)."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print results as JSON")
+    parser.add_argument("--quick", action="store_true", help="a short sweep (under 20 s)")
+    parser.add_argument(
+        "--out", default="out/bench-assign", help="directory for the plot (default: %(default)s)"
+    )
+    parser.add_argument("--seed", type=int, default=1, help="random seed (default: %(default)s)")
+
+
+def make_problem(
+    seed: int, vehicles: int, tasks: int, grid: str = "21x8", constraints: str = "exact"
+) -> Problem:
+    """A realistic random problem: ``tasks`` coupled tasks, ``vehicles`` bidders on ``grid``.
+
+    Each vehicle has an earliest arrival (5..70 s) that grows by up to 15 s
+    for approach headings away from its bearing to the target, a cost rate
+    for the effort to get there and a smaller one for loitering after it.
+    """
+    import numpy as np
+
+    from collabtask.assign import Bid, Problem
+    from collabtask.costs import Axis, CostFunction
+    from collabtask.tasks import Constraint, DistinctVehicles, HeadingSeparation, TimeOffset
+
+    n_t, n_h = GRIDS[grid]
+    rng = np.random.default_rng(seed)
+    axes = (
+        Axis("time", 0.0, 100.0 / (n_t - 1), n_t),
+        Axis("heading", 0.0, 360.0 / n_h, n_h, periodic=True),
+    )
+    times = axes[0].values()[:, None]
+    heads = axes[1].values()[None, :]
+    bids: list[Bid] = []
+    for v in range(vehicles):
+        base = rng.uniform(5.0, 70.0)
+        bearing = rng.uniform(0.0, 360.0)
+        rate = rng.uniform(0.5, 2.0)
+        wait = rng.uniform(0.05, 0.3)
+        for task in range(tasks):
+            early = (
+                base
+                + 3.0 * task * rng.random()
+                + 7.5 * (1.0 - np.cos(np.radians(heads - bearing - 40.0 * task)))
+            )
+            cost = rate * early + wait * (times - early)
+            bids.append(
+                Bid(f"v{v:04d}", task, CostFunction(axes, np.where(times < early, np.inf, cost)))
+            )
+    cons: list[Constraint] = []
+    for t in range(tasks - 1):
+        cons.append(
+            TimeOffset(t, t + 1, 3.0, 8.0)
+            if constraints == "window"
+            else TimeOffset(t, t + 1, 5.0, 5.0)
+        )
+    for a in range(tasks):
+        for b in range(a + 1, tasks):
+            cons.append(HeadingSeparation(a, b, 180.0 / tasks))
+    if tasks > 1:
+        cons.append(DistinctVehicles(tuple(range(tasks))))
+    return Problem(tasks, tuple(bids), tuple(cons))
+
+
+@dataclass
+class _Row:
+    solver: str
+    vehicles: int
+    tasks: int
+    grid: str
+    constraints: str
+    seconds: float | None
+    cost: float | None
+    optimal: bool | None
+    skipped: bool = False
+    violates: float | None = None
+    cost_ratio: float | None = None
+    speedup_vs_brute_force: float | None = None
+
+    def as_json(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        for key in ("cost", "seconds", "cost_ratio"):
+            if isinstance(out[key], float) and not math.isfinite(out[key]):
+                out[key] = None
+        return out
+
+
+def _timed(fn: Any, budget: float = 0.3, max_runs: int = 5) -> tuple[float, Any]:
+    """Median wall time of ``fn()`` over up to ``max_runs`` runs (fewer when slow)."""
+    times: list[float] = []
+    result = None
+    spent = 0.0
+    while len(times) < max_runs and (spent < budget or len(times) < 1):
+        t0 = time.perf_counter()
+        result = fn()
+        dt = time.perf_counter() - t0
+        times.append(dt)
+        spent += dt
+    return statistics.median(times), result
+
+
+def _sweep(args: argparse.Namespace) -> list[_Row]:
+    from rich.progress import Progress
+
+    from collabtask.assign import SOLVERS, BruteForce, BudgetExceeded, violations
+
+    quick = bool(args.quick)
+    vehicles = (3, 10, 100, 1000) if quick else VEHICLES
+    n_inst = 2 if quick else 3
+    configs = [
+        (k, grid, cons, v)
+        for k in GROUPS
+        for grid in GRIDS
+        for cons in (CONSTRAINTS if k > 1 else ("exact",))
+        for v in vehicles
+        if not (quick and grid == "101x36" and v > 100)
+    ]
+    rows: list[_Row] = []
+    bf_dead: set[tuple[int, str, str]] = set()
+    with Progress(transient=True, disable=bool(args.json) or not sys.stderr.isatty()) as bar:
+        job = bar.add_task("bench assign", total=len(configs))
+        for k, grid, cons, v in configs:
+            bar.update(job, description=f"k={k} V={v} {grid} {cons}")
+            problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(n_inst)]
+            exact_t, greedy_t, bf_t = [], [], []
+            exact_c, greedy_c, bf_c = [], [], []
+            ratios, broken = [], 0
+            bf_ok = (k, grid, cons) not in bf_dead
+            for prob in problems:
+                dt, ex = _timed(lambda prob=prob: SOLVERS["exact"].solve(prob))
+                exact_t.append(dt)
+                exact_c.append(ex.total_cost)
+                dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob))
+                greedy_t.append(dt)
+                nominal = math.fsum(a.cost for a in gr.assignments)
+                greedy_c.append(nominal)
+                if violations(prob, gr) or not gr.feasible:
+                    broken += 1
+                elif ex.feasible:
+                    ratios.append(nominal / ex.total_cost if ex.total_cost > 0 else 1.0)
+                if bf_ok:
+                    brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS)
+                    try:
+                        dt, bf = _timed(
+                            lambda prob=prob, brute=brute: brute.solve(prob), max_runs=3
+                        )
+                    except BudgetExceeded:
+                        bf_ok = False
+                        bf_dead.add((k, grid, cons))
+                    else:
+                        bf_t.append(dt)
+                        bf_c.append(bf.total_cost)
+                        if not math.isclose(bf.total_cost, ex.total_cost, rel_tol=1e-9):
+                            raise AssertionError(
+                                f"exact != brute force at k={k} V={v} {grid} {cons}"
+                            )
+            ex_med = statistics.median(exact_t)
+            exact_row = _Row("exact", v, k, grid, cons, ex_med, statistics.fmean(exact_c), True)
+            rows.append(exact_row)
+            if bf_ok and bf_t:
+                bf_med = statistics.median(bf_t)
+                exact_row.speedup_vs_brute_force = bf_med / ex_med
+                rows.append(
+                    _Row("brute-force", v, k, grid, cons, bf_med, statistics.fmean(bf_c), True)
+                )
+            else:
+                rows.append(_Row("brute-force", v, k, grid, cons, None, None, None, skipped=True))
+            rows.append(
+                _Row(
+                    "greedy",
+                    v,
+                    k,
+                    grid,
+                    cons,
+                    statistics.median(greedy_t),
+                    statistics.fmean(greedy_c),
+                    broken == 0 and all(math.isclose(r, 1.0) for r in ratios),
+                    violates=broken / len(problems),
+                    cost_ratio=statistics.fmean(ratios) if ratios else None,
+                )
+            )
+            bar.advance(job)
+    return rows
+
+
+def _plot(rows: list[_Row], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(len(GROUPS), len(GRIDS), figsize=(11, 11), squeeze=False)
+    colors = {"exact": "tab:blue", "brute-force": "tab:red", "greedy": "tab:green"}
+    for r, k in enumerate(GROUPS):
+        for c, grid in enumerate(GRIDS):
+            ax = axs[r][c]
+            for solver, color in colors.items():
+                for cons, style in (("exact", "-"), ("window", "--")):
+                    pts = [
+                        (x.vehicles, x.seconds)
+                        for x in rows
+                        if x.solver == solver
+                        and x.tasks == k
+                        and x.grid == grid
+                        and x.constraints == cons
+                        and x.seconds is not None
+                    ]
+                    if pts:
+                        xs, ys = zip(*pts, strict=True)
+                        ax.plot(
+                            xs,
+                            ys,
+                            style,
+                            marker="o",
+                            color=color,
+                            label=f"{solver} ({cons} offsets)",
+                        )
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_title(f"k = {k} tasks, grid {grid}")
+            ax.set_xlabel("vehicles V")
+            ax.set_ylabel("solve time (s)")
+            ax.grid(True, which="both", alpha=0.3)
+            if r == 0 and c == 0:
+                ax.legend(fontsize=7)
+    fig.suptitle("collabtask assigner: solve time against team size")
+    fig.tight_layout()
+    path = out / "assign-time.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _fmt_ms(s: float | None) -> str:
+    return "skipped" if s is None else f"{s * 1e3:.2f}"
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"bench assign: cannot create --out directory {out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    rows = _sweep(args)
+    plot = _plot(rows, out)
+    if args.json:
+        print(json.dumps([r.as_json() for r in rows], indent=1))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="bench assign (median ms per solve; cost = mean total cost)")
+    for col in (
+        "k",
+        "grid",
+        "offsets",
+        "V",
+        "exact ms",
+        "brute ms",
+        "speed-up",
+        "greedy ms",
+        "greedy violates",
+        "greedy cost ratio",
+        "cost",
+    ):
+        table.add_column(col, justify="right")
+    index = {(r.solver, r.vehicles, r.tasks, r.grid, r.constraints): r for r in rows}
+    for r in rows:
+        if r.solver != "exact":
+            continue
+        key = (r.vehicles, r.tasks, r.grid, r.constraints)
+        bf, gr = index[("brute-force", *key)], index[("greedy", *key)]
+        table.add_row(
+            str(r.tasks), r.grid, r.constraints, str(r.vehicles),
+            _fmt_ms(r.seconds), _fmt_ms(bf.seconds),
+            "" if r.speedup_vs_brute_force is None else f"{r.speedup_vs_brute_force:.0f}x",
+            _fmt_ms(gr.seconds),
+            f"{gr.violates:.0%}" if gr.violates is not None else "",
+            "" if gr.cost_ratio is None else f"{gr.cost_ratio:.3f}",
+            f"{r.cost:.2f}" if r.cost is not None else "",
+        )  # fmt: skip
+    console = Console()
+    console.print(table)
+    console.print(f"plot: {plot}   total {time.perf_counter() - t0:.1f} s")
+    return 0
