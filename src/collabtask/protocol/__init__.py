@@ -19,6 +19,16 @@ from ._events import (
     TaskRequest,
 )
 from ._node import BROADCAST, Node, NodeConfig, Outgoing, RemoteProtocolError
+from ._security import (
+    SIGNATURE_BYTES,
+    Ed25519Authenticator,
+    Identity,
+    KeyFileError,
+    Roster,
+    RosterError,
+    load_identity,
+    load_roster,
+)
 from ._state import LocalProtocolError, mermaid
 from ._wire import (
     MAX_DATAGRAM,
@@ -48,6 +58,7 @@ __all__ = [
     "BROADCAST",
     "MAX_DATAGRAM",
     "PROTOCOL_VERSION",
+    "SIGNATURE_BYTES",
     "Alert",
     "Authenticator",
     "Award",
@@ -57,11 +68,14 @@ __all__ = [
     "Challenge",
     "ClaimLead",
     "Complete",
+    "Ed25519Authenticator",
     "Envelope",
     "Event",
     "Executing",
     "ExecutionFailed",
     "GroupRecord",
+    "Identity",
+    "KeyFileError",
     "LeadAck",
     "LeadAcknowledged",
     "LinkRestored",
@@ -74,6 +88,8 @@ __all__ = [
     "RemoteProtocolError",
     "Report",
     "Retract",
+    "Roster",
+    "RosterError",
     "Solicitation",
     "Status",
     "TaskAssigned",
@@ -84,5 +100,7 @@ __all__ = [
     "WireError",
     "decode",
     "encode",
+    "load_identity",
+    "load_roster",
     "mermaid",
 ]
