@@ -78,7 +78,8 @@ class Alert:
     """Something an operator should see: a challenge, a claim, a re-offer, a conflict."""
 
     kind: str
-    """``challenge``, ``claim``, ``reoffer``, ``duplicate``, ``infeasible``, ``relaxed``."""
+    """``challenge``, ``claim``, ``reoffer``, ``duplicate``, ``infeasible``, ``relaxed``,
+    ``overdue`` (a console noticed missing status reports)."""
     group: str
     index: int
     detail: str = ""

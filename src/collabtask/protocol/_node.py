@@ -529,6 +529,89 @@ class Node:
         return self._events.popleft() if self._events else None
 
     # ------------------------------------------------------------------
+    # Persistence (journals)
+
+    def snapshot(self) -> bytes:
+        """This node's durable duties, to be restored after a crash.
+
+        It keeps what must survive a restart: every group it knows (the tasks it
+        monitors), which tasks it is assigned and which it has already performed,
+        the tasks it injected, the retracted ones, and its sequence counter.
+        Rounds in progress are not kept: a lead that restarts mid-round is
+        challenged and its task re-offered like any lost lead's.
+        """
+        groups = []
+        for g in self._groups.values():
+            mine = tuple(i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.ASSIGNED)
+            done = tuple(i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.EXECUTED)
+            groups.append(_SavedGroup(g.record(), mine, done))
+        injected = tuple(
+            _SavedInjection(i.group, i.request, i.state.value, i.lead)
+            for i in self._injected.values()
+        )
+        snap = _Snapshot(
+            self.id,
+            self._seq,
+            self._n_injected,
+            self._boot,
+            tuple(groups),
+            tuple(sorted(self._tombstones)),
+            injected,
+        )
+        return msgspec.msgpack.encode(snap)
+
+    def restore(self, data: bytes, now: float) -> None:
+        """Resume from :meth:`snapshot` (on a freshly built node with the same id).
+
+        Assigned tasks are handed to the executor again as ``TaskAssigned``
+        events and announced at once with a status report, so peers that were
+        about to challenge hear from us; tasks already performed are never
+        handed out again.
+        """
+        self._now = now
+        try:
+            snap = msgspec.msgpack.decode(data, type=_Snapshot)
+        except msgspec.MsgspecError as exc:
+            raise ValueError(f"not a node snapshot: {exc}") from None
+        if snap.node != self.id:
+            raise ValueError(f"snapshot is of node {snap.node!r}, not {self.id!r}")
+        # Sequence numbers must keep increasing across the restart (replay protection):
+        # skip ahead of anything the crashed incarnation may have sent after the snapshot.
+        self._seq = max(self._seq, snap.seq + 100_000)
+        self._n_injected = max(self._n_injected, snap.injected_count)
+        self._boot = snap.boot
+        self._tombstones |= set(snap.tombstones)
+        for inj in snap.injected:
+            self._injected[inj.group] = _Injector(
+                inj.group,
+                inj.request,
+                st.Injector(inj.state),
+                inj.lead,
+                interval=self.config.t_retry,
+            )
+            if inj.state == st.Injector.OFFERING.value:
+                self._set_timer(("offer", inj.group), now)
+        for sg in snap.groups:
+            g = self._merge(sg.record, now)
+            if g is None or not g.slots:
+                continue
+            for i in sg.done:
+                if i < len(g.slots):
+                    g.slots[i].done = True
+                    g.slots[i].mine = st.Assignee.EXECUTED
+            for i in sg.mine:
+                if i >= len(g.slots) or g.slots[i].done or g.slots[i].assignee != self.id:
+                    continue
+                sl = g.slots[i]
+                sl.mine = st.Assignee.ASSIGNED
+                sl.accepted_at, sl.status_k = now, 0
+                task = task_from_wire(g.tasks[i])
+                self._events.append(TaskAssigned(f"{g.id}/{i}", task, dict(sl.values), sl.epoch))
+                self._send(Status(g.record(), i, sl.values.get("time", 0.0)))
+                self._schedule_status(g, i, now)
+            self._schedule_monitor(g)
+
+    # ------------------------------------------------------------------
     # Introspection (consoles, tests)
 
     def known_groups(self) -> list[GroupRecord]:
@@ -582,6 +665,11 @@ class Node:
         if 0 <= idx < len(g.tasks):
             return g.tasks[idx].t_peer
         return max((t.t_peer for t in g.tasks), default=30.0)
+
+    def _challenge_grace(self) -> float:
+        """How long a challenge and the claim that may follow take to play out."""
+        c = self.config
+        return c.t_challenge * c.challenge_tries + c.t_claim + c.t_monitor_spread + 1.0
 
     def _default_t_peer(self) -> float:
         return self.config.t_peer if self.config.t_peer is not None else 30.0
@@ -1653,6 +1741,16 @@ class Node:
         self._schedule_monitor(g)
 
     def _challenge(self, g: _Group, idx: int, now: float, attempt: int = 1) -> None:
+        if not self.can_lead:
+            # Peer *vehicles* challenge (paper Section 2): a console could not claim the
+            # lead after an unanswered challenge, and its challenges would only hold
+            # back the vehicles that can.  It tells its operator instead.
+            if attempt == 1:
+                self._events.append(Alert("overdue", g.id, idx, "no status report for t_peer"))
+            for i in range(len(g.slots)) if idx < 0 else (idx,):
+                g.slots[i].last_heard = now
+            g.lead_heard = now
+            return
         self.stats["challenges"] += 1
         self._send(Challenge(g.record(), idx))
         if attempt == 1:
@@ -1710,12 +1808,16 @@ class Node:
             elif self._responsible(g, i) == self.id:
                 self._send(Status(g.record(), -1, 0.0))
             else:
-                # Someone else is already challenging: don't pile on before another t_peer.
-                s.last_heard = max(s.last_heard, now)
+                # Someone else is already challenging: hold back while its challenge
+                # and claim run their course, then challenge ourselves if nothing came
+                # of it (the challenger may be a console, which never claims).
+                hold = self._challenge_grace() - self._t_peer(g, i)
+                s.last_heard = max(s.last_heard, now + hold)
         if m.index < 0 and not g.slots:
             if g.lead == self.id:
                 self._send(Status(g.record(), -1, 0.0))
-            g.lead_heard = now
+            hold = self._challenge_grace() - self._default_t_peer()
+            g.lead_heard = max(g.lead_heard, now + hold)
         self._schedule_monitor(g)
 
     # ---- completion, retraction ---------------------------------------
@@ -1798,6 +1900,29 @@ class Node:
         inj = self._injected.get(group)
         if inj is not None:
             self._cancel_timer(("offer", group))
+
+
+class _SavedGroup(msgspec.Struct, array_like=True, frozen=True):
+    record: GroupRecord
+    mine: tuple[int, ...]
+    done: tuple[int, ...]
+
+
+class _SavedInjection(msgspec.Struct, array_like=True, frozen=True):
+    group: str
+    request: WireRequest
+    state: str
+    lead: str
+
+
+class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
+    node: str
+    seq: int
+    injected_count: int
+    boot: int
+    groups: tuple[_SavedGroup, ...]
+    tombstones: tuple[str, ...]
+    injected: tuple[_SavedInjection, ...]
 
 
 def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:

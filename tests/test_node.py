@@ -1,0 +1,355 @@
+"""The CTM node's roles, driven by hand over a small deterministic network."""
+
+from __future__ import annotations
+
+import math
+
+from _harness import Net
+from collabtask.protocol import (
+    Alert,
+    LeadAcknowledged,
+    NodeConfig,
+    TaskAssigned,
+    TaskReleased,
+    TaskRequest,
+)
+from collabtask.tasks import HeadingSeparation, TaskLibrary, TimeOffset
+from collabtask.vehicles import PAPER_TARGET, paper_vehicles
+
+PAPER = paper_vehicles()
+
+
+def paper_team(**net_kw: object) -> Net:
+    net = Net(**net_kw)  # type: ignore[arg-type]
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading)
+    net.console("op")
+    return net
+
+
+def assignments(net: Net) -> dict[str, tuple[str, dict[str, float]]]:
+    """task id -> (vehicle, values) of every TaskAssigned not later released."""
+    out: dict[str, tuple[str, dict[str, float]]] = {}
+    for _, nid, ev in net.events:
+        if isinstance(ev, TaskAssigned):
+            out[ev.task_id] = (nid, dict(ev.values))
+        elif isinstance(ev, TaskReleased) and out.get(ev.task_id, ("",))[0] == nid:
+            del out[ev.task_id]
+    return out
+
+
+def test_paper_three_phase_mission_assigns_distinct_vehicles_meeting_every_constraint() -> None:
+    net = paper_team()
+    gid = net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(120)
+    done = net.executions()
+    assert sorted(done) == [f"{gid}/0", f"{gid}/1", f"{gid}/2"]
+    assert all(n == 1 for n in done.values())
+    got = assignments(net)
+    vehicles = {got[f"{gid}/{i}"][0] for i in range(3)}
+    assert vehicles == {"doug2", "doug3", "doug4"}
+    # The executed assignment meets the template's constraints.
+    dec = TaskLibrary.default().decompose("three-phase", PAPER_TARGET, now=0.0)
+    values = [got[f"{gid}/{i}"][1] for i in range(3)]
+    for c in dec.constraints:
+        if isinstance(c, TimeOffset):
+            gap = values[c.second]["time"] - values[c.first]["time"]
+            assert c.lo - 1e-9 <= gap <= c.hi + 1e-9
+        elif isinstance(c, HeadingSeparation):
+            d = abs(values[c.first]["heading"] - values[c.second]["heading"]) % 360
+            assert min(d, 360 - d) >= c.min_deg - 1e-9
+    # The paper's result: doug4 verifies first, doug2 acts, doug3 assesses last.
+    assert got[f"{gid}/0"][0] == "doug4"
+    assert got[f"{gid}/1"][0] == "doug2"
+    assert got[f"{gid}/2"][0] == "doug3"
+    assert net.stat("drop.semantic") == 0
+
+
+def test_injector_is_acknowledged_once_and_may_go_silent() -> None:
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(2.0)
+    acks = [ev for _, nid, ev in net.events if nid == "op" and isinstance(ev, LeadAcknowledged)]
+    assert len(acks) == 1 and acks[0].group == gid
+    net.kill("op")  # the operator goes silent: the team finishes without it
+    net.run_until(100)
+    assert net.executions() == {f"{gid}/0": 1}
+
+
+def test_claim3_message_counts_are_exact_in_a_loss_free_run() -> None:
+    for v in (3, 10, 30):
+        cfg = NodeConfig(status_jitter=0.0, t_status=5.0)
+        net = Net(seed=v)
+        for i in range(v):
+            angle = 2 * math.pi * i / v
+            net.vehicle(
+                f"v{i:02d}", 2000 * math.cos(angle), 2000 * math.sin(angle), 0.0, config=cfg
+            )
+        net.console("op", config=cfg)
+        gid = net.inject("op", "verify", (0.0, 0.0))
+        net.run_until(200)
+        counts = net.counts()
+        # The injection handshake, counted apart (Figure 1a/1b): one offer; usually one
+        # claim (vehicles back off a random moment), each claim answered by the injector.
+        assert counts["TaskOffer"] == 1
+        assert counts["ClaimLead"] >= 1 and counts["LeadAck"] == counts["ClaimLead"]
+        # Bidding: 2V + 3.
+        assert counts["Solicitation"] == 1
+        assert counts["Bid"] == v
+        assert counts["BidAck"] == v
+        assert counts["Award"] == 1
+        assert counts["AwardAck"] == 1
+        # Pending: t_dur / t_status status reports, from award acceptance to execution.
+        (task, vehicle, t_exec) = net.executed[0]
+        accepted = next(
+            t for t, nid, ev in net.events if isinstance(ev, TaskAssigned) and nid == vehicle
+        )
+        expected = math.ceil((t_exec - accepted) / 5.0) - 1
+        assert counts["Status"] == expected
+        # Execution: one completion report.
+        assert counts["Complete"] == 1
+        assert task == f"{gid}/0"
+        assert set(counts) == {
+            "TaskOffer", "ClaimLead", "LeadAck", "Solicitation", "Bid", "BidAck",
+            "Award", "AwardAck", "Status", "Complete",
+        }  # fmt: skip
+
+
+def test_bid_for_three_tasks_on_the_paper_grid_fits_one_datagram() -> None:
+    net = paper_team()
+    net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(5)
+    bids = [s for s in net.sent if s.kind == "Bid"]
+    assert bids and all(len(b.body.costs) == 3 and b.body.parts == 1 for b in bids)
+    assert all(len(c.data) == 336 for b in bids for c in b.body.costs)
+    assert max(b.size for b in bids) <= 1200
+
+
+def test_retraction_before_any_claim_stops_the_offer() -> None:
+    net = paper_team(drop=lambda kind, s, d, t: kind == "TaskOffer")
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(1.0)
+    net.call("op", lambda n, now: n.retract(gid, now))
+    net.run_until(60)
+    assert net.executions() == {}
+    assert net.counts()["ClaimLead"] == 0
+
+
+def test_retraction_while_bids_are_collected_cancels_the_round() -> None:
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(0.5)  # solicitation out, reply-by not reached
+    assert net.counts()["Solicitation"] == 1
+    net.call("op", lambda n, now: n.retract(gid, now))
+    net.run_until(100)
+    assert net.executions() == {}
+    assert net.counts()["Award"] == 0
+
+
+def test_retraction_of_an_assigned_task_releases_its_assignee() -> None:
+    net = paper_team()
+    gid = net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(3)
+    assert len(assignments(net)) == 3
+    net.call("op", lambda n, now: n.retract(gid, now))
+    net.run_until(100)
+    assert net.executions() == {}
+    released = [ev for _, _, ev in net.events if isinstance(ev, TaskReleased)]
+    assert {ev.reason for ev in released} == {"retracted"} and len(released) == 3
+
+
+def test_retraction_just_before_execution_still_prevents_it() -> None:
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    ((_task, (_vehicle, values)),) = assignments(net).items()
+    net.run_until(values["time"] - 0.2)
+    net.call("op", lambda n, now: n.retract(gid, now))
+    net.run_until(100)
+    assert net.executions() == {}
+
+
+def test_retraction_reaches_an_assignee_that_missed_every_retract_broadcast() -> None:
+    # The assignee misses the operator's retractions; the peers' tombstones answer its
+    # next status report with the retraction.
+    holder: dict[str, str] = {}
+
+    def drop(kind: str, s: str, d: str, t: float) -> bool:
+        return kind == "Retract" and s == "op" and d == holder.get("v")
+
+    net = paper_team(drop=drop)
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    ((_task, (vehicle, _values)),) = assignments(net).items()
+    holder["v"] = vehicle
+    net.call("op", lambda n, now: n.retract(gid, now))
+    net.run_until(100)
+    assert net.executions() == {}
+    assert any(
+        isinstance(ev, TaskReleased) and nid == vehicle and ev.reason == "retracted"
+        for _, nid, ev in net.events
+    )
+
+
+def test_modification_underway_reassigns_at_the_new_location() -> None:
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    assert len(assignments(net)) == 1
+    new_target = (PAPER_TARGET[0] + 800.0, PAPER_TARGET[1] - 600.0)
+    net.call("op", lambda n, now: n.modify(gid, TaskRequest("verify", new_target), now))
+    net.run_until(150)
+    assert net.executions() == {f"{gid}/0": 1}
+    final = [
+        ev for _, _, ev in net.events if isinstance(ev, TaskAssigned) and ev.task_id == f"{gid}/0"
+    ][-1]
+    assert final.task.location == new_target
+
+
+def test_late_joiner_learns_pending_task_from_status_reports() -> None:
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    late = net.vehicle("late", 0.0, 0.0, 0.0)
+    assert late.known_groups() == []
+    net.run_until(3 + 5.5 + 0.1)  # one t_status (with jitter) later
+    groups = {r.group for r in late.known_groups()}
+    assert gid in groups
+
+
+def test_lost_assignee_is_challenged_and_its_task_reoffered_and_completed() -> None:
+    cfg = NodeConfig(t_peer=8.0)
+    net = Net()
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
+    net.console("op", config=cfg)
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(2)
+    ((task, (vehicle, _values)),) = assignments(net).items()
+    net.kill(vehicle)
+    net.run_until(200)
+    assert net.executions() == {task: 1}
+    ((_, executor, _),) = net.executed
+    assert executor != vehicle
+    kinds = {ev.kind for _, _, ev in net.events if isinstance(ev, Alert)}
+    assert {"challenge", "claim", "reoffer"} <= kinds
+
+
+def test_two_assignees_after_a_healed_partition_resolve_to_one() -> None:
+    cfg = NodeConfig(t_peer=6.0)
+    side_a = {"doug2", "op"}
+    window = (1.5, 15.0)
+
+    def drop(kind: str, s: str, d: str, t: float) -> bool:
+        return window[0] <= t < window[1] and ((s in side_a) != (d in side_a))
+
+    net = Net(drop=drop)
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
+    net.console("op", config=cfg)
+    gid = net.inject("op", "verify", (PAPER_TARGET[0] + 3000, PAPER_TARGET[1]))
+    net.run_until(200)
+    assert net.executions() == {f"{gid}/0": 1}
+
+
+def test_a_partition_lasting_through_execution_is_visible_as_a_duplicate() -> None:
+    cfg = NodeConfig(t_peer=6.0)
+    side_a = {"doug2", "op"}
+
+    def drop(kind: str, s: str, d: str, t: float) -> bool:
+        return t >= 1.5 and ((s in side_a) != (d in side_a))
+
+    net = Net(drop=drop)
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
+    net.console("op", config=cfg)
+    gid = net.inject("op", "verify", (PAPER_TARGET[0] + 3000, PAPER_TARGET[1]))
+    net.run_until(200)
+    # Both sides performed it: the paper's Claim 2 says this cannot be prevented,
+    # and the execution record shows it rather than hiding it.
+    assert net.executions() == {f"{gid}/0": 2}
+
+
+def test_unanswered_award_goes_to_the_next_best_bidder_without_a_new_round() -> None:
+    # Find who would win, then make that vehicle unable to answer its award (and, so
+    # that its award really travels, unable to lead).
+    probe = paper_team()
+    probe.inject("op", "verify", PAPER_TARGET)
+    probe.run_until(3)
+    ((_, (winner, _)),) = assignments(probe).items()
+
+    net = Net(drop=lambda kind, s, d, t: kind == "AwardAck" and s == winner)
+    for vid, st in PAPER.items():
+        net.vehicle(vid, st.x, st.y, st.heading, config=NodeConfig(can_lead=vid != winner))
+    net.console("op")
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(100)
+    counts = net.counts()
+    assert counts["Solicitation"] == 1
+    assert counts["Award"] > NodeConfig().award_tries  # retransmissions, then the re-award
+    executors = [v for task, v, _ in net.executed if task == f"{gid}/0" and v != winner]
+    assert len(executors) == 1
+
+
+def test_higher_priority_task_displaces_a_lower_one_which_is_reoffered_not_dropped() -> None:
+    net = Net()
+    net.vehicle("near", 0.0, 0.0, 0.0)
+    net.vehicle("far", 0.0, -15000.0, 0.0)
+    net.console("op")
+    low = net.inject("op", "verify", (3000.0, 0.0), priority=0)
+    net.run_until(3)
+    assert assignments(net)[f"{low}/0"][0] == "near"
+    # Urgent, close by, and only "near" can make its deadline: it must drop "low".
+    high = net.inject("op", "verify", (3000.0, 600.0), priority=5, deadline=27)
+    net.run_until(300)
+    assert net.executions() == {f"{low}/0": 1, f"{high}/0": 1}
+    by_task = {task: v for task, v, _ in net.executed}
+    assert by_task[f"{high}/0"] == "near"
+    assert any(
+        isinstance(ev, TaskReleased) and ev.reason == "displaced" and ev.task_id == f"{low}/0"
+        for _, _, ev in net.events
+    )
+    assert any(isinstance(ev, Alert) and ev.kind == "reoffer" for _, _, ev in net.events)
+
+
+def test_per_task_t_peer_lets_a_stealthy_task_stay_quiet() -> None:
+    # With a long t_peer for the task, dropping every status report triggers no challenge.
+    net = paper_team(drop=lambda kind, s, d, t: kind == "Status")
+    gid = net.inject("op", "verify", PAPER_TARGET, t_peer=500.0)
+    net.run_until(100)
+    assert net.executions() == {f"{gid}/0": 1}
+    assert net.counts()["Challenge"] == 0
+
+
+def test_link_restored_retransmits_the_latest_status_report_at_once() -> None:
+    from collabtask.protocol import LinkRestored
+
+    net = paper_team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    ((_, (vehicle, _)),) = assignments(net).items()
+    before = net.counts()["Status"]
+    net.call(vehicle, lambda n, now: n.report(LinkRestored(), now))
+    assert net.counts()["Status"] == before + 1
+
+
+def test_restarted_node_resumes_its_assignment_from_a_snapshot() -> None:
+    cfg = NodeConfig(t_peer=20.0)
+    net = Net()
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
+    net.console("op", config=cfg)
+    net.inject("op", "verify", (PAPER_TARGET[0] + 3000, PAPER_TARGET[1]))
+    net.run_until(3)
+    ((task, (vehicle, _values)),) = assignments(net).items()
+    snap = net.nodes[vehicle].snapshot()
+    net.kill(vehicle)
+    net.run_until(6)
+    s = PAPER[vehicle]
+    reborn = net.vehicle(vehicle, s.x, s.y, s.heading, config=cfg)
+    net.call(vehicle, lambda n, now: n.restore(snap, now))
+    assert [c.task_id for c in reborn.assigned()] == [task]
+    net.run_until(200)
+    assert net.executions() == {task: 1}
+    assert net.executed[0][1] == vehicle
+    assert net.counts()["Challenge"] == 0
