@@ -1,0 +1,103 @@
+"""``collabtask console``: serve the web operator console.
+
+``collabtask console --scenario examples/three-phase.toml`` runs the scenario
+in real time (pause and speed from the page) and serves the console on
+http://127.0.0.1:8765/.  ``--transport udp|zenoh`` binds to a live team
+instead.  The console listens on loopback unless ``--host`` says otherwise:
+it accepts task injections from anyone who can reach it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["DEFAULT_PORT", "configure", "run"]
+
+DEFAULT_PORT = 8765
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {port}")
+    return port
+
+
+def _speed(text: str) -> float:
+    try:
+        speed = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not 0.1 <= speed <= 50:
+        raise argparse.ArgumentTypeError(f"speed must be between 0.1 and 50, got {text}")
+    return speed
+
+
+def _seed(text: str) -> int:
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--scenario", metavar="FILE", help="run this scenario file in real time")
+    src.add_argument(
+        "--transport", choices=("udp", "zenoh"), help="bind to a live team over this transport"
+    )
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1; anything else exposes task injection)",
+    )
+    parser.add_argument(
+        "--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
+    )
+    parser.add_argument("--id", default="console", help="the console's node id (default console)")
+    parser.add_argument("--seed", type=_seed, default=None, help="simulation seed")
+    parser.add_argument(
+        "--speed", type=_speed, default=1.0, help="mission seconds per wall second (default 1)"
+    )
+    parser.add_argument("--paused", action="store_true", help="start the simulation paused")
+
+
+def run(args: argparse.Namespace) -> int:
+    from collabtask.sim import ScenarioError, load_scenario
+
+    from ._app import create_app
+    from ._binding import Binding, ConsoleError, SimBinding, open_live_binding
+
+    prog = "collabtask console"
+    try:
+        binding: Binding
+        if args.scenario is not None:
+            scenario = load_scenario(args.scenario)
+            binding = SimBinding(
+                scenario,
+                seed=args.seed,
+                console_id=args.id,
+                speed=args.speed,
+                paused=args.paused,
+                source=args.scenario,
+            )
+        else:
+            binding = open_live_binding(args.transport, console_id=args.id)
+    except (ScenarioError, ConsoleError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+
+    import uvicorn
+
+    app = create_app(binding)
+    print(f"{prog}: {binding.title} on http://{args.host}:{args.port}/", file=sys.stderr)
+    try:
+        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    except OSError as exc:
+        print(f"{prog}: error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+    return 0
