@@ -6,7 +6,7 @@ scenario file format.
 
 from ._bidder import DistanceDelayBidder
 from ._clock import Callback, ClockError, VirtualClock
-from ._engine import NodeFactory, NodeLike, Simulation, SimulationError, run
+from ._engine import NodeFactory, NodeLike, Simulation, SimulationError, Tap, run
 from ._executor import (
     EXECUTORS,
     SIMPLE_KIND,
@@ -16,7 +16,9 @@ from ._executor import (
     VehicleExecutor,
     default_bidder,
     known_kinds,
+    vehicle_kind_of,
 )
+from ._flight import TICK, FlightExecutor, Segment, TrackPoint
 from ._network import NetworkModel
 from ._random import random_fault_scenario
 from ._report import Arrival, CompositeRecord, CopyCounts, Execution, LogEntry, Report, TaskCounts
@@ -39,6 +41,7 @@ from ._scenario import (
 __all__ = [
     "EXECUTORS",
     "SIMPLE_KIND",
+    "TICK",
     "Arrival",
     "Callback",
     "ClockError",
@@ -49,6 +52,7 @@ __all__ = [
     "ExecutorFactory",
     "ExecutorHost",
     "Fault",
+    "FlightExecutor",
     "Injection",
     "LogEntry",
     "Modification",
@@ -62,10 +66,13 @@ __all__ = [
     "Retraction",
     "Scenario",
     "ScenarioError",
+    "Segment",
     "Simulation",
     "SimulationError",
     "StaticExecutor",
+    "Tap",
     "TaskCounts",
+    "TrackPoint",
     "Vehicle",
     "VehicleExecutor",
     "VirtualClock",
@@ -76,4 +83,5 @@ __all__ = [
     "random_fault_scenario",
     "run",
     "validate_scenario",
+    "vehicle_kind_of",
 ]

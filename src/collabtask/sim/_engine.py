@@ -55,7 +55,8 @@ from collabtask.protocol import (
 from collabtask.tasks import Bidder, TaskLibrary
 
 from ._clock import VirtualClock
-from ._executor import EXECUTORS, ExecutorFactory, StaticExecutor, VehicleExecutor
+from ._executor import EXECUTORS, SIMPLE_KIND, ExecutorFactory, StaticExecutor, VehicleExecutor
+from ._flight import FlightExecutor
 from ._network import DROP_LOSS, NetworkModel
 from ._report import (
     Arrival,
@@ -68,7 +69,11 @@ from ._report import (
 )
 from ._scenario import Scenario, ScenarioError, Vehicle, validate_scenario
 
-__all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "run"]
+__all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "Tap", "run"]
+
+Tap = Callable[[float, str, "str | None", bytes], None]
+"""Traffic tap: ``tap(now, sender, dest, data)`` for every datagram transmitted
+(``dest`` ``None`` for a broadcast), before the radio loses or delays copies."""
 
 
 class SimulationError(RuntimeError):
@@ -183,6 +188,7 @@ class Simulation:
         library: TaskLibrary | None = None,
         log_events: bool = True,
         source: str = "<scenario>",
+        tap: Tap | None = None,
     ) -> None:
         self.library = library if library is not None else TaskLibrary.default()
         validate_scenario(scenario, source=source, library=self.library)
@@ -192,6 +198,7 @@ class Simulation:
         self._node_factory: NodeFactory = node_factory or Node
         self._executors = dict(EXECUTORS if executors is None else executors)
         self._log_events = log_events
+        self._tap = tap
 
         self.clock = VirtualClock()
         master = random.Random(self.seed)
@@ -217,6 +224,8 @@ class Simulation:
         self._composites: dict[str, CompositeRecord] = {}
         """Scenario label -> record (the composite id is in the record)."""
         self._by_id: dict[str, CompositeRecord] = {}
+        self.vehicle_executors: list[tuple[str, int, VehicleExecutor]] = []
+        """Every executor built: ``(vehicle id, incarnation, executor)`` (tracks, figures)."""
         self._ran = False
 
     # ------------------------------------------------------------------ log
@@ -267,8 +276,9 @@ class Simulation:
         bidder: Bidder | None = None
         if slot.vehicle is not None:
             slot.host = _Host(self, slot)
-            factory = self._executors.get(slot.vehicle.kind, StaticExecutor)
+            factory = self._executors.get(slot.vehicle.kind) or _default_executor(slot.vehicle)
             slot.executor = factory(slot.vehicle, slot.host)
+            self.vehicle_executors.append((slot.id, slot.incarnation, slot.executor))
             bidder = slot.executor.bidder
         slot.node = self._node_factory(
             slot.id, self.config, bidder=bidder, library=self.library, rng=rng
@@ -424,6 +434,8 @@ class Simulation:
         self.messages[kind] = self.messages.get(kind, 0) + 1
         self.bytes[kind] = self.bytes.get(kind, 0) + len(data)
         now = self.clock.now
+        if self._tap is not None:
+            self._tap(now, sender.id, out.dest, data)
         transit = self.network.transit
         call_at = self.clock.call_at
         deliver = self._deliver
@@ -566,6 +578,11 @@ class Simulation:
         return counts
 
 
+def _default_executor(vehicle: Vehicle) -> ExecutorFactory:
+    """Kind ``"simple"`` performs on time by fiat; every packaged kind flies its kinematics."""
+    return StaticExecutor if vehicle.kind == SIMPLE_KIND else FlightExecutor
+
+
 def node_config(
     overrides: Mapping[str, float | int | bool | str], *, source: str = "<scenario>"
 ) -> NodeConfig:
@@ -622,6 +639,7 @@ def run(
     executors: Mapping[str, ExecutorFactory] | None = None,
     library: TaskLibrary | None = None,
     log_events: bool = True,
+    tap: Tap | None = None,
 ) -> Report:
     """Run ``scenario`` with ``seed`` (default: the scenario's) and return its :class:`Report`.
 
@@ -635,4 +653,5 @@ def run(
         executors=executors,
         library=library,
         log_events=log_events,
+        tap=tap,
     ).run()

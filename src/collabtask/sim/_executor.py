@@ -27,8 +27,6 @@ import itertools
 from collections.abc import Callable, Mapping
 from typing import Protocol
 
-import msgspec
-
 from collabtask.tasks import Bidder, ExecutableTask
 from collabtask.vehicles import VehicleBidder, VehicleKind, VehicleState, load_vehicle_kinds
 
@@ -44,6 +42,7 @@ __all__ = [
     "VehicleExecutor",
     "default_bidder",
     "known_kinds",
+    "vehicle_kind_of",
 ]
 
 
@@ -105,19 +104,44 @@ def known_kinds() -> frozenset[str]:
     return frozenset(_packaged_kinds()) | {SIMPLE_KIND}
 
 
-def default_bidder(vehicle: Vehicle, clock: Callable[[], float]) -> Bidder:
-    """The cost estimator of a vehicle standing at its start state.
+def vehicle_kind_of(vehicle: Vehicle) -> VehicleKind | None:
+    """The packaged kind of ``vehicle`` with its scenario overrides; ``None`` for ``"simple"``.
+
+    ``speed`` overrides the kind's ``max_speed`` (lowering ``min_speed`` if
+    needed) and ``capabilities`` its capabilities.
+    """
+    if vehicle.kind == SIMPLE_KIND:
+        return None
+    kind = _packaged_kinds()[vehicle.kind]
+    changes: dict[str, object] = {}
+    if vehicle.capabilities is not None:
+        changes["capabilities"] = frozenset(vehicle.capabilities)
+    if vehicle.speed is not None:
+        changes["max_speed"] = vehicle.speed
+        changes["min_speed"] = min(kind.min_speed, vehicle.speed)
+    return kind.replace(**changes) if changes else kind
+
+
+def default_bidder(
+    vehicle: Vehicle,
+    clock: Callable[[], float],
+    *,
+    state: Callable[[], VehicleState] | None = None,
+) -> Bidder:
+    """The cost estimator of a vehicle.
 
     Packaged kinds bid with :class:`collabtask.vehicles.VehicleBidder` (its
-    estimator: Dubins paths for fixed wings...) from the start pose, the
-    scenario's fuel and payload overriding the kind's full load; ``speed``
-    overrides the kind's ``max_speed`` and ``capabilities`` its capabilities.
-    Kind ``"simple"`` bids with :class:`DistanceDelayBidder`.  ``clock``
-    gives the mission time a bid is computed at.
+    estimator: Dubins paths for fixed wings...) from ``state()`` -- the live
+    simulated state (pose, fuel, payload at ``now``) when a kinematic
+    executor supplies it; without ``state`` from the start pose, the
+    scenario's fuel and payload overriding the kind's full load.  Kind
+    ``"simple"`` bids with :class:`DistanceDelayBidder`.  ``clock`` gives the
+    mission time a bid is computed at.
     """
     x, y, heading = vehicle.at
-    caps = frozenset(vehicle.capabilities) if vehicle.capabilities is not None else None
-    if vehicle.kind == SIMPLE_KIND:
+    kind = vehicle_kind_of(vehicle)
+    if kind is None:
+        caps = frozenset(vehicle.capabilities) if vehicle.capabilities is not None else None
         return DistanceDelayBidder(
             x=x,
             y=y,
@@ -126,21 +150,13 @@ def default_bidder(vehicle: Vehicle, clock: Callable[[], float]) -> Bidder:
             capabilities=caps,
             payload=vehicle.payload or None,
         )
-    kind = _packaged_kinds()[vehicle.kind]
-    changes: dict[str, object] = {}
-    if caps is not None:
-        changes["capabilities"] = caps
-    if vehicle.speed is not None:
-        changes["max_speed"] = vehicle.speed
-        changes["min_speed"] = min(kind.min_speed, vehicle.speed)
-    if changes:
-        kind = msgspec.structs.replace(kind, **changes)
-    full = VehicleState.full(kind, x, y, heading)
-    fuel = full.fuel if vehicle.fuel is None else vehicle.fuel
-    payload = dict(full.payload) if not vehicle.payload else dict(vehicle.payload)
+    if state is None:
+        full = VehicleState.full(kind, x, y, heading)
+        fuel = full.fuel if vehicle.fuel is None else vehicle.fuel
+        payload = dict(full.payload) if not vehicle.payload else dict(vehicle.payload)
 
-    def state() -> VehicleState:
-        return VehicleState(x, y, heading, fuel, payload, time=clock())
+        def state() -> VehicleState:
+            return VehicleState(x, y, heading, fuel, payload, time=clock())
 
     return VehicleBidder(kind, state)
 
@@ -186,4 +202,9 @@ class StaticExecutor:
 
 
 EXECUTORS: dict[str, ExecutorFactory] = {}
-"""Executor factories by vehicle kind; kinds not listed get :class:`StaticExecutor`."""
+"""Executor factories by vehicle kind, overriding the default.
+
+Kinds not listed get the default: :class:`StaticExecutor` for ``"simple"``,
+:class:`collabtask.sim.FlightExecutor` (kinematics and the time-aware
+controller) for every packaged kind.
+"""
