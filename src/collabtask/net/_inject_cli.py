@@ -1,0 +1,130 @@
+"""``collabtask inject``: hand a task to a live team and exit.
+
+The operator's console is a CTM node of its own (paper Figure 2).  It offers
+the task until a vehicle claims the lead, acknowledges that claim (Figure 1a)
+and, once the ``LeadAcknowledged`` event arrives, prints the task id and
+exits: the team carries on without it.  It lingers ``--linger`` seconds after
+the acknowledgement to answer a claim retransmitted because our
+acknowledgement was lost.  Exit 1 if no vehicle claims within ``--timeout``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import os
+import signal
+import sys
+
+__all__ = ["configure", "run"]
+
+PROG = "collabtask inject"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from ._options import add_transport_args
+
+    p.add_argument("template", help="task template or single task kind (e.g. three-phase)")
+    p.add_argument("--at", required=True, metavar="X,Y", help="target location (metres)")
+    p.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="template parameter"
+    )
+    p.add_argument(
+        "--timeout", default="10", help="seconds to wait for a lead's claim (default 10)"
+    )
+    p.add_argument(
+        "--linger", default="1", help="seconds to stay after the acknowledgement (default 1)"
+    )
+    p.add_argument("--id", help="console node id (default op-<pid>)")
+    p.add_argument("-v", "--verbose", action="count", default=0)
+    add_transport_args(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._options import UsageError, fail
+    from ._transport import TransportError
+
+    try:
+        return asyncio.run(_main(args))
+    except (UsageError, TransportError) as exc:
+        return fail(PROG, exc)
+
+
+def _seconds(text: str, option: str) -> float:
+    from ._options import UsageError, parse_floats
+
+    v = parse_floats(text, 1, option, "SECONDS")[0]
+    if v < 0:
+        raise UsageError(f"{option}: expected seconds >= 0, got {text!r}")
+    return v
+
+
+async def _main(args: argparse.Namespace) -> int:
+    from collabtask.protocol import Event, LeadAcknowledged, Node, NodeConfig, TaskRequest
+    from collabtask.tasks import TaskLibrary
+
+    from ._options import UsageError, parse_epoch, parse_floats, setup_logging, transport_from_args
+    from ._runtime import MissionClock, NodeRuntime
+
+    at = parse_floats(args.at, 2, "--at", "X,Y")
+    timeout = _seconds(args.timeout, "--timeout")
+    linger = _seconds(args.linger, "--linger")
+    library = TaskLibrary.default()
+    if args.template not in library:
+        known = ", ".join(sorted(library.templates))
+        raise UsageError(f"unknown template or task kind {args.template!r} (templates: {known})")
+    params: dict[str, float] = {}
+    for item in args.param:
+        name, eq, value = item.partition("=")
+        if not eq or not name:
+            raise UsageError(f"--param: expected NAME=VALUE, got {item!r}")
+        params[name] = parse_floats(value, 1, f"--param {name}", "VALUE")[0]
+    node_id = args.id or f"op-{os.getpid()}"
+    epoch = parse_epoch(args)
+    transport = transport_from_args(args, node_id)
+    setup_logging(node_id, args.verbose - 1)
+
+    clock = MissionClock(epoch)
+    node = Node(node_id, NodeConfig(can_lead=False), library=library)
+    acked: asyncio.Future[object] = asyncio.get_running_loop().create_future()
+    group = ""
+
+    def on_event(ev: Event) -> None:
+        if isinstance(ev, LeadAcknowledged) and ev.group == group and not acked.done():
+            acked.set_result(ev.lead)
+
+    runtime = NodeRuntime(node, transport, clock, on_event=on_event)
+    loop = asyncio.get_running_loop()
+    interrupted = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, interrupted.set)
+    try:
+        await runtime.start()
+        try:
+            group = node.inject(TaskRequest(args.template, (at[0], at[1]), params), clock.now())
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        runtime.pump()
+        stop: asyncio.Future[object] = asyncio.ensure_future(interrupted.wait())
+        done, _ = await asyncio.wait(
+            {acked, stop}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
+        )
+        stop.cancel()
+        if acked not in done:
+            why = (
+                "interrupted"
+                if interrupted.is_set()
+                else f"no vehicle claimed it within {timeout:g} s"
+            )
+            print(f"{PROG}: error: task {group} not acknowledged: {why}", file=sys.stderr)
+            return 1
+        lead = str(acked.result())
+        print(group)
+        print(f"{group}: led by {lead}", file=sys.stderr)
+        if linger > 0:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(interrupted.wait(), linger)
+        return 0
+    finally:
+        await runtime.close()

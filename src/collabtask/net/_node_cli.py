@@ -1,0 +1,130 @@
+"""``collabtask node``: one vehicle, its own process, on a real network.
+
+The vehicle's executor is the simulator's (:data:`collabtask.sim.EXECUTORS`
+by kind, else :class:`collabtask.sim.StaticExecutor`) driven on the wall
+clock, so a team of processes flies the demo on one machine.  SIGINT and
+SIGTERM stop it cleanly (last snapshot saved, sockets closed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+import sys
+from pathlib import Path
+
+__all__ = ["configure", "run"]
+
+PROG = "collabtask node"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from ._options import add_node_config_args, add_transport_args
+
+    p.add_argument("--id", required=True, help="node id (unique in the team)")
+    p.add_argument(
+        "--kind", default="ucav", help="vehicle kind (packaged kinds or 'simple'; default ucav)"
+    )
+    p.add_argument(
+        "--at", required=True, metavar="X,Y,HEADING", help="start pose: metres, metres, degrees"
+    )
+    p.add_argument("--speed", help="cruise speed override (m/s)")
+    p.add_argument("--journal", metavar="PATH", help="SQLite journal: resume duties after a crash")
+    p.add_argument("-v", "--verbose", action="count", default=0)
+    p.add_argument("-q", "--quiet", action="store_true")
+    add_transport_args(p)
+    add_node_config_args(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._journal import JournalError
+    from ._options import UsageError, fail
+    from ._transport import TransportError
+
+    try:
+        return asyncio.run(_main(args))
+    except (UsageError, JournalError, TransportError) as exc:
+        return fail(PROG, exc)
+    except KeyboardInterrupt:  # pragma: no cover - signal before the handler was installed
+        return 130
+
+
+async def _main(args: argparse.Namespace) -> int:
+    from collabtask.protocol import Node
+    from collabtask.sim import EXECUTORS, StaticExecutor, Vehicle, known_kinds
+
+    from ._journal import Journal
+    from ._options import (
+        UsageError,
+        node_config,
+        node_rng,
+        parse_epoch,
+        parse_floats,
+        setup_logging,
+        transport_from_args,
+    )
+    from ._runtime import MissionClock, NodeRuntime, RealTimeHost
+
+    node_id: str = args.id
+    if not node_id or len(node_id) > 64:
+        raise UsageError(f"--id: expected 1..64 characters, got {node_id!r}")
+    at = parse_floats(args.at, 3, "--at", "X,Y,HEADING")
+    kinds = known_kinds()
+    if args.kind not in kinds:
+        raise UsageError(
+            f"--kind: unknown vehicle kind {args.kind!r} (known: {', '.join(sorted(kinds))})"
+        )
+    speed = None
+    if args.speed is not None:
+        speed = parse_floats(args.speed, 1, "--speed", "SPEED")[0]
+        if speed <= 0:
+            raise UsageError(f"--speed: expected a number > 0, got {args.speed!r}")
+    config = node_config(args)
+    rng = node_rng(args)
+    epoch = parse_epoch(args)
+    transport = transport_from_args(args, node_id)
+    setup_logging(node_id, -1 if args.quiet else args.verbose)
+
+    journal = None
+    if args.journal is not None:
+        journal = Journal.open(Path(args.journal), node_id)
+        saved = journal.meta("epoch")
+        if epoch is None and saved is not None:
+            epoch = float(saved)
+    clock = MissionClock(epoch)
+    if journal is not None:
+        journal.set_meta("epoch", repr(clock.epoch))
+        journal.set_meta("kind", args.kind)
+
+    vehicle = Vehicle(id=node_id, kind=args.kind, at=(at[0], at[1], at[2]), speed=speed)
+    factory = EXECUTORS.get(args.kind, StaticExecutor)
+    host = RealTimeHost(clock, node_id)
+    # The executor's bidder is the node's cost estimator: build the executor first.
+    executor = factory(vehicle, host)
+    node = Node(node_id, config, bidder=executor.bidder, rng=rng)
+    runtime = NodeRuntime(node, transport, clock, executor=executor, host=host, journal=journal)
+
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        await runtime.start()
+        import logging
+
+        logging.getLogger("collabtask.net").info(
+            "%s: %s at (%.0f, %.0f) heading %.0f, transport %s, mission t=%.2f",
+            node_id,
+            args.kind,
+            at[0],
+            at[1],
+            at[2],
+            args.transport,
+            clock.now(),
+        )
+        await stop.wait()
+    finally:
+        await runtime.close()
+    print(f"{node_id}: stopped", file=sys.stderr)
+    return 0

@@ -1,0 +1,263 @@
+"""Command-line options shared by ``collabtask node``, ``inject``, ``team`` and ``bench net``.
+
+Values are parsed in ``run`` (not by argparse ``type=``) so that a bad value
+gives exactly one line, ``collabtask node: error: --at: ...``, and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import math
+import random
+import sys
+from collections.abc import Sequence
+
+from collabtask.protocol import NodeConfig
+from collabtask.tasks import GridSpec, TaskLanguageError
+
+from ._transport import (
+    DEFAULT_GROUP,
+    DEFAULT_PORT,
+    Transport,
+    TransportError,
+    UdpConfig,
+    UdpMulticast,
+    ZenohConfig,
+    ZenohTransport,
+    endpoints,
+)
+
+__all__ = [
+    "UsageError",
+    "add_node_config_args",
+    "add_transport_args",
+    "fail",
+    "node_config",
+    "parse_floats",
+    "setup_logging",
+    "transport_from_args",
+]
+
+
+class UsageError(ValueError):
+    """A bad command-line value; the message names the option."""
+
+
+def fail(prog: str, exc: Exception) -> int:
+    """Print one error line for ``prog`` and return the usage exit code."""
+    print(f"{prog}: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def parse_floats(text: str, n: int, option: str, names: str) -> tuple[float, ...]:
+    """``"1,2,3"`` -> (1.0, 2.0, 3.0), exactly ``n`` finite numbers, else UsageError."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{option}: expected {names} (numbers), got {text!r}") from None
+    if len(values) != n:
+        raise UsageError(f"{option}: expected {n} numbers {names}, got {len(values)} in {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{option}: numbers must be finite, got {text!r}")
+    return values
+
+
+def add_transport_args(p: argparse.ArgumentParser) -> None:
+    """Transport selection and its settings."""
+    g = p.add_argument_group("network")
+    g.add_argument("--transport", choices=("udp", "zenoh"), default="udp", help="default: udp")
+    g.add_argument(
+        "--group", default=DEFAULT_GROUP, help=f"udp multicast group (default {DEFAULT_GROUP})"
+    )
+    g.add_argument("--port", default=str(DEFAULT_PORT), help=f"udp port (default {DEFAULT_PORT})")
+    g.add_argument(
+        "--interface",
+        default="127.0.0.1",
+        help="udp: IPv4 address of the interface to multicast on (default 127.0.0.1, loopback)",
+    )
+    g.add_argument("--ttl", default="1", help="udp multicast TTL (default 1: this link only)")
+    g.add_argument("--team", default="default", help="zenoh key namespace collabtask/<team>/**")
+    g.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer")
+    g.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="zenoh listen endpoint(s), e.g. tcp/127.0.0.1:7447",
+    )
+    g.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="zenoh peer/router endpoint(s) to connect to",
+    )
+    g.add_argument(
+        "--scout",
+        metavar="IFACE",
+        help="zenoh: multicast scouting on this interface (e.g. lo); default off",
+    )
+    g.add_argument(
+        "--epoch",
+        help="team epoch, a UNIX time: mission time = seconds since it (default: the journal's, else now)",
+    )
+
+
+def _int(text: str, option: str, lo: int, hi: int) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise UsageError(f"{option}: expected an integer, got {text!r}") from None
+    if not lo <= v <= hi:
+        raise UsageError(f"{option}: expected {lo}..{hi}, got {v}")
+    return v
+
+
+def parse_epoch(args: argparse.Namespace) -> float | None:
+    if args.epoch is None:
+        return None
+    try:
+        e = float(args.epoch)
+    except ValueError:
+        raise UsageError(f"--epoch: expected a UNIX time in seconds, got {args.epoch!r}") from None
+    if not math.isfinite(e) or e < 0:
+        raise UsageError(f"--epoch: expected a UNIX time in seconds, got {args.epoch!r}")
+    return e
+
+
+def transport_from_args(args: argparse.Namespace, node_id: str) -> Transport:
+    """Build the transport the options describe (raises UsageError on a bad value)."""
+    try:
+        if args.transport == "udp":
+            return UdpMulticast(
+                UdpConfig(
+                    group=args.group,
+                    port=_int(args.port, "--port", 1, 65535),
+                    interface=args.interface,
+                    ttl=_int(args.ttl, "--ttl", 0, 255),
+                )
+            )
+        return ZenohTransport(
+            node_id,
+            ZenohConfig(
+                team=args.team,
+                mode=args.zenoh_mode,
+                listen=endpoints(args.listen),
+                connect=endpoints(args.connect),
+                scouting_interface=args.scout,
+            ),
+        )
+    except TransportError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def add_node_config_args(p: argparse.ArgumentParser) -> None:
+    """Protocol timing and the bid grid (short values make a quick demo)."""
+    g = p.add_argument_group("protocol")
+    g.add_argument("--time-horizon", help="seconds the bid grid's time axis covers (default 100)")
+    g.add_argument("--time-step", help="seconds between time samples (default 5)")
+    g.add_argument("--heading-step", help="degrees between heading samples (default 45)")
+    g.add_argument("--lead-time", help="seconds after now before the first time sample (default 0)")
+    g.add_argument(
+        "--t-peer", help="override every task's t_peer (s): how long peers wait for a report"
+    )
+    g.add_argument("--t-status", help="assignee status report period (s, default 5)")
+    g.add_argument("--t-bid", help="how long a lead collects bids (s, default 1)")
+    g.add_argument(
+        "--t-challenge", help="how long a challenger waits for an answer (s, default 1.5)"
+    )
+    g.add_argument("--seed", help="seed of the node's random stream (default: random)")
+
+
+def _pos(value: str | None, option: str, *, allow_zero: bool = False) -> float | None:
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except ValueError:
+        raise UsageError(f"{option}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        raise UsageError(f"{option}: expected a number > 0, got {value!r}")
+    return v
+
+
+def node_config(args: argparse.Namespace, **extra: object) -> NodeConfig:
+    """NodeConfig from the protocol options (defaults where not given)."""
+    grid = GridSpec()
+    gchanges: dict[str, float] = {}
+    for opt, name, zero in (
+        ("time_horizon", "time_horizon", False),
+        ("time_step", "time_step", False),
+        ("heading_step", "heading_step", False),
+        ("lead_time", "lead_time", True),
+    ):
+        v = _pos(getattr(args, opt), "--" + opt.replace("_", "-"), allow_zero=zero)
+        if v is not None:
+            gchanges[name] = v
+    try:
+        grid = dataclasses.replace(grid, **gchanges)
+    except TaskLanguageError as exc:
+        raise UsageError(str(exc)) from None
+    changes: dict[str, object] = {"grid": grid, **extra}
+    for opt in ("t_peer", "t_status", "t_bid", "t_challenge"):
+        v = _pos(getattr(args, opt), "--" + opt.replace("_", "-"))
+        if v is not None:
+            changes[opt] = v
+    return dataclasses.replace(NodeConfig(), **changes)  # type: ignore[arg-type]
+
+
+def node_rng(args: argparse.Namespace) -> random.Random:
+    if args.seed is None:
+        return random.Random()
+    return random.Random(_int(args.seed, "--seed", 0, 2**63))
+
+
+def config_argv(args: argparse.Namespace) -> list[str]:
+    """The protocol options as given, to pass on to child processes."""
+    out: list[str] = []
+    for opt in (
+        "time_horizon",
+        "time_step",
+        "heading_step",
+        "lead_time",
+        "t_peer",
+        "t_status",
+        "t_bid",
+        "t_challenge",
+    ):
+        v = getattr(args, opt, None)
+        if v is not None:
+            out += ["--" + opt.replace("_", "-"), str(v)]
+    return out
+
+
+class _NodeIdFilter(logging.Filter):
+    def __init__(self, node_id: str) -> None:
+        super().__init__()
+        self.node_id = node_id
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        record.node = self.node_id
+        return True
+
+
+def setup_logging(node_id: str, verbosity: int = 0) -> None:
+    """Log to stderr, every line tagged with the node id."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.addFilter(_NodeIdFilter(node_id))
+    handler.setFormatter(
+        logging.Formatter(
+            "%(asctime)s.%(msecs)03d [%(node)s] %(levelname)s %(message)s", "%H:%M:%S"
+        )
+    )
+    root = logging.getLogger("collabtask")
+    root.handlers[:] = [handler]
+    root.setLevel(
+        logging.DEBUG if verbosity > 1 else logging.INFO if verbosity >= 0 else logging.WARNING
+    )
+    root.propagate = False
+
+
+def split_csv(values: Sequence[str] | None) -> list[str]:
+    return list(endpoints(values))
