@@ -333,7 +333,7 @@ class Ed25519Authenticator:
         roster: Roster,
         *,
         window: float = 30.0,
-        reorder: int = 256,
+        reorder: int = 64,
         max_tracked: int = 8192,
     ) -> None:
         if not window > 0:

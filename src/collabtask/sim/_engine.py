@@ -646,6 +646,17 @@ def run(
     Deterministic: the same scenario and seed give the same report (except
     ``wall_time``).
     """
+    if scenario.hostiles or scenario.security.auth:  # issue 8: attackers, authentication
+        from ._hostile import HostileSimulation
+
+        return HostileSimulation(
+            scenario,
+            seed,
+            node_factory=node_factory,
+            executors=executors,
+            library=library,
+            log_events=log_events,
+        ).run()
     return Simulation(
         scenario,
         seed,

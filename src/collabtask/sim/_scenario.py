@@ -158,6 +158,38 @@ class Modification(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_o
     params: Params | None = None
 
 
+# --- hostile peers and authentication (issue 8; used by _hostile.py) ---
+
+
+class Security(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """``[security]``: ``auth = true`` gives every node an Ed25519 key and the team roster."""
+
+    auth: bool = False
+    """Sign and verify every message (keys derived from the seed, in memory)."""
+    window: Annotated[float, msgspec.Meta(gt=0.0)] = 30.0
+    """Freshness window (s) of the authenticator."""
+
+
+class Hostile(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    """``[[hostile]]``: an attacker on the radio (see docs/security.md)."""
+
+    type: Literal["spoofer", "replayer", "flooder", "malformed"]
+    """``spoofer``: no key, claims ``impersonate``'s id; ``replayer``: re-sends captured
+    traffic; ``flooder``/``malformed``: a keyed member sending junk or mutated datagrams."""
+    id: NodeId
+    """The attacker's own radio id (a flooder's or malformed member's roster id)."""
+    start: NonNegative = 0.0
+    end: NonNegative | None = None
+    """Stops at this time (default: the end of the run)."""
+    rate: Annotated[float, msgspec.Meta(gt=0.0, le=1000.0)] = 1.0
+    """Transmissions per second (each a broadcast)."""
+    impersonate: str = ""
+    """The member a spoofer claims to be (default: the first vehicle)."""
+
+
+# --- end hostile peers and authentication ---
+
+
 class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """A whole simulation run: team, network, faults, actions and end time."""
 
@@ -176,6 +208,10 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     injections: tuple[Injection, ...] = msgspec.field(default=(), name="inject")
     retractions: tuple[Retraction, ...] = msgspec.field(default=(), name="retract")
     modifications: tuple[Modification, ...] = msgspec.field(default=(), name="modify")
+    security: Security = Security()
+    """Authentication switch (issue 8)."""
+    hostiles: tuple[Hostile, ...] = msgspec.field(default=(), name="hostile")
+    """Attackers on the radio (issue 8)."""
 
     def label(self, index: int) -> str:
         """The label of injection ``index`` (its ``name``, or ``inject[index]``)."""
@@ -187,7 +223,7 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
 _AT_RE = re.compile(r"^(?P<msg>.*?)(?: - at `\$(?P<path>[^`]*)`)?$", re.DOTALL)
 
 # TOML key -> struct field, for turning msgspec's paths into the file's words.
-_TOML_NAMES = {"vehicles": "vehicle", "operators": "operator"}
+_TOML_NAMES = {"vehicles": "vehicle", "operators": "operator", "hostiles": "hostile"}
 
 
 def _field_path(raw: str) -> str:
