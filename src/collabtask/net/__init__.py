@@ -10,6 +10,7 @@ from ._runtime import MissionClock, NodeRuntime, RealTimeHost
 from ._transport import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
+    MemoryBus,
     Transport,
     TransportError,
     UdpConfig,
@@ -24,6 +25,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "Journal",
     "JournalError",
+    "MemoryBus",
     "MissionClock",
     "NodeRuntime",
     "RealTimeHost",

@@ -14,6 +14,7 @@ import argparse
 import asyncio
 import contextlib
 import os
+import random
 import signal
 import sys
 
@@ -86,7 +87,8 @@ async def _main(args: argparse.Namespace) -> int:
     setup_logging(node_id, args.verbose - 1)
 
     clock = MissionClock(epoch)
-    node = Node(node_id, NodeConfig(can_lead=False), library=library)
+    # A fresh random stream: its boot tag keeps task ids unique across consoles and runs.
+    node = Node(node_id, NodeConfig(can_lead=False), library=library, rng=random.Random())
     acked: asyncio.Future[object] = asyncio.get_running_loop().create_future()
     group = ""
 

@@ -35,6 +35,7 @@ from typing import Any, Protocol
 __all__ = [
     "DEFAULT_GROUP",
     "DEFAULT_PORT",
+    "MemoryBus",
     "Transport",
     "TransportError",
     "UdpConfig",
@@ -71,6 +72,57 @@ class Transport(Protocol):
     async def close(self) -> None:
         """Release sockets and sessions; no receiver call after it returns."""
         ...
+
+
+# --------------------------------------------------------------------------- memory
+
+
+class MemoryBus:
+    """An in-process broadcast medium for tests and benchmarks: every member hears every send.
+
+    ``MemoryBus()`` is the medium; :meth:`attach` gives one member's transport.
+    Delivery is asynchronous (``call_soon``), like a datagram arriving later.
+    """
+
+    def __init__(self) -> None:
+        self._members: list[_MemoryTransport] = []
+        self.sent = 0
+
+    def attach(self) -> Transport:
+        t = _MemoryTransport(self)
+        self._members.append(t)
+        return t
+
+    def _broadcast(self, data: bytes) -> None:
+        self.sent += 1
+        for m in self._members:
+            m._arrive(data)
+
+
+class _MemoryTransport:
+    def __init__(self, bus: MemoryBus) -> None:
+        self._bus = bus
+        self._receiver: Receiver | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+
+    async def start(self, receiver: Receiver) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._receiver = receiver
+
+    def send(self, data: bytes, dest: str | None) -> None:
+        if self._receiver is not None:
+            self._bus._broadcast(data)
+
+    def _arrive(self, data: bytes) -> None:
+        if self._receiver is not None and self._loop is not None:
+            self._loop.call_soon(self._deliver, data)
+
+    def _deliver(self, data: bytes) -> None:
+        if self._receiver is not None:
+            self._receiver(data)
+
+    async def close(self) -> None:
+        self._receiver = None
 
 
 # --------------------------------------------------------------------------- UDP

@@ -1,0 +1,150 @@
+"""``collabtask team``: start a local team of vehicle processes for trying it out.
+
+Vehicles ``v0 .. v{N-1}`` start evenly spread on a circle of ``--radius``
+metres around ``--center``, each heading for the centre (deterministic), all
+sharing one team epoch so that their mission clocks agree.  Over Zenoh every
+vehicle listens on ``tcp/127.0.0.1:<port-base + i>`` and connects to the
+others.  The command prints how to inject a task, then waits; Ctrl-C (or
+SIGTERM) stops every vehicle cleanly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shlex
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["configure", "positions", "run", "zenoh_endpoints"]
+
+PROG = "collabtask team"
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    from ._options import add_node_config_args, add_transport_args
+
+    p.add_argument("--size", default="5", help="number of vehicles (default 5)")
+    p.add_argument("--kind", default="ucav", help="vehicle kind (default ucav)")
+    p.add_argument("--center", default="0,0", metavar="X,Y", help="team centre (default 0,0)")
+    p.add_argument("--radius", default="1500", help="start circle radius in metres (default 1500)")
+    p.add_argument(
+        "--journal-dir", metavar="DIR", help="journals here (default: a temporary directory)"
+    )
+    p.add_argument(
+        "--zenoh-port-base", default="17447", help="first zenoh listen port (default 17447)"
+    )
+    add_transport_args(p)
+    add_node_config_args(p)
+
+
+def positions(
+    n: int, center: tuple[float, float], radius: float
+) -> list[tuple[float, float, float]]:
+    """``n`` start poses evenly on a circle, each heading for the centre."""
+    out = []
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        x, y = center[0] + radius * math.cos(a), center[1] + radius * math.sin(a)
+        heading = (math.degrees(a) + 180.0) % 360.0
+        out.append((round(x, 1), round(y, 1), round(heading, 1)))
+    return out
+
+
+def zenoh_endpoints(n: int, base: int) -> list[str]:
+    """The listen endpoint of each of ``n`` local vehicles."""
+    return [f"tcp/127.0.0.1:{base + i}" for i in range(n)]
+
+
+def _transport_argv(args: argparse.Namespace) -> list[str]:
+    out = ["--transport", args.transport]
+    if args.transport == "udp":
+        out += ["--group", args.group, "--port", str(args.port), "--interface", args.interface]
+        out += ["--ttl", str(args.ttl)]
+    else:
+        out += ["--team", args.team, "--zenoh-mode", args.zenoh_mode]
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from ._options import (
+        UsageError,
+        config_argv,
+        fail,
+        node_config,
+        parse_floats,
+        transport_from_args,
+    )
+
+    try:
+        size = int(parse_floats(args.size, 1, "--size", "N")[0])
+        if not 1 <= size <= 64 or str(size) != args.size.strip():
+            raise UsageError(f"--size: expected an integer 1..64, got {args.size!r}")
+        cx, cy = parse_floats(args.center, 2, "--center", "X,Y")
+        radius = parse_floats(args.radius, 1, "--radius", "METRES")[0]
+        base = int(parse_floats(args.zenoh_port_base, 1, "--zenoh-port-base", "PORT")[0])
+        if not 1024 <= base <= 65535 - size:
+            raise UsageError(f"--zenoh-port-base: expected 1024..{65535 - size}, got {base}")
+        node_config(args)  # validate before starting anything
+        transport_from_args(args, "v0")
+    except UsageError as exc:
+        return fail(PROG, exc)
+    epoch = repr(time.time()) if args.epoch is None else args.epoch
+    jdir = (
+        Path(args.journal_dir)
+        if args.journal_dir
+        else Path(tempfile.mkdtemp(prefix="collabtask-team-"))
+    )
+    jdir.mkdir(parents=True, exist_ok=True)
+    endpoints = zenoh_endpoints(size, base)
+    common = [*_transport_argv(args), "--epoch", epoch]
+    procs: list[subprocess.Popen[bytes]] = []
+    for i, (x, y, h) in enumerate(positions(size, (cx, cy), radius)):
+        argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", args.kind]
+        argv += [f"--at={x},{y},{h}", "--journal", str(jdir / f"v{i}.db"), *common]
+        argv += config_argv(args)
+        if args.transport == "zenoh":
+            argv += ["--listen", endpoints[i]]
+            others = [e for j, e in enumerate(endpoints) if j != i]
+            if others:
+                argv += ["--connect", ",".join(others)]
+        procs.append(subprocess.Popen(argv))
+    inject = ["collabtask", "inject", "three-phase", f"--at={cx},{cy}", *common]
+    if args.transport == "zenoh":
+        inject += ["--connect", ",".join(endpoints)]
+    print(f"{PROG}: {size} vehicles running, journals in {jdir}", file=sys.stderr)
+    print(f"{PROG}: inject a task with:\n  {shlex.join(inject)}", file=sys.stderr)
+
+    stopping = False
+
+    def stop(signum: int, frame: object) -> None:
+        nonlocal stopping
+        stopping = True
+
+    old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        while not stopping and any(p.poll() is None for p in procs):
+            time.sleep(0.2)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:  # pragma: no cover - a wedged child
+                p.kill()
+        for signum, handler in old.items():
+            signal.signal(signum, handler)
+    failed = [i for i, p in enumerate(procs) if p.returncode not in (0, -signal.SIGTERM)]
+    if failed and not stopping:
+        print(
+            f"{PROG}: vehicles {', '.join(f'v{i}' for i in failed)} exited with errors",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
