@@ -1,0 +1,333 @@
+"""The operator console without a browser: binding, world, HTTP API and websocket feed."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import re
+from typing import Any
+
+import pytest
+
+pytest.importorskip("starlette")
+pytest.importorskip("httpx")
+
+from starlette.testclient import TestClient
+
+from collabtask.cli import main
+from collabtask.console import (
+    DEFAULT_PORT,
+    ConsoleError,
+    SimBinding,
+    Traffic,
+    World,
+    create_app,
+    open_live_binding,
+    static_dir,
+)
+from collabtask.console import _cli as console_cli
+from collabtask.protocol import TaskRequest
+from collabtask.sim import parse_scenario
+
+TARGET = (3180.0, 2790.0)
+
+
+def team(**extra: Any) -> dict[str, Any]:
+    """Three UCAVs of the paper's mission, nothing injected."""
+    data: dict[str, Any] = {
+        "name": "console-test",
+        "duration": 200.0,
+        "seed": 3,
+        "network": {"loss": 0.0, "delay": 0.01},
+        "vehicle": [
+            {"id": "doug2", "kind": "ucav", "at": [1080.0, 690.0, 45.0]},
+            {"id": "doug3", "kind": "ucav", "at": [1000.0, 5000.0, 0.0]},
+            {"id": "doug4", "kind": "ucav", "at": [5300.0, 2800.0, 180.0]},
+        ],
+    }
+    data.update(extra)
+    return data
+
+
+def binding(**extra: Any) -> SimBinding:
+    return SimBinding(parse_scenario(team(**extra)), paused=True)
+
+
+def client(b: SimBinding) -> TestClient:
+    return TestClient(create_app(b, push_interval=0.01, drive=False))
+
+
+def test_sim_binding_adds_the_console_operator_and_sees_the_vehicles() -> None:
+    b = binding()
+    assert [o.id for o in b.sim.scenario.operators] == ["console"]
+    views = b.vehicles()
+    assert sorted(v.id for v in views) == ["doug2", "doug3", "doug4"]
+    assert all(v.alive for v in views)
+
+
+def test_console_id_may_not_be_a_vehicle() -> None:
+    with pytest.raises(ConsoleError, match="vehicle"):
+        SimBinding(parse_scenario(team()), console_id="doug2")
+
+
+def test_injected_three_phase_task_is_assigned_then_done() -> None:
+    b = binding()
+    with client(b) as c:
+        r = c.post("/api/inject", json={"template": "three-phase", "x": TARGET[0], "y": TARGET[1]})
+        assert r.status_code == 200
+        group = r.json()["group"]
+        assert group.startswith("console#")
+        c.post("/api/control", json={"step": 3.0})
+        state = c.get("/api/state").json()
+        (g,) = state["tasks"]
+        assert g["group"] == group and g["ours"]
+        assert [p["state"] for p in g["tasks"]] == ["assigned"] * 3
+        assert len({p["assignee"] for p in g["tasks"]}) == 3
+        last = max(p["time"] for p in g["tasks"])
+        c.post("/api/control", json={"step": last - state["now"] + 1.0})
+        (g,) = c.get("/api/state").json()["tasks"]
+        assert [p["state"] for p in g["tasks"]] == ["done"] * 3
+        types = {row["type"] for row in c.get("/api/state").json()["timeline"]}
+        assert {"TaskOffer", "ClaimLead", "Solicitation", "Bid", "Award", "Complete"} <= types
+
+
+def test_retract_marks_every_part_retracted() -> None:
+    b = binding()
+    with client(b) as c:
+        group = c.post("/api/inject", json={"template": "three-phase", "x": 3000, "y": 2800}).json()[
+            "group"
+        ]
+        c.post("/api/control", json={"step": 3.0})
+        assert c.post("/api/retract", json={"group": group}).status_code == 200
+        c.post("/api/control", json={"step": 60.0})
+        (g,) = c.get("/api/state").json()["tasks"]
+        assert g["state"] == "retracted"
+        assert {p["state"] for p in g["tasks"]} == {"retracted"}
+        assert b.sim.executions == []  # retracted before any crossing: nobody performed it
+
+
+def test_modify_moves_the_target_and_reoffers() -> None:
+    b = binding()
+    with client(b) as c:
+        group = c.post("/api/inject", json={"template": "verify", "x": 3000, "y": 2800}).json()[
+            "group"
+        ]
+        c.post("/api/control", json={"step": 3.0})
+        r = c.post("/api/modify", json={"group": group, "x": 2000.0})
+        assert r.status_code == 200
+        c.post("/api/control", json={"step": 3.0})
+        (g,) = c.get("/api/state").json()["tasks"]
+        assert (g["x"], g["y"], g["version"]) == (2000.0, 2800.0, 1)
+        assert g["tasks"][0]["state"] == "assigned"
+
+
+def test_costs_endpoint_returns_each_bidders_surface_and_the_award() -> None:
+    b = binding()
+    with client(b) as c:
+        group = c.post("/api/inject", json={"template": "three-phase", "x": 3180, "y": 2790}).json()[
+            "group"
+        ]
+        c.post("/api/control", json={"step": 3.0})
+        r = c.get("/api/costs", params={"task": f"{group}/1"})
+        assert r.status_code == 200
+        costs = r.json()
+        assert sorted(costs["bidders"]) == ["doug2", "doug3", "doug4"]
+        names = [a["name"] for a in costs["axes"]]
+        assert names == ["time", "heading"]
+        grid = costs["bidders"]["doug2"]
+        assert len(grid) == costs["axes"][0]["count"]
+        assert len(grid[0]) == costs["axes"][1]["count"]
+        award = costs["award"]
+        assert award["vehicle"] in costs["bidders"]
+        assert set(award["values"]) == {"time", "heading"}
+        assert c.get("/api/costs", params={"task": f"{group}/7"}).status_code == 404
+        assert c.get("/api/costs", params={"task": "nonsense"}).status_code == 400
+
+
+@pytest.mark.parametrize(
+    ("path", "body", "status", "needle"),
+    [
+        ("/api/inject", {"template": "nope", "x": 0, "y": 0}, 400, "template"),
+        ("/api/inject", {"template": "verify", "x": "a", "y": 0}, 400, "x:"),
+        ("/api/inject", {"template": "verify", "x": 0, "y": 0, "params": {"k": None}}, 400, "params.k"),
+        ("/api/inject", [1, 2], 400, "body"),
+        ("/api/retract", {"group": "nobody#1"}, 404, "unknown task"),
+        ("/api/retract", {}, 400, "group"),
+        ("/api/modify", {"group": "nobody#1"}, 404, "unknown task"),
+        ("/api/control", {"speed": 1000}, 400, "speed"),
+        ("/api/control", {"paused": "yes"}, 400, "paused"),
+        ("/api/control", {"step": -1}, 400, "step"),
+    ],
+)
+def test_bad_requests_get_an_error_naming_the_field(
+    path: str, body: Any, status: int, needle: str
+) -> None:
+    with client(binding()) as c:
+        r = c.post(path, json=body)
+        assert r.status_code == status
+        assert needle in r.json()["error"]
+
+
+def test_control_pauses_and_sets_speed() -> None:
+    b = binding()
+    with client(b) as c:
+        r = c.post("/api/control", json={"paused": False, "speed": 5})
+        assert r.json() == {
+            "paused": False,
+            "speed": 5.0,
+            "controllable": True,
+            "title": "console-test",
+            "node": "console",
+        }
+        assert (b.paused, b.speed) == (False, 5.0)
+
+
+def test_websocket_pushes_world_frames_with_incremental_timeline() -> None:
+    b = binding()
+    with client(b) as c, c.websocket_connect("/ws") as ws:
+        first = ws.receive_json()
+        assert first["type"] == "world"
+        assert {v["id"] for v in first["vehicles"]} == {"doug2", "doug3", "doug4"}
+        assert first["timeline"] == []
+        c.post("/api/inject", json={"template": "three-phase", "x": 3180, "y": 2790})
+        c.post("/api/control", json={"step": 3.0})
+        seen: list[int] = []
+        for _ in range(20):
+            frame = ws.receive_json()
+            seen.extend(row["seq"] for row in frame["timeline"])
+            if frame["tasks"] and frame["tasks"][0]["state"] == "assigned":
+                break
+        assert seen == sorted(set(seen))  # each row once, in order
+        assert seen[0] == 1
+        assert frame["tasks"][0]["state"] == "assigned"
+
+
+def test_page_and_assets_are_served() -> None:
+    with client(binding()) as c:
+        page = c.get("/")
+        assert page.status_code == 200 and "console.js" in page.text
+        for asset in ("console.js", "console.css"):
+            r = c.get(f"/static/{asset}")
+            assert r.status_code == 200 and len(r.text) > 1000
+        # no CDN: every script, style sheet and image comes from this server
+        assert not re.search(r"""(src|href)=["']?(https?:)?//""", page.text)
+    assert (static_dir() / "index.html").is_file()
+
+
+def test_templates_lists_three_phase_with_its_roles() -> None:
+    with client(binding()) as c:
+        d = c.get("/api/templates").json()
+    by_name = {t["name"]: t for t in d["templates"]}
+    assert [r["name"] for r in by_name["three-phase"]["roles"]] == ["verify", "act", "assess"]
+    assert "Challenge" in d["message_types"] and "retracted" in d["task_states"]
+
+
+def lossy_team() -> dict[str, Any]:
+    """Five UCAVs far from the target, 15% loss, a short t_peer: status reports matter."""
+    return team(
+        network={"loss": 0.15, "delay": 0.02, "jitter": 0.02},
+        config={"t_peer": 6.0},
+        vehicle=[
+            {"id": f"u{i}", "kind": "ucav", "at": [x, y, h]}
+            for i, (x, y, h) in enumerate(
+                [
+                    (-3000.0, 0.0, 0.0),
+                    (3000.0, 500.0, 180.0),
+                    (0.0, 4000.0, 270.0),
+                    (0.0, -4000.0, 90.0),
+                    (-2500.0, 3000.0, 315.0),
+                ]
+            )
+        ],
+        operator=[{"id": "console"}],
+        inject=[{"name": "t", "time": 1.0, "operator": "console", "template": "three-phase", "at": [0.0, 0.0]}],
+    )
+
+
+def lost_assignee_scenario() -> tuple[dict[str, Any], str]:
+    """The lossy team with a fault that loses the vehicle awarded the task's second role."""
+    probe = SimBinding(parse_scenario(lossy_team()), paused=True)
+    probe.advance(4.0)
+    (rec,) = probe.groups()
+    victim = next(s.assignee for s in rec.slots if s.index == 1)
+    data = lossy_team()
+    data["fault"] = [{"type": "lost", "vehicle": victim, "time": 5.0}]
+    return data, victim
+
+
+def test_world_shows_challenge_and_reoffer_when_an_assignee_is_lost() -> None:
+    data, victim = lost_assignee_scenario()
+    b = SimBinding(parse_scenario(data), paused=True)
+    with client(b) as c:
+        c.post("/api/control", json={"step": 40.0})
+        state = c.get("/api/state").json()
+    kinds = {a["kind"] for a in state["alerts"]}
+    assert {"challenge", "reoffer"} <= kinds
+    challenge = next(a for a in state["alerts"] if a["kind"] == "challenge")
+    assert victim in challenge["detail"]
+    (g,) = state["tasks"]
+    assert g["tasks"][1]["assignee"] not in ("", victim)
+    assert next(v for v in state["vehicles"] if v["id"] == victim)["alive"] is False
+
+
+def test_world_counts_undecodable_datagrams_and_keeps_going() -> None:
+    w = World("console")
+    w.ingest([Traffic(1.0, "x", None, b"\x00garbage", "Bid")], [], [], 1.0)
+    assert sum(w.stats.values()) == 1
+    assert list(w.timeline) == []
+
+
+def test_binding_run_advances_mission_time_while_unpaused() -> None:
+    b = SimBinding(parse_scenario(team()), speed=20.0, tick=0.01)
+
+    async def go() -> None:
+        task = asyncio.create_task(b.run())
+        while b.now < 0.5:
+            await asyncio.sleep(0.01)
+        b.control(paused=True)
+        await asyncio.sleep(0.05)
+        frozen = b.now
+        await asyncio.sleep(0.05)
+        assert b.now == frozen
+        task.cancel()
+
+    asyncio.run(go())
+    assert b.now >= 0.5
+
+
+def test_inject_through_the_binding_returns_the_group() -> None:
+    b = binding()
+    group = b.inject(TaskRequest("verify", (100.0, 200.0)))
+    assert [r.group for r in b.groups()] == [group]
+
+
+def test_live_transport_without_runtime_fails_clearly() -> None:
+    import collabtask.net as net
+
+    if hasattr(net, "console_binding"):  # pragma: no cover - once the runtime lands
+        pytest.skip("collabtask.net has a console binding now")
+    with pytest.raises(ConsoleError, match="no live network runtime"):
+        open_live_binding("udp")
+    with pytest.raises(ConsoleError, match="unknown transport"):
+        open_live_binding("carrier-pigeon")
+
+
+def test_cli_reports_bad_scenario_and_missing_runtime(tmp_path: Any, capsys: Any) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration = -1\n")
+    assert main(["console", "--scenario", str(bad)]) == 2
+    assert "bad.toml" in capsys.readouterr().err
+    import collabtask.net as net
+
+    if not hasattr(net, "console_binding"):
+        assert main(["console", "--transport", "udp"]) == 2
+        assert "no live network runtime" in capsys.readouterr().err
+
+
+def test_cli_defaults_to_loopback_on_the_documented_port() -> None:
+    p = argparse.ArgumentParser()
+    console_cli.configure(p)
+    args = p.parse_args(["--scenario", "x.toml"])
+    assert (args.host, args.port) == ("127.0.0.1", DEFAULT_PORT)
+    with pytest.raises(SystemExit):
+        p.parse_args(["--scenario", "x.toml", "--port", "70000"])
