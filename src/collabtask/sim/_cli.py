@@ -30,15 +30,28 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--events", action="store_true", help="include the event log (JSON) or print it (tables)"
     )
+    parser.add_argument(
+        "--tasks",
+        metavar="PATH",
+        action="append",
+        default=[],
+        help="extra task-language file or folder of *.toml (kinds, templates); repeatable",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from collabtask.sim import ScenarioError, load_scenario
+    from collabtask.sim import ScenarioError
     from collabtask.sim import run as simulate
+    from collabtask.tasks import TaskLanguageError, TaskLibrary
 
     try:
-        scenario = load_scenario(args.scenario)
-        report = simulate(scenario, args.seed, log_events=True)
+        library = TaskLibrary.default().extended(*args.tasks) if args.tasks else None
+    except TaskLanguageError as exc:
+        print(f"collabtask sim: error: --tasks: {exc}", file=sys.stderr)
+        return 2
+    try:
+        scenario = _load(args.scenario, library)
+        report = simulate(scenario, args.seed, library=library, log_events=True)
     except ScenarioError as exc:
         print(f"collabtask sim: error: {exc}", file=sys.stderr)
         return 2
@@ -48,6 +61,27 @@ def run(args: argparse.Namespace) -> int:
         return 0
     _print_tables(summary, events=args.events)
     return 0
+
+
+def _load(path: str, library: Any) -> Any:
+    """``load_scenario``, but templates are checked against ``library`` (``--tasks``)."""
+    import tomllib
+    from pathlib import Path
+
+    import msgspec
+
+    from collabtask.sim import Scenario, load_scenario, validate_scenario
+
+    if library is None:
+        return load_scenario(path)
+    try:
+        scenario = msgspec.convert(
+            tomllib.loads(Path(path).read_text(encoding="utf-8")), Scenario, strict=False
+        )
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, msgspec.ValidationError):
+        return load_scenario(path)  # raises the file's error, with field paths
+    validate_scenario(scenario, source=str(path), library=library)
+    return scenario
 
 
 def _finite(value: Any) -> Any:  # pragma: no cover - msgspec builtins are JSON-ready
@@ -115,6 +149,8 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
     ]
     if lost:
         console.print("[red]lost:[/red] " + ", ".join(f"{part} ({label})" for label, part in lost))
+    else:
+        console.print("[green]no task lost[/green]")
     if summary["node_stats"]:
         console.print(
             "node stats: " + ", ".join(f"{k} {v}" for k, v in summary["node_stats"].items())
