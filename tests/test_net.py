@@ -1,0 +1,320 @@
+"""Real processes on loopback: vehicle teams over UDP multicast and Zenoh.
+
+Every vehicle is a ``collabtask node`` subprocess on 127.0.0.1 (multicast
+pinned to ``lo``, Zenoh on explicit ``tcp/127.0.0.1`` endpoints with scouting
+off); the ground truth of what was performed is each vehicle's journal
+(``executed`` table), never what nodes log.  Ports are drawn at random per
+test.  Missions use a short bid grid and targets ~1.5 km from 150 m/s
+vehicles, so one completes in about 20 s of wall time.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from collabtask.cli import main
+from collabtask.net._team_cli import positions
+
+FAST = [
+    "--time-horizon", "40", "--time-step", "1",
+    "--t-status", "1", "--t-peer", "3", "--t-challenge", "0.5",
+]  # fmt: skip
+"""Short grid and timers: a quick mission, a quick challenge of a silent assignee."""
+
+MISSION_TIMEOUT = 45.0
+
+
+def _free_tcp_base(n: int) -> int:
+    """A port p such that p .. p+n-1 are free on 127.0.0.1 (checked by binding)."""
+    for _ in range(50):
+        base = random.randint(20000, 60000 - n)
+        socks = []
+        try:
+            for i in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + i))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free port range")  # pragma: no cover
+
+
+class Team:
+    """N ``collabtask node`` processes of one team, their journals and logs."""
+
+    def __init__(self, tmp: Path, transport: str, size: int = 5, extra: list[str] | None = None):
+        self.tmp = tmp
+        self.transport = transport
+        self.size = size
+        self.extra = list(extra if extra is not None else FAST)
+        self.epoch = repr(time.time())
+        self.procs: dict[int, subprocess.Popen[bytes]] = {}
+        self.poses = positions(size, (0.0, 0.0), 1500.0)
+        if transport == "udp":
+            # 239.255.x.y on lo only; a random group byte and port per test.
+            self.net = ["--transport", "udp", "--group", f"239.255.{random.randint(1, 254)}.7"]
+            self.net += ["--port", str(random.randint(20000, 60000))]
+            self.endpoints: list[str] = []
+        else:
+            base = _free_tcp_base(size)
+            self.endpoints = [f"tcp/127.0.0.1:{base + i}" for i in range(size)]
+            self.net = ["--transport", "zenoh", "--team", f"t{os.getpid()}x{base}"]
+        self.logs: list[Path] = []
+
+    def journal(self, i: int) -> Path:
+        return self.tmp / f"v{i}.db"
+
+    def argv(self, i: int) -> list[str]:
+        x, y, h = self.poses[i]
+        argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", "ucav"]
+        argv += [f"--at={x},{y},{h}", "--journal", str(self.journal(i)), "--epoch", self.epoch]
+        argv += [*self.net, *self.extra, "--seed", str(i)]
+        if self.endpoints:
+            others = [e for j, e in enumerate(self.endpoints) if j != i]
+            argv += ["--listen", self.endpoints[i], "--connect", ",".join(others)]
+        return argv
+
+    def start(self, i: int) -> None:
+        log = self.tmp / f"v{i}.{len(self.logs)}.log"
+        self.logs.append(log)
+        with log.open("wb") as f:
+            self.procs[i] = subprocess.Popen(self.argv(i), stderr=f, stdout=subprocess.DEVNULL)
+
+    def start_all(self) -> None:
+        for i in range(self.size):
+            self.start(i)
+        # Every node logs its start line once its transport is open.
+        self.wait(lambda: all(self.started(i) for i in range(self.size)), 20.0, "nodes to start")
+
+    def started(self, i: int) -> bool:
+        return any(f"[v{i}] INFO v{i}: ucav at" in p.read_text() for p in self.logs if p.exists())
+
+    def inject(self, *extra: str, timeout: float = 15.0) -> subprocess.CompletedProcess[str]:
+        argv = [sys.executable, "-m", "collabtask", "inject", "three-phase", "--at=0,0"]
+        argv += [*self.net, "--epoch", self.epoch, "--timeout", str(timeout), *extra]
+        if self.endpoints:
+            argv += ["--connect", ",".join(self.endpoints)]
+        return subprocess.run(argv, capture_output=True, text=True, timeout=timeout + 30)
+
+    def _rows(self, i: int, sql: str) -> list[tuple[object, ...]]:
+        path = self.journal(i)
+        if not path.exists():
+            return []
+        try:
+            db = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=2.0)
+            try:
+                return list(db.execute(sql))
+            finally:
+                db.close()
+        except sqlite3.OperationalError:
+            return []  # not created yet
+
+    def executed(self) -> dict[str, list[str]]:
+        """Task id -> vehicles whose journal says they performed it."""
+        out: dict[str, list[str]] = {}
+        for i in range(self.size):
+            for (task,) in self._rows(i, "SELECT task_id FROM executed"):
+                out.setdefault(str(task), []).append(f"v{i}")
+        return out
+
+    def assignee(self, task_id: str) -> int | None:
+        for i in range(self.size):
+            rows = self._rows(
+                i, "SELECT role FROM tasks WHERE task_id = ?".replace("?", repr(task_id))
+            )
+            if rows and rows[0][0] == "assigned":
+                return i
+        return None
+
+    def wait(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not pred():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {what}; logs:\n{self.tail()}")
+            time.sleep(0.2)
+
+    def tail(self) -> str:
+        return "\n".join(p.read_text()[-3000:] for p in self.logs if p.exists())
+
+    def kill(self, i: int, sig: int = signal.SIGKILL) -> int:
+        p = self.procs[i]
+        p.send_signal(sig)
+        return p.wait(timeout=15)
+
+    def stop(self) -> dict[int, int | None]:
+        codes: dict[int, int | None] = {}
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for i, p in self.procs.items():
+            try:
+                codes[i] = p.wait(timeout=15)
+            except subprocess.TimeoutExpired:  # pragma: no cover - diagnosed by the caller
+                p.kill()
+                p.wait()
+                codes[i] = None
+        return codes
+
+
+@pytest.fixture
+def team_factory(tmp_path: Path) -> Iterator[Callable[..., Team]]:
+    teams: list[Team] = []
+
+    def make(transport: str, **kw: object) -> Team:
+        t = Team(tmp_path, transport, **kw)  # type: ignore[arg-type]
+        teams.append(t)
+        return t
+
+    yield make
+    for t in teams:
+        t.stop()
+
+
+def _mission(team: Team) -> str:
+    team.start_all()
+    res = team.inject()
+    assert res.returncode == 0, res.stderr
+    group = res.stdout.strip()
+    assert group.startswith("op-") and "#" in group
+    return group
+
+
+def _parts(group: str) -> set[str]:
+    return {f"{group}/{i}" for i in range(3)}
+
+
+def _complete(team: Team, group: str) -> bool:
+    return _parts(group) <= set(team.executed())
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("transport", ["udp", "zenoh"])
+def test_five_vehicle_processes_complete_the_three_phase_mission(
+    team_factory: Callable[..., Team], transport: str
+) -> None:
+    if transport == "zenoh":
+        pytest.importorskip("zenoh")
+    team = team_factory(transport)
+    group = _mission(team)
+    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
+    done = team.executed()
+    assert set(done) == _parts(group)
+    # Each part performed once, by three different vehicles (the distinct constraint).
+    assert all(len(v) == 1 for v in done.values()), done
+    assert len({v[0] for v in done.values()}) == 3
+    codes = team.stop()
+    assert codes == dict.fromkeys(range(5), 0), team.tail()  # SIGTERM stops cleanly
+
+
+@pytest.mark.slow
+def test_a_killed_assignee_is_challenged_and_its_task_reoffered_and_done(
+    team_factory: Callable[..., Team],
+) -> None:
+    team = team_factory("udp")
+    group = _mission(team)
+    last = f"{group}/2"  # assess: performed last, so the most time to re-offer it
+    team.wait(lambda: team.assignee(last) is not None, 15.0, "the award")
+    victim = team.assignee(last)
+    assert victim is not None
+    assert team.kill(victim) == -signal.SIGKILL
+    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "the re-offered task")
+    done = team.executed()
+    assert all(len(v) == 1 for v in done.values()), done
+    assert done[last] != [f"v{victim}"]
+    logs = team.tail()
+    assert "alert challenge" in logs and "alert reoffer" in logs
+
+
+@pytest.mark.slow
+def test_a_killed_and_restarted_node_resumes_from_its_journal(
+    team_factory: Callable[..., Team],
+) -> None:
+    team = team_factory("udp")
+    group = _mission(team)
+    last = f"{group}/2"
+    team.wait(lambda: team.assignee(last) is not None, 15.0, "the award")
+    victim = team.assignee(last)
+    assert victim is not None
+    assert team.kill(victim) == -signal.SIGKILL
+    team.start(victim)  # same id, same journal
+    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "the mission")
+    done = team.executed()
+    assert all(len(v) == 1 for v in done.values()), done
+    # The restarted node did its own task: nobody had to take it over.
+    assert done[last] == [f"v{victim}"]
+    assert "resumed from journal" in team.logs[-1].read_text()
+
+
+def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
+    port = str(random.randint(20000, 60000))
+    code = main(["inject", "three-phase", "--at=0,0", "--port", port, "--timeout", "0.5"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "not acknowledged: no vehicle claimed it within 0.5 s" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["node", "--id", "a", "--at", "1,2"], "--at: expected 3 numbers X,Y,HEADING, got 2"),
+        (["node", "--id", "a", "--at", "1,2,x"], "--at: expected X,Y,HEADING (numbers)"),
+        (["node", "--id", "a", "--at", "1,2,3", "--kind", "blimp"], "--kind: unknown vehicle kind"),
+        (["node", "--id", "a", "--at", "1,2,3", "--port", "0"], "--port: expected 1..65535"),
+        (["node", "--id", "a", "--at", "1,2,3", "--group", "10.0.0.1"], "not a multicast address"),
+        (
+            ["node", "--id", "a", "--at", "1,2,3", "--time-step", "-1"],
+            "--time-step: expected a number > 0",
+        ),
+        (["node", "--id", "a/b", "--at", "1,2,3", "--transport", "zenoh"], "zenoh: node id"),
+        (["inject", "nonsense", "--at", "1,2"], "unknown template or task kind 'nonsense'"),
+        (
+            ["inject", "three-phase", "--at", "1,2", "--timeout", "soon"],
+            "--timeout: expected SECONDS",
+        ),
+        (["team", "--size", "0"], "--size: expected an integer 1..64"),
+    ],
+)
+def test_bad_values_give_one_error_line_and_exit_2(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert message in err
+    assert err.startswith(f"collabtask {argv[0]}: error: ")
+
+
+def test_a_journal_of_another_node_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from collabtask.net import Journal
+
+    Journal.open(tmp_path / "j.db", "other").close()
+    argv = ["node", "--id", "me", "--at", "1,2,3", "--journal", str(tmp_path / "j.db")]
+    assert main(argv) == 2
+    assert "journal of node 'other', not 'me'" in capsys.readouterr().err
+
+
+def test_team_positions_are_spread_on_a_circle_facing_the_centre() -> None:
+    poses = positions(4, (100.0, 0.0), 1000.0)
+    assert poses == [
+        (1100.0, 0.0, 180.0),
+        (100.0, 1000.0, 270.0),
+        (-900.0, 0.0, 0.0),
+        (100.0, -1000.0, 90.0),
+    ]
