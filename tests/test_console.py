@@ -94,9 +94,9 @@ def test_injected_three_phase_task_is_assigned_then_done() -> None:
 def test_retract_marks_every_part_retracted() -> None:
     b = binding()
     with client(b) as c:
-        group = c.post("/api/inject", json={"template": "three-phase", "x": 3000, "y": 2800}).json()[
-            "group"
-        ]
+        group = c.post(
+            "/api/inject", json={"template": "three-phase", "x": 3000, "y": 2800}
+        ).json()["group"]
         c.post("/api/control", json={"step": 3.0})
         assert c.post("/api/retract", json={"group": group}).status_code == 200
         c.post("/api/control", json={"step": 60.0})
@@ -124,9 +124,9 @@ def test_modify_moves_the_target_and_reoffers() -> None:
 def test_costs_endpoint_returns_each_bidders_surface_and_the_award() -> None:
     b = binding()
     with client(b) as c:
-        group = c.post("/api/inject", json={"template": "three-phase", "x": 3180, "y": 2790}).json()[
-            "group"
-        ]
+        group = c.post(
+            "/api/inject", json={"template": "three-phase", "x": 3180, "y": 2790}
+        ).json()["group"]
         c.post("/api/control", json={"step": 3.0})
         r = c.get("/api/costs", params={"task": f"{group}/1"})
         assert r.status_code == 200
@@ -149,7 +149,12 @@ def test_costs_endpoint_returns_each_bidders_surface_and_the_award() -> None:
     [
         ("/api/inject", {"template": "nope", "x": 0, "y": 0}, 400, "template"),
         ("/api/inject", {"template": "verify", "x": "a", "y": 0}, 400, "x:"),
-        ("/api/inject", {"template": "verify", "x": 0, "y": 0, "params": {"k": None}}, 400, "params.k"),
+        (
+            "/api/inject",
+            {"template": "verify", "x": 0, "y": 0, "params": {"k": None}},
+            400,
+            "params.k",
+        ),
         ("/api/inject", [1, 2], 400, "body"),
         ("/api/retract", {"group": "nobody#1"}, 404, "unknown task"),
         ("/api/retract", {}, 400, "group"),
@@ -240,7 +245,15 @@ def lossy_team() -> dict[str, Any]:
             )
         ],
         operator=[{"id": "console"}],
-        inject=[{"name": "t", "time": 1.0, "operator": "console", "template": "three-phase", "at": [0.0, 0.0]}],
+        inject=[
+            {
+                "name": "t",
+                "time": 1.0,
+                "operator": "console",
+                "template": "three-phase",
+                "at": [0.0, 0.0],
+            }
+        ],
     )
 
 

@@ -7,7 +7,14 @@ instance), behind a :class:`Binding` to a simulated or a live team.
 """
 
 from ._app import Console, create_app, static_dir
-from ._binding import DEFAULT_CONSOLE_ID, Binding, ConsoleError, SimBinding, Traffic, open_live_binding
+from ._binding import (
+    DEFAULT_CONSOLE_ID,
+    Binding,
+    ConsoleError,
+    SimBinding,
+    Traffic,
+    open_live_binding,
+)
 from ._cli import DEFAULT_PORT
 from ._motion import DisplayTrack, VehicleView
 from ._world import MESSAGE_TYPES, TASK_STATES, World

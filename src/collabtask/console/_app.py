@@ -209,9 +209,7 @@ async def _json(request: Request) -> dict[str, Any]:
     return body
 
 
-def create_app(
-    binding: Binding, *, push_interval: float = 0.25, drive: bool = True
-) -> Starlette:
+def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = True) -> Starlette:
     """The console's ASGI app over ``binding``.
 
     With ``drive`` the app runs ``binding.run()`` for its lifetime (the

@@ -341,9 +341,7 @@ class SimBinding:
             slot = self.sim._slots[vid]
             executor = slot.executor
             tapped = slot.node
-            commitments = (
-                tapped.node.assigned() if isinstance(tapped, _TappedNode) else ()
-            )
+            commitments = tapped.node.assigned() if isinstance(tapped, _TappedNode) else ()
             views.append(track.view(now, slot.node is not None, executor, commitments))
         return views
 
@@ -367,7 +365,9 @@ def replace_operators(scenario: Scenario, operators: tuple[Operator, ...]) -> Sc
 TRANSPORTS = ("udp", "zenoh")
 
 
-def open_live_binding(transport: str, *, console_id: str = DEFAULT_CONSOLE_ID, **options: Any) -> Binding:
+def open_live_binding(
+    transport: str, *, console_id: str = DEFAULT_CONSOLE_ID, **options: Any
+) -> Binding:
     """Bind to a live team over ``transport`` through :mod:`collabtask.net`.
 
     The runtime must expose ``collabtask.net.console_binding(transport,
@@ -379,7 +379,9 @@ def open_live_binding(transport: str, *, console_id: str = DEFAULT_CONSOLE_ID, *
     try:
         net = importlib.import_module("collabtask.net")
     except ImportError as exc:  # pragma: no cover - the package ships with collabtask
-        raise ConsoleError(f"--transport {transport}: collabtask.net cannot be imported: {exc}") from None
+        raise ConsoleError(
+            f"--transport {transport}: collabtask.net cannot be imported: {exc}"
+        ) from None
     factory = getattr(net, "console_binding", None)
     if factory is None:
         raise ConsoleError(
@@ -389,4 +391,3 @@ def open_live_binding(transport: str, *, console_id: str = DEFAULT_CONSOLE_ID, *
         )
     binding: Binding = factory(transport, node_id=console_id, **options)
     return binding
-

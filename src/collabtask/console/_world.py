@@ -241,14 +241,26 @@ class World:
             if body.record is not None:
                 self._record(body.record, now)
             if body.index >= 0:
-                self._alert("claim", body.group, body.index, now, sender,
-                            f"{sender} claims the lead of task {body.index} (epoch {body.epoch})",
-                            key=body.epoch)
+                self._alert(
+                    "claim",
+                    body.group,
+                    body.index,
+                    now,
+                    sender,
+                    f"{sender} claims the lead of task {body.index} (epoch {body.epoch})",
+                    key=body.epoch,
+                )
                 return body.group, [body.index], f"claims the re-offer of task {body.index}"
             if body.record is not None:
-                self._alert("claim", body.group, -1, now, sender,
-                            f"{sender} claims the lead of the group (epoch {body.epoch})",
-                            key=body.epoch)
+                self._alert(
+                    "claim",
+                    body.group,
+                    -1,
+                    now,
+                    sender,
+                    f"{sender} claims the lead of the group (epoch {body.epoch})",
+                    key=body.epoch,
+                )
             return body.group, [], f"claims the lead (epoch {body.epoch})"
         if isinstance(body, LeadAck):
             return body.group, [], f"acknowledges {body.lead} as lead"
@@ -260,10 +272,15 @@ class World:
                 t.failed.pop(i, None)
             if body.epoch > 0 or body.record.epoch > 0:
                 which = ", ".join(str(i) for i in body.indices)
-                self._alert("reoffer", body.record.group,
-                            body.indices[0] if len(body.indices) == 1 else -1, now, sender,
-                            f"{sender} re-offers task {which} (epoch {body.record.epoch}.{body.epoch})",
-                            key=rnd)
+                self._alert(
+                    "reoffer",
+                    body.record.group,
+                    body.indices[0] if len(body.indices) == 1 else -1,
+                    now,
+                    sender,
+                    f"{sender} re-offers task {which} (epoch {body.record.epoch}.{body.epoch})",
+                    key=rnd,
+                )
             return (
                 body.record.group,
                 list(body.indices),
@@ -294,7 +311,11 @@ class World:
             self._record(body.record, now)
             if body.index < 0:
                 return body.record.group, [], "lead status: still assigning"
-            return body.record.group, [body.index], f"status: task {body.index} on track, t={body.eta:.1f}"
+            return (
+                body.record.group,
+                [body.index],
+                f"status: task {body.index} on track, t={body.eta:.1f}",
+            )
         if isinstance(body, Challenge):
             t = self._record(body.record, now)
             t.challenged[body.index] = now
@@ -302,19 +323,27 @@ class World:
             slot = next((s for s in body.record.slots if s.index == body.index), None)
             who = f" (assignee {slot.assignee})" if slot is not None and slot.assignee else ""
             epoch = slot.epoch if slot is not None else body.record.epoch
-            self._alert("challenge", body.record.group, body.index, now, sender,
-                        f"{sender} challenges {what}{who}: status reports missed",
-                        key=(body.record.epoch, epoch))
-            return body.record.group, [max(body.index, 0)] if body.index >= 0 else [], f"challenges {what}{who}"
+            self._alert(
+                "challenge",
+                body.record.group,
+                body.index,
+                now,
+                sender,
+                f"{sender} challenges {what}{who}: status reports missed",
+                key=(body.record.epoch, epoch),
+            )
+            return (
+                body.record.group,
+                [max(body.index, 0)] if body.index >= 0 else [],
+                f"challenges {what}{who}",
+            )
         if isinstance(body, Complete):
-            t = self._tasks.get(body.group)
-            if t is not None:
-                t.completed[body.index] = (body.vehicle, now)
+            known = self._tasks.get(body.group)
+            if known is not None:
+                known.completed[body.index] = (body.vehicle, now)
             return body.group, [body.index], f"task {body.index} performed by {body.vehicle}"
         if isinstance(body, Retract):
-            t = self._tasks.get(body.group)
-            if t is not None and t.retracted_at is None:
-                t.retracted_at = now
+            self.note_retracted(body.group, now)
             return body.group, [], "retracts the task"
         if isinstance(body, Modify):
             r = body.request
@@ -359,7 +388,15 @@ class World:
             t = self._tasks.get(ev.group)
             if ev.kind == "infeasible" and t is not None:
                 t.failed[ev.index] = ev.detail or "no feasible assignment"
-            self._alert(ev.kind, ev.group, ev.index, now, node, f"{node}: {ev.kind}" + (f" — {ev.detail}" if ev.detail else ""), key=ev.detail)
+            self._alert(
+                ev.kind,
+                ev.group,
+                ev.index,
+                now,
+                node,
+                f"{node}: {ev.kind}" + (f" — {ev.detail}" if ev.detail else ""),
+                key=ev.detail,
+            )
         elif isinstance(ev, TaskCompleted):
             group, _, idx = ev.task_id.rpartition("/")
             t = self._tasks.get(group)
@@ -377,8 +414,15 @@ class World:
         self._alert_keys.add(k)
         self._alert_seq += 1
         self.alerts.append(
-            {"seq": self._alert_seq, "t": round(now, 3), "kind": kind, "group": group,
-             "index": index, "node": node, "detail": detail}
+            {
+                "seq": self._alert_seq,
+                "t": round(now, 3),
+                "kind": kind,
+                "group": group,
+                "index": index,
+                "node": node,
+                "detail": detail,
+            }
         )
 
     @staticmethod
@@ -435,7 +479,7 @@ class World:
                         "failed": t.failed.get(i, ""),
                     }
                 )
-            states = [p["state"] for p in parts]
+            states = [str(p["state"]) for p in parts]
             out.append(
                 {
                     "group": gid,
