@@ -815,7 +815,6 @@ class Node:
             g.request = rec.request
         if rec.lead and not g.lead:
             g.lead = rec.lead
-        conflict = False
         for ws in rec.slots:
             s = g.slots[ws.index]
             if s.done:
@@ -840,7 +839,6 @@ class Node:
                 if ws.assignee and s.assignee and ws.assignee != s.assignee:
                     # Two assignees for one task (partition recovery, Claim 2).
                     winner = min(ws.assignee, s.assignee)
-                    conflict = True
                     self.stats["duplicate.resolved"] += 1
                     self._events.append(
                         Alert(
@@ -860,11 +858,15 @@ class Node:
                 if ws.lead and not s.lead:
                     s.lead = ws.lead
             elif ws.assignee and ws.assignee != s.assignee:
-                # The sender believes in an older assignment: tell it (Claim 2's challenge).
-                conflict = True
+                # The sender believes in an older assignment (it was cut off while the
+                # task was re-offered).  Whoever is responsible now tells it.
                 self.stats["stale.slot_epoch"] += 1
-        if conflict:
-            self._send(Challenge(g.record(), -1))
+                if self._responsible(g, ws.index) == self.id:
+                    self._throttled_status(g, ws.index, now)
+        for ws in rec.slots:
+            if g.slots[ws.index].done and not ws.done:
+                # The sender thinks a completed task is pending (it missed the report).
+                self._answer_done(g, ws.index, now)
         self._schedule_monitor(g)
         return g
 
@@ -1692,6 +1694,7 @@ class Node:
         self._schedule_status(g, idx, now)
 
     def _on_Status(self, m: Status, sender: str, now: float) -> None:
+        self._cancel_timer(("answer_record", m.record.group))  # someone else answered
         g = self._merge(m.record, now)
         if g is None or m.record.epoch < g.epoch:
             return
@@ -1794,6 +1797,13 @@ class Node:
         g = self._merge(m.record, now)
         if g is None:
             return
+        if g.slots and not m.record.tasks:
+            # The challenger never learnt the decomposition (it missed the solicitation,
+            # the award and every report): a completion report means nothing to it, the
+            # whole record does.  One node answers, the others hear it and hold back.
+            self._answer_record(g, now)
+            self._schedule_monitor(g)
+            return
         targets = (
             range(len(g.slots)) if m.index < 0 else (m.index,) if m.index < len(g.slots) else ()
         )
@@ -1869,14 +1879,29 @@ class Node:
         vehicle = s.assignee or self.id
         self._send(Complete(g.id, g.epoch, idx, s.epoch, vehicle, float(s.values.get("time", 0.0))))
 
+    def _answer_record(self, g: _Group, now: float) -> None:
+        key = ("answer_record", g.id)
+        if key in self._timers:
+            return
+        delay = (
+            0.0 if g.lead == self.id else self.rng.uniform(0.05, self.config.t_claim_backoff + 0.05)
+        )
+        self._set_timer(key, now + delay)
+
+    def _on_timer_answer_record(self, now: float, group: str) -> None:
+        g = self._groups.get(group)
+        if g is not None and group not in self._tombstones:
+            self._throttled_status(g, -1, now)
+
     def _throttled_status(self, g: _Group, idx: int, now: float) -> None:
         last = self._answered.get((g.id, idx), -math.inf)
         if now - last < self.config.t_retry:
             return
         self._answered[(g.id, idx)] = now
-        s = g.slots[idx]
-        index = idx if s.assignee == self.id else -1
-        self._send(Status(g.record(), index, s.values.get("time", 0.0)))
+        if idx < 0 or g.slots[idx].assignee != self.id:
+            self._send(Status(g.record(), -1, 0.0))
+        else:
+            self._send(Status(g.record(), idx, g.slots[idx].values.get("time", 0.0)))
 
     def _on_Retract(self, m: Retract, sender: str, now: float) -> None:
         if m.group in self._tombstones:
