@@ -31,6 +31,14 @@ CHROMIUM_FLAGS = [
 DOCS_IMG = Path(__file__).resolve().parents[1] / "docs" / "img"
 
 
+def screenshot(page: Any, tmp_path: Path, name: str) -> None:
+    """Save into the test's directory; also refresh docs/img when COLLABTASK_SCREENSHOTS is set."""
+    page.screenshot(path=str(tmp_path / name))
+    if os.environ.get("COLLABTASK_SCREENSHOTS"):
+        DOCS_IMG.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(DOCS_IMG / name))
+
+
 def _chromium() -> str | None:
     for name in (os.environ.get("COLLABTASK_CHROMIUM", ""), "chromium", "chromium-browser"):
         if name and (path := shutil.which(name)):
@@ -138,7 +146,9 @@ def inject_by_click(page: Any, template: str, x: float, y: float) -> str:
     return group
 
 
-def test_click_to_inject_three_phase_task_assigned_and_completed(browser: Any, serve: Any) -> None:
+def test_click_to_inject_three_phase_task_assigned_and_completed(
+    browser: Any, serve: Any, tmp_path: Path
+) -> None:
     from test_console import team
 
     server = serve(team())
@@ -168,8 +178,7 @@ def test_click_to_inject_three_phase_task_assigned_and_completed(browser: Any, s
     page.click(f'.part[data-task="{group}/1"]')
     page.wait_for_selector(".heatmap.winner")
     page.wait_for_timeout(300)
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(DOCS_IMG / "console.png"))
+    screenshot(page, tmp_path, "console.png")
     step(page, 20.0)
     page.wait_for_selector(f'.task-card[data-group="{group}"][data-state="done"]')
     assert page.locator(".msg[data-type='Complete']").count() >= 3
@@ -217,7 +226,7 @@ def test_cost_heatmap_per_bidder_with_the_chosen_point(browser: Any, serve: Any)
 
 
 def test_lossy_team_lost_assignee_page_shows_challenge_and_reoffer(
-    browser: Any, serve: Any
+    browser: Any, serve: Any, tmp_path: Path
 ) -> None:
     from test_console import lost_assignee_scenario
 
@@ -242,5 +251,5 @@ def test_lossy_team_lost_assignee_page_shows_challenge_and_reoffer(
         " return p && p.textContent && !p.textContent.startsWith(v) && p.textContent !== 'unassigned'; }",
         arg=victim,
     )
-    page.screenshot(path=str(DOCS_IMG.parent.parent / "docs" / "img" / "console-reoffer.png"))
+    screenshot(page, tmp_path, "console-reoffer.png")
     assert page.errors == []
