@@ -74,6 +74,7 @@ __all__ = [
     "HostileCounts",
     "HostileReport",
     "HostileSimulation",
+    "capture_corpus",
     "mutate",
     "team_identities",
 ]
@@ -437,3 +438,86 @@ def _mutate_bytes(data: bytes, rng: random.Random) -> bytes:
             i = rng.randrange(len(b) + 1)
             b[i:i] = rng.randbytes(rng.randrange(1, 16))
     return bytes(b)
+
+
+# --------------------------------------------------------------------------- fuzz corpus
+
+
+def capture_corpus(
+    scenario: Scenario | None = None, *, until: float = 20.0
+) -> tuple[dict[str, list[bytes]], dict[str, Node]]:
+    """Genuine datagrams by message type, and every node, from a run stopped at ``until``.
+
+    The default scenario (three vehicles, an operator, a three-phase mission
+    plus a retracted and a modified task) leaves the nodes in a realistic
+    state: they know tasks, are assigned, and one leads.  Challenges (which
+    need a silent assignee) are made from a captured status report.
+    """
+    from collabtask.protocol import Award, Challenge, Status
+    from collabtask.sim import Injection, Modification, Network, Operator, Retraction, Vehicle
+
+    if scenario is None:
+        scenario = Scenario(
+            name="fuzz-corpus",
+            duration=until,
+            network=Network(loss=0.0, delay=0.01),
+            vehicles=tuple(
+                Vehicle(id=f"v{i}", kind="rotorcraft", at=(300.0 * i, -200.0 * i, 0.0))
+                for i in range(1, 4)
+            ),
+            operators=(Operator(id="op1"),),
+            injections=(
+                Injection(time=1.0, operator="op1", template="three-phase", at=(500.0, 500.0)),
+                Injection(time=1.5, operator="op1", template="verify", at=(0.0, 0.0), name="a"),
+                Injection(time=2.0, operator="op1", template="verify", at=(90.0, 0.0), name="b"),
+            ),
+            retractions=(Retraction(time=6.0, operator="op1", task="a"),),
+            modifications=(Modification(time=7.0, operator="op1", task="b", at=(-80.0, 40.0)),),
+        )
+    corpus: dict[str, list[bytes]] = {}
+    nodes: dict[str, Node] = {}
+
+    class _Recorder(Node):
+        def messages_to_send(self) -> list[Outgoing]:
+            out = super().messages_to_send()
+            for o in out:
+                corpus.setdefault(o.kind, []).append(o.data)
+            return out
+
+    def factory(
+        node_id: str,
+        config: NodeConfig,
+        *,
+        bidder: Bidder | None,
+        library: TaskLibrary | None,
+        rng: random.Random,
+    ) -> NodeLike:
+        node = _Recorder(node_id, config, bidder=bidder, library=library, rng=rng)
+        nodes[node_id] = node
+        return node
+
+    Simulation(scenario, node_factory=factory, log_events=False).run()
+    for data in corpus.get("Status", [])[:8]:
+        env = decode(data)
+        assert isinstance(env.body, Status)
+        challenge = Challenge(env.body.record, env.body.index)
+        corpus.setdefault("Challenge", []).append(
+            encode(msgspec.structs.replace(env, sender="v9", body=challenge))
+        )
+    for data in corpus.get("Award", [])[:4]:
+        env = decode(data)
+        assert isinstance(env.body, Award)
+        rec = env.body.record
+        for item in env.body.items:
+            done = Complete(
+                rec.group,
+                rec.epoch,
+                item.index,
+                item.epoch,
+                item.vehicle,
+                item.values.get("time", 0),
+            )
+            corpus.setdefault("Complete", []).append(
+                encode(msgspec.structs.replace(env, sender=item.vehicle, body=done))
+            )
+    return corpus, nodes
