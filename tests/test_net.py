@@ -318,3 +318,26 @@ def test_team_positions_are_spread_on_a_circle_facing_the_centre() -> None:
         (-900.0, 0.0, 0.0),
         (100.0, -1000.0, 90.0),
     ]
+
+
+def test_bench_net_json_gives_latency_and_throughput(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    assert (
+        main(["bench", "net", "--json", "--runs", "1", "--transports", "udp", "--t-bid", "0.2"])
+        == 0
+    )
+    result = json.loads(capsys.readouterr().out)
+    udp = result["latency"]["udp"]
+    assert udp["runs"] == 1 and udp["median"] == udp["samples"][0]
+    # The lead collects bids for t_bid before it awards: latency cannot be shorter.
+    assert udp["median"] >= 0.2
+    for auth in ("none", "ed25519"):
+        for part in ("mission", "status"):
+            r = result["throughput"][auth][part]
+            assert r["datagrams"] > 0 and r["per_second"] > 0
+
+
+def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "net", "--transports", "carrier-pigeon"]) == 2
+    assert "--transports: expected udp and/or zenoh" in capsys.readouterr().err
