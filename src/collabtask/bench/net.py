@@ -101,6 +101,8 @@ Traffic = list[tuple[float, bytes]]
 """(mission time received, datagram) pairs."""
 STATUS_BURST = 300
 """Status reports generated per assignee for the throughput replay."""
+REPLAY_SECONDS = 0.3
+"""CPU seconds each throughput figure is measured over (at least)."""
 
 
 async def _bench(runs: int, transports: list[str], t_bid: float) -> dict[str, Any]:
@@ -261,25 +263,37 @@ def _replay(mission: Traffic, statuses: Traffic, *, auth: bool) -> dict[str, dic
     roster, ids = _roster()
     pose = positions(5, (0.0, 0.0), 1500.0)[1]
     clock_now = [0.0]
-    spent = {"mission": 0.0, "status": 0.0}
-    repeats = 0
-    while (spent["mission"] < 0.5 or spent["status"] < 0.5) and repeats < 50:
+
+    def feed(node: Node, traffic: Traffic) -> float:
+        t = time.perf_counter()
+        for now, data in traffic:
+            clock_now[0] = now
+            node.receive(data, now)
+            node.messages_to_send()
+            while node.next_event() is not None:
+                pass
+        return time.perf_counter() - t
+
+    def fresh() -> Node:
         bidder = default_bidder(Vehicle(id="v1", kind="ucav", at=pose), lambda: clock_now[0])
         authn = Ed25519Authenticator(ids["v1"], roster) if auth else None
-        node = Node("v1", NodeConfig(), bidder=bidder, rng=random.Random(1), authenticator=authn)
-        for part, traffic in (("mission", mission), ("status", statuses)):
-            t = time.perf_counter()
-            for now, data in traffic:
-                clock_now[0] = now
-                node.receive(data, now)
-                node.messages_to_send()
-                while node.next_event() is not None:
-                    pass
-            spent[part] += time.perf_counter() - t
-        repeats += 1
+        return Node("v1", NodeConfig(), bidder=bidder, rng=random.Random(1), authenticator=authn)
+
+    spent = {"mission": 0.0, "status": 0.0}
+    repeats = {"mission": 0, "status": 0}
+    # Each part is repeated on fresh nodes until it has run for REPLAY_SECONDS of CPU;
+    # status reports go to a node that has heard the mission first (untimed).
+    while spent["mission"] < REPLAY_SECONDS and repeats["mission"] < 200:
+        spent["mission"] += feed(fresh(), mission)
+        repeats["mission"] += 1
+    while spent["status"] < REPLAY_SECONDS and repeats["status"] < 200:
+        node = fresh()
+        feed(node, mission)
+        spent["status"] += feed(node, statuses)
+        repeats["status"] += 1
     out = {}
     for part, traffic in (("mission", mission), ("status", statuses)):
-        n = len(traffic) * repeats
+        n = len(traffic) * repeats[part]
         out[part] = {
             "datagrams": float(len(traffic)),
             "per_second": n / spent[part] if spent[part] else 0.0,
