@@ -339,6 +339,13 @@ class _Search:
             return
         cost = self.cost[i][:, t_idx][:, :, h_idx]  # (R, t, h)
         forbidden = [self.vgrp[a][choice[a]] for a in self.order[:level] if self.differ[a][i]]
+        if rest and (self.group.distinct or self.heading_clash):
+            banned = [
+                [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
+                for j in range(len(self.group.tasks))
+            ]
+            if so_far + self._matching_bound([i, *rest], tmask, hmask, banned) >= self.best_total:
+                return
         if forbidden:
             vg = self.vgrp[i][:, t_idx][:, :, h_idx]
             cost = np.where(np.isin(vg, forbidden), np.inf, cost)
