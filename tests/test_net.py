@@ -57,7 +57,14 @@ def _free_tcp_base(n: int) -> int:
 class Team:
     """N ``collabtask node`` processes of one team, their journals and logs."""
 
-    def __init__(self, tmp: Path, transport: str, size: int = 5, extra: list[str] | None = None):
+    def __init__(
+        self,
+        tmp: Path,
+        transport: str,
+        size: int = 5,
+        extra: list[str] | None = None,
+        auth: bool = False,
+    ):
         self.tmp = tmp
         self.transport = transport
         self.size = size
@@ -75,6 +82,18 @@ class Team:
             self.endpoints = [f"tcp/127.0.0.1:{base + i}" for i in range(size)]
             self.net = ["--transport", "zenoh", "--team", f"t{os.getpid()}x{base}"]
         self.logs: list[Path] = []
+        self.auth: dict[str, list[str]] = {}
+        if auth:
+            keys = tmp / "keys"
+            members = [*(f"v{i}" for i in range(size)), "op"]
+            for m in members:
+                assert main(["keys", "gen", "--id", m, "--out", str(keys)]) == 0
+            roster = str(tmp / "roster.toml")
+            pubs = [str(keys / f"{m}.pub") for m in members]
+            assert main(["keys", "roster", "--team", "t", "--out", roster, *pubs]) == 0
+            self.auth = {
+                m: ["--identity", str(keys / f"{m}.key"), "--roster", roster] for m in members
+            }
 
     def journal(self, i: int) -> Path:
         return self.tmp / f"v{i}.db"
@@ -83,7 +102,7 @@ class Team:
         x, y, h = self.poses[i]
         argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", "ucav"]
         argv += [f"--at={x},{y},{h}", "--journal", str(self.journal(i)), "--epoch", self.epoch]
-        argv += [*self.net, *self.extra, "--seed", str(i)]
+        argv += [*self.net, *self.extra, "--seed", str(i), *self.auth.get(f"v{i}", [])]
         if self.endpoints:
             others = [e for j, e in enumerate(self.endpoints) if j != i]
             argv += ["--listen", self.endpoints[i], "--connect", ",".join(others)]
@@ -287,6 +306,11 @@ def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture
             "--timeout: expected SECONDS",
         ),
         (["team", "--size", "0"], "--size: expected an integer 1..64"),
+        (["node", "--id", "a", "--at", "1,2,3", "--identity", "k"], "--identity and --roster go"),
+        (
+            ["inject", "verify", "--at", "1,2", "--identity", "/nonexistent.key", "--roster", "r"],
+            "/nonexistent.key",
+        ),
     ],
 )
 def test_bad_values_give_one_error_line_and_exit_2(
@@ -341,3 +365,20 @@ def test_bench_net_json_gives_latency_and_throughput(capsys: pytest.CaptureFixtu
 def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "net", "--transports", "carrier-pigeon"]) == 2
     assert "--transports: expected udp and/or zenoh" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_an_authenticated_team_ignores_an_unsigned_inject_and_does_a_signed_one(
+    team_factory: Callable[..., Team],
+) -> None:
+    team = team_factory("udp", auth=True)
+    team.start_all()
+    unsigned = team.inject(timeout=2.0)
+    assert unsigned.returncode == 1
+    assert "no vehicle claimed it" in unsigned.stderr
+    signed = team.inject("--id", "op", *team.auth["op"])
+    assert signed.returncode == 0, signed.stderr
+    group = signed.stdout.strip()
+    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
+    assert all(len(v) == 1 for v in team.executed().values())
+    assert "NOT authenticated" not in team.tail()

@@ -24,7 +24,7 @@ PROG = "collabtask inject"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from ._options import add_transport_args
+    from ._options import add_security_args, add_transport_args
 
     p.add_argument("template", help="task template or single task kind (e.g. three-phase)")
     p.add_argument("--at", required=True, metavar="X,Y", help="target location (metres)")
@@ -40,6 +40,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--id", help="console node id (default op-<pid>)")
     p.add_argument("-v", "--verbose", action="count", default=0)
     add_transport_args(p)
+    add_security_args(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,7 +66,14 @@ async def _main(args: argparse.Namespace) -> int:
     from collabtask.protocol import Event, LeadAcknowledged, Node, NodeConfig, TaskRequest
     from collabtask.tasks import TaskLibrary
 
-    from ._options import UsageError, parse_epoch, parse_floats, setup_logging, transport_from_args
+    from ._options import (
+        UsageError,
+        authenticator_from_args,
+        parse_epoch,
+        parse_floats,
+        setup_logging,
+        transport_from_args,
+    )
     from ._runtime import MissionClock, NodeRuntime
 
     at = parse_floats(args.at, 2, "--at", "X,Y")
@@ -84,11 +92,18 @@ async def _main(args: argparse.Namespace) -> int:
     node_id = args.id or f"op-{os.getpid()}"
     epoch = parse_epoch(args)
     transport = transport_from_args(args, node_id)
+    authenticator = authenticator_from_args(args, node_id)
     setup_logging(node_id, args.verbose - 1)
 
     clock = MissionClock(epoch)
     # A fresh random stream: its boot tag keeps task ids unique across consoles and runs.
-    node = Node(node_id, NodeConfig(can_lead=False), library=library, rng=random.Random())
+    node = Node(
+        node_id,
+        NodeConfig(can_lead=False),
+        library=library,
+        rng=random.Random(),
+        authenticator=authenticator,
+    )
     acked: asyncio.Future[object] = asyncio.get_running_loop().create_future()
     group = ""
 

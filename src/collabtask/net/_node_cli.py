@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import logging
 import signal
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ PROG = "collabtask node"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from ._options import add_node_config_args, add_transport_args
+    from ._options import add_node_config_args, add_security_args, add_transport_args
 
     p.add_argument("--id", required=True, help="node id (unique in the team)")
     p.add_argument(
@@ -34,6 +35,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="count", default=0)
     p.add_argument("-q", "--quiet", action="store_true")
     add_transport_args(p)
+    add_security_args(p)
     add_node_config_args(p)
 
 
@@ -57,6 +59,7 @@ async def _main(args: argparse.Namespace) -> int:
     from ._journal import Journal
     from ._options import (
         UsageError,
+        authenticator_from_args,
         node_config,
         node_rng,
         parse_epoch,
@@ -84,6 +87,7 @@ async def _main(args: argparse.Namespace) -> int:
     rng = node_rng(args)
     epoch = parse_epoch(args)
     transport = transport_from_args(args, node_id)
+    authenticator = authenticator_from_args(args, node_id)
     setup_logging(node_id, -1 if args.quiet else args.verbose)
 
     journal = None
@@ -102,7 +106,11 @@ async def _main(args: argparse.Namespace) -> int:
     host = RealTimeHost(clock, node_id)
     # The executor's bidder is the node's cost estimator: build the executor first.
     executor = factory(vehicle, host)
-    node = Node(node_id, config, bidder=executor.bidder, rng=rng)
+    node = Node(node_id, config, bidder=executor.bidder, rng=rng, authenticator=authenticator)
+    if authenticator is None:
+        logging.getLogger("collabtask.net").warning(
+            "%s: messages are NOT authenticated (no --identity/--roster)", node_id
+        )
     runtime = NodeRuntime(node, transport, clock, executor=executor, host=host, journal=journal)
 
     stop = asyncio.Event()
@@ -111,7 +119,6 @@ async def _main(args: argparse.Namespace) -> int:
         loop.add_signal_handler(sig, stop.set)
     try:
         await runtime.start()
-        import logging
 
         logging.getLogger("collabtask.net").info(
             "%s: %s at (%.0f, %.0f) heading %.0f, transport %s, mission t=%.2f",

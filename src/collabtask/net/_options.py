@@ -14,7 +14,7 @@ import random
 import sys
 from collections.abc import Sequence
 
-from collabtask.protocol import NodeConfig
+from collabtask.protocol import Authenticator, NodeConfig
 from collabtask.tasks import GridSpec, TaskLanguageError
 
 from ._transport import (
@@ -32,7 +32,9 @@ from ._transport import (
 __all__ = [
     "UsageError",
     "add_node_config_args",
+    "add_security_args",
     "add_transport_args",
+    "authenticator_from_args",
     "fail",
     "node_config",
     "parse_floats",
@@ -150,6 +152,43 @@ def transport_from_args(args: argparse.Namespace, node_id: str) -> Transport:
         )
     except TransportError as exc:
         raise UsageError(str(exc)) from None
+
+
+def add_security_args(p: argparse.ArgumentParser) -> None:
+    """Ed25519 message authentication (``collabtask keys`` makes the files)."""
+    g = p.add_argument_group("authentication")
+    g.add_argument("--identity", metavar="PATH", help="this node's identity key file")
+    g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
+
+
+def authenticator_from_args(args: argparse.Namespace, node_id: str) -> Authenticator | None:
+    """An Ed25519 authenticator from ``--identity``/``--roster``, or None if neither is given."""
+    if args.identity is None and args.roster is None:
+        return None
+    if args.identity is None or args.roster is None:
+        raise UsageError("--identity and --roster go together (authenticate, or neither)")
+    from collabtask.protocol import (
+        Ed25519Authenticator,
+        KeyFileError,
+        RosterError,
+        load_identity,
+        load_roster,
+    )
+
+    try:
+        identity = load_identity(args.identity)
+        roster = load_roster(args.roster)
+    except (KeyFileError, RosterError, OSError) as exc:
+        raise UsageError(str(exc)) from None
+    if identity.node_id != node_id:
+        raise UsageError(
+            f"--identity: {args.identity} is {identity.node_id!r}'s key, not {node_id!r}'s"
+        )
+    if roster.members.get(node_id) != identity.public_key:
+        raise UsageError(
+            f"--roster: {args.roster} does not list {node_id!r} with this identity's key"
+        )
+    return Ed25519Authenticator(identity, roster)
 
 
 def add_node_config_args(p: argparse.ArgumentParser) -> None:
