@@ -115,8 +115,6 @@ def test_authenticated_receive_survives_datagrams_that_re_encode_larger() -> Non
     data = b"\x95" + pk(1) + pk("v2") + pk(1) + pk(0.0) + body
     me = Identity.from_seed("v1", "fuzz")
     node = Node("v1", authenticator=Ed25519Authenticator(me, Roster.of("t", [me])))
-    try:
-        node.receive(data, 0.0)
-    except ValueError:
-        pytest.xfail("Node.receive re-encodes with a size check (reported to the lead: _node.py)")
+    node.receive(data, 0.0)  # must not raise
     assert node.stats["recv.Modify"] == 0
+    assert sum(v for k, v in node.stats.items() if k.startswith("reject.")) == 1

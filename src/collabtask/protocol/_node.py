@@ -111,6 +111,8 @@ from ._wire import (
     WireRequest,
     WireSlot,
     WireTask,
+    compact,
+    compact_map,
     constraint_from_wire,
     constraint_to_wire,
     decode,
@@ -215,7 +217,9 @@ class _Slot:
     status_k: int = 0
 
     def wire(self, index: int) -> WireSlot:
-        return WireSlot(index, self.epoch, self.assignee, dict(self.values), self.done, self.lead)
+        return WireSlot(
+            index, self.epoch, self.assignee, compact_map(self.values), self.done, self.lead
+        )
 
 
 @dataclass
@@ -372,9 +376,9 @@ class Node:
         group = f"{self.id}#{self._boot:04x}.{self._n_injected}"
         wreq = WireRequest(
             template=request.template,
-            x=float(request.location[0]),
-            y=float(request.location[1]),
-            params={k: float(v) for k, v in request.params.items()},
+            x=compact(float(request.location[0])),
+            y=compact(float(request.location[1])),
+            params=compact_map(request.params),
             version=0,
             issuer=self.id,
         )
@@ -411,9 +415,9 @@ class Node:
         version = (old.version if old else 0) + 1
         wreq = WireRequest(
             template=request.template,
-            x=float(request.location[0]),
-            y=float(request.location[1]),
-            params={k: float(v) for k, v in request.params.items()},
+            x=compact(float(request.location[0])),
+            y=compact(float(request.location[1])),
+            params=compact_map(request.params),
             version=version,
             issuer=old.issuer if old else self.id,
         )
@@ -440,7 +444,8 @@ class Node:
             log.debug("%s: dropped datagram: %s", self.id, exc)
             return
         if self.authenticator is not None:
-            unsigned = encode(msgspec.structs.replace(env, auth=b""))
+            # No size check here: what was signed is re-encoded exactly, whatever its size.
+            unsigned = msgspec.msgpack.encode(msgspec.structs.replace(env, auth=b""))
             why = self.authenticator.verify(
                 env.sender, env.seq, env.sent_at, unsigned, env.auth, now
             )
@@ -753,15 +758,29 @@ class Node:
     # ---- knowledge merge --------------------------------------------
 
     def _validate(self, rec: GroupRecord) -> None:
+        try:
+            self._check_record(rec)
+        except ValueError as exc:
+            if isinstance(exc, RemoteProtocolError):
+                raise
+            raise RemoteProtocolError("bad_record", str(exc)) from None
+
+    def _check_record(self, rec: GroupRecord) -> None:
         n = len(rec.tasks)
         if n > MAX_GROUP_TASKS:
             raise RemoteProtocolError("bad_record", f"{n} tasks")
+        if not (math.isfinite(rec.request.x) and math.isfinite(rec.request.y)):
+            raise RemoteProtocolError("bad_record", "non-finite target location")
+        if not all(math.isfinite(v) for v in rec.request.params.values()):
+            raise RemoteProtocolError("bad_record", "non-finite parameter")
         for c in rec.constraints:
             constraint_from_wire(c, n)
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:
                 raise RemoteProtocolError("bad_record", f"slot index {s.index}")
+            if not all(math.isfinite(v) for v in s.values.values()):
+                raise RemoteProtocolError("bad_record", "non-finite constraint value")
             seen.add(s.index)
         for t in rec.tasks:
             task_from_wire(t)
@@ -1338,8 +1357,8 @@ class Node:
             item = AwardItem(
                 a.task,
                 a.vehicle,
-                {k: float(v) for k, v in a.values.items()},
-                float(a.cost),
+                compact_map(a.values),
+                compact(float(a.cost)),
                 r.next_epoch.get(a.task, r.epoch),
             )
             r.items[a.task] = item
@@ -1594,6 +1613,8 @@ class Node:
         for item in m.items:
             if item.index >= len(g.slots):
                 raise RemoteProtocolError("bad_award", f"index {item.index}")
+            if not all(math.isfinite(v) for v in item.values.values()):
+                raise RemoteProtocolError("bad_award", "non-finite constraint value")
         for key, bs in self._bids.items():
             if (
                 key[0] == g.id

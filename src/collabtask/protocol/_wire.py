@@ -25,6 +25,7 @@ split by the bidder into several ``Bid`` parts (see ``docs/protocol.md``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Annotated, Final
 
 import msgspec
@@ -68,6 +69,8 @@ __all__ = [
     "WireSlot",
     "WireTask",
     "axes_from_wire",
+    "compact",
+    "compact_map",
     "constraint_from_wire",
     "constraint_to_wire",
     "decode",
@@ -86,6 +89,12 @@ Count = Annotated[int, Meta(ge=0, le=2**31)]
 Index = Annotated[int, Meta(ge=0, le=255)]
 Epoch = Annotated[int, Meta(ge=0, le=2**31)]
 Seconds = Annotated[float, Meta(ge=0.0, le=1e6)]
+Num = int | float
+"""A number that travels as an int when it is whole (see :func:`compact`): decoding keeps
+the int, so a record relayed by a peer stays as small as its author made it."""
+PosNum = Annotated[int, Meta(gt=0)] | Annotated[float, Meta(gt=0.0)]
+Duration = Annotated[int, Meta(ge=0, le=10**6)] | Annotated[float, Meta(ge=0.0, le=1e6)]
+PeerTimeout = Annotated[int, Meta(gt=0, le=10**6)] | Annotated[float, Meta(gt=0.0, le=1e6)]
 
 
 class WireError(ValueError):
@@ -105,8 +114,8 @@ class WireAxis(Struct, array_like=True, frozen=True):
     """A regularly sampled constraint axis (see :class:`collabtask.costs.Axis`)."""
 
     name: Name
-    start: float
-    step: Annotated[float, Meta(gt=0.0)]
+    start: Num
+    step: PosNum
     count: Annotated[int, Meta(ge=1, le=4096)]
     periodic: bool
 
@@ -116,21 +125,21 @@ class WireTask(Struct, array_like=True, frozen=True):
 
     kind: Name
     """Task kind name from the task library, e.g. ``"verify"``."""
-    x: float
+    x: Num
     """Target x (metres)."""
-    y: float
+    y: Num
     """Target y (metres)."""
     axes: tuple[WireAxis, ...]
     """Constraint axes the lead requests cost functions over."""
     capabilities: tuple[Name, ...] = ()
     """Capabilities a bidder must have."""
-    consumes: dict[Name, float] = {}
+    consumes: dict[Name, Num] = {}
     """Payload used by performing the task."""
     priority: int = 0
     """Higher-priority tasks may displace lower ones on a vehicle."""
-    t_peer: Annotated[float, Meta(gt=0.0, le=1e6)] = 30.0
+    t_peer: PeerTimeout = 30
     """Seconds a peer waits for a status report before challenging (Claim 2)."""
-    duration: Seconds = 0.0
+    duration: Duration = 0
     """Seconds the vehicle stays busy after the performance time."""
     name: Short = ""
     """The task's role in its composite, e.g. ``"verify"``."""
@@ -140,9 +149,9 @@ class WireRequest(Struct, array_like=True, frozen=True):
     """What an operator asked for: a template (or task kind) at a location."""
 
     template: Name
-    x: float
-    y: float
-    params: dict[Name, float] = {}
+    x: Num
+    y: Num
+    params: dict[Name, Num] = {}
     version: Count = 0
     """Raised by every modification of the task."""
     issuer: Short = ""
@@ -154,8 +163,8 @@ class WireConstraint(Struct, array_like=True, frozen=True):
 
     kind: Annotated[int, Meta(ge=0, le=3)]
     tasks: tuple[Index, ...]
-    lo: float = 0.0
-    hi: float = 0.0
+    lo: Num = 0
+    hi: Num = 0
 
 
 class WireSlot(Struct, array_like=True, frozen=True):
@@ -166,7 +175,7 @@ class WireSlot(Struct, array_like=True, frozen=True):
     """Incremented at every single-task re-offer; compared after the group epoch."""
     assignee: Short = ""
     """Assigned vehicle, empty if unassigned."""
-    values: dict[Name, float] = {}
+    values: dict[Name, Num] = {}
     """Awarded constraint values (``time``, ``heading``, ...)."""
     done: bool = False
     """Reported complete."""
@@ -203,8 +212,8 @@ class AwardItem(Struct, array_like=True, frozen=True):
 
     index: Index
     vehicle: Name
-    values: dict[Name, float]
-    cost: float
+    values: dict[Name, Num]
+    cost: Num
     epoch: Epoch = 0
     """The task epoch of this award; a re-award after a decline raises it so that
     every node can tell the newer award from the declined one."""
@@ -296,7 +305,7 @@ class Status(Struct, tag=9, array_like=True, frozen=True):
     record: GroupRecord
     index: Annotated[int, Meta(ge=-1, le=255)]
     """The task reported on; -1 for a lead's report on a group still being assigned."""
-    eta: float = 0.0
+    eta: Num = 0
     """Estimated (assigned) performance time."""
 
 
@@ -316,7 +325,7 @@ class Complete(Struct, tag=11, array_like=True, frozen=True):
     index: Index
     epoch: Epoch
     vehicle: Name
-    time: float
+    time: Num
 
 
 class Retract(Struct, tag=12, array_like=True, frozen=True):
@@ -403,6 +412,25 @@ def decode(data: bytes) -> Envelope:
 # Conversions between wire structs and the pure layers' types
 
 
+def compact(v: float) -> float:
+    """``v`` as an int when it is integral, so that it encodes in 1-5 bytes, not 9.
+
+    Constraint values on the paper's grid (times every 5 s, headings every 45
+    degrees), coordinates and timeouts are usually whole numbers; MessagePack
+    encodes a small int in one byte and decoding accepts an int for a float
+    field.  This keeps a four-task group record inside one datagram.
+    """
+    if isinstance(v, int):
+        return v
+    if math.isfinite(v) and v.is_integer() and abs(v) < 2**53:
+        return int(v)
+    return v
+
+
+def compact_map(m: Mapping[str, float]) -> dict[str, float]:
+    return {k: compact(float(v)) for k, v in m.items()}
+
+
 def axes_from_wire(axes: tuple[WireAxis, ...]) -> tuple[Axis, ...]:
     """Axes from the wire; raises ``ValueError`` on nonsense values."""
     return tuple(Axis(a.name, a.start, a.step, a.count, a.periodic) for a in axes)
@@ -412,21 +440,25 @@ def task_to_wire(task: ExecutableTask) -> WireTask:
     x, y = task.location
     return WireTask(
         kind=task.kind,
-        x=float(x),
-        y=float(y),
-        axes=tuple(WireAxis(a.name, a.start, a.step, a.count, a.periodic) for a in task.axes),
+        x=compact(float(x)),
+        y=compact(float(y)),
+        axes=tuple(
+            WireAxis(a.name, compact(a.start), compact(a.step), a.count, a.periodic)
+            for a in task.axes
+        ),
         capabilities=tuple(sorted(task.capabilities)),
-        consumes=dict(task.consumes),
+        consumes=compact_map(task.consumes),
         priority=task.priority,
-        t_peer=task.t_peer,
-        duration=task.duration,
+        t_peer=compact(task.t_peer),
+        duration=compact(task.duration),
         name=task.name,
     )
 
 
 def task_from_wire(task: WireTask) -> ExecutableTask:
     """Executable task from the wire; raises ``ValueError`` on nonsense values."""
-    for v in (task.x, task.y, task.t_peer, task.duration, *task.consumes.values()):
+    numbers = (task.x, task.y, task.t_peer, task.duration, *task.consumes.values())
+    for v in (*numbers, *(a.start for a in task.axes), *(a.step for a in task.axes)):
         if not math.isfinite(v):
             raise ValueError("non-finite number in task")
     return ExecutableTask(
@@ -444,12 +476,12 @@ def task_from_wire(task: WireTask) -> ExecutableTask:
 
 def constraint_to_wire(c: Constraint) -> WireConstraint:
     if isinstance(c, TimeOffset):
-        return WireConstraint(0, (c.first, c.second), c.lo, c.hi)
+        return WireConstraint(0, (c.first, c.second), compact(c.lo), compact(c.hi))
     if isinstance(c, HeadingSeparation):
-        return WireConstraint(1, (c.first, c.second), c.min_deg, 0.0)
+        return WireConstraint(1, (c.first, c.second), compact(c.min_deg), 0)
     if isinstance(c, DistinctVehicles):
-        return WireConstraint(2, tuple(c.tasks))
-    return WireConstraint(3, (c.task,), c.lo, c.hi)
+        return WireConstraint(2, tuple(c.tasks), 0, 0)
+    return WireConstraint(3, (c.task,), compact(c.lo), compact(c.hi))
 
 
 def constraint_from_wire(c: WireConstraint, n_tasks: int) -> Constraint:
