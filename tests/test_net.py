@@ -83,6 +83,10 @@ class Team:
             self.net = ["--transport", "zenoh", "--team", f"t{os.getpid()}x{base}"]
         self.logs: list[Path] = []
         self.auth: dict[str, list[str]] = {}
+        self.prefix: dict[str, list[str]] = {}
+        """Per member ("v0".., "op"): command prefix, e.g. ``ip netns exec NS``."""
+        self.interface: dict[str, str] = {}
+        """Per member: the udp interface address (default 127.0.0.1)."""
         if auth:
             keys = tmp / "keys"
             members = [*(f"v{i}" for i in range(size)), "op"]
@@ -95,12 +99,16 @@ class Team:
                 m: ["--identity", str(keys / f"{m}.key"), "--roster", roster] for m in members
             }
 
+    def _iface(self, member: str) -> list[str]:
+        return ["--interface", self.interface[member]] if member in self.interface else []
+
     def journal(self, i: int) -> Path:
         return self.tmp / f"v{i}.db"
 
     def argv(self, i: int) -> list[str]:
         x, y, h = self.poses[i]
-        argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", "ucav"]
+        argv = [*self.prefix.get(f"v{i}", []), sys.executable, "-m", "collabtask", "node"]
+        argv += ["--id", f"v{i}", "--kind", "ucav", *self._iface(f"v{i}")]
         argv += [f"--at={x},{y},{h}", "--journal", str(self.journal(i)), "--epoch", self.epoch]
         argv += [*self.net, *self.extra, "--seed", str(i), *self.auth.get(f"v{i}", [])]
         if self.endpoints:
@@ -124,7 +132,8 @@ class Team:
         return any(f"[v{i}] INFO v{i}: ucav at" in p.read_text() for p in self.logs if p.exists())
 
     def inject(self, *extra: str, timeout: float = 15.0) -> subprocess.CompletedProcess[str]:
-        argv = [sys.executable, "-m", "collabtask", "inject", "three-phase", "--at=0,0"]
+        argv = [*self.prefix.get("op", []), sys.executable, "-m", "collabtask", "inject"]
+        argv += ["three-phase", "--at=0,0", *self._iface("op")]
         argv += [*self.net, "--epoch", self.epoch, "--timeout", str(timeout), *extra]
         if self.endpoints:
             argv += ["--connect", ",".join(self.endpoints)]
@@ -382,3 +391,88 @@ def test_an_authenticated_team_ignores_an_unsigned_inject_and_does_a_signed_one(
     team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
     assert all(len(v) == 1 for v in team.executed().values())
     assert "NOT authenticated" not in team.tail()
+
+
+def _sh(*argv: str) -> None:
+    subprocess.run(argv, check=True, capture_output=True, timeout=10)
+
+
+@pytest.fixture
+def namespaces() -> Iterator[Callable[[list[str]], dict[str, str]]]:
+    """Build one network namespace per member, joined by veth pairs to a bridge in a
+    namespace of its own; members get 10.77.0.x addresses that exist only inside them."""
+    import shutil
+
+    if os.geteuid() != 0 or not shutil.which("ip") or not shutil.which("nft"):
+        pytest.skip("needs root, ip (iproute2) and nft (nftables)")
+    tag = f"ct{os.getpid() % 100000}"
+    made: list[str] = []
+    try:
+        _sh("ip", "netns", "add", f"{tag}br")
+    except (subprocess.CalledProcessError, OSError) as exc:
+        pytest.skip(f"cannot create network namespaces here: {exc}")
+    made.append(f"{tag}br")
+
+    def build(members: list[str]) -> dict[str, str]:
+        br = f"{tag}br"
+        inbr = ["ip", "netns", "exec", br]
+        _sh(*inbr, "ip", "link", "add", "br0", "type", "bridge", "mcast_snooping", "0")
+        _sh(*inbr, "ip", "link", "set", "br0", "up")
+        addrs = {}
+        for k, m in enumerate(members):
+            ns = f"{tag}{m}"
+            _sh("ip", "netns", "add", ns)
+            made.append(ns)
+            inns = ["ip", "netns", "exec", ns]
+            # Create the pair inside the member's namespace, move one end to the bridge's.
+            _sh(*inns, "ip", "link", "add", "eth0", "type", "veth", "peer", "name", f"p{k}")
+            _sh(*inns, "ip", "link", "set", f"p{k}", "netns", br)
+            _sh(*inbr, "ip", "link", "set", f"p{k}", "master", "br0", "up")
+            addr = f"10.77.0.{k + 1}"
+            _sh(*inns, "ip", "addr", "add", f"{addr}/24", "dev", "eth0")
+            _sh(*inns, "ip", "link", "set", "eth0", "up")
+            _sh(*inns, "ip", "link", "set", "lo", "up")
+            addrs[m] = addr
+        return addrs
+
+    yield build
+    for ns in reversed(made):
+        subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+
+
+@pytest.mark.slow
+def test_the_mission_completes_across_network_namespaces_with_packet_loss(
+    team_factory: Callable[..., Team], namespaces: Callable[[list[str]], dict[str, str]]
+) -> None:
+    team = team_factory("udp", extra=[*FAST[:-6], "--t-status", "1", "--t-peer", "5"])
+    members = [*(f"v{i}" for i in range(team.size)), "op"]
+    addrs = namespaces(members)
+    port = team.net[team.net.index("--port") + 1]
+    tag = f"ct{os.getpid() % 100000}"
+    for m in members:
+        ns = f"{tag}{m}"
+        team.prefix[m] = ["ip", "netns", "exec", ns]
+        team.interface[m] = addrs[m]
+        # 20% of the team's datagrams arriving at each member are dropped, independently.
+        _sh("ip", "netns", "exec", ns, "nft", "add", "table", "inet", "lossy")
+        _sh(
+            "ip", "netns", "exec", ns, "nft", "add", "chain", "inet", "lossy", "in",
+            "{ type filter hook input priority 0 ; }",
+        )  # fmt: skip
+        _sh(
+            "ip", "netns", "exec", ns, "nft", "add", "rule", "inet", "lossy", "in",
+            "udp", "dport", port, "numgen", "random", "mod", "100", "<", "20", "counter", "drop",
+        )  # fmt: skip
+    group = _mission(team)
+    team.wait(lambda: _complete(team, group), 60.0, "three executions over lossy links")
+    done = team.executed()
+    assert set(done) == _parts(group)
+    assert all(len(v) == 1 for v in done.values()), done
+    dropped = 0
+    for m in members:
+        out = subprocess.run(
+            [*team.prefix[m], "nft", "list", "chain", "inet", "lossy", "in"],
+            capture_output=True, text=True, check=True, timeout=10,
+        ).stdout  # fmt: skip
+        dropped += int(out.split("counter packets ")[1].split()[0])
+    assert dropped > 0  # the loss was real
