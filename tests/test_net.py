@@ -27,10 +27,12 @@ from collabtask.cli import main
 from collabtask.net._team_cli import positions
 
 FAST = [
-    "--time-horizon", "40", "--time-step", "1",
+    "--executor", "static", "--time-horizon", "40", "--time-step", "1",
     "--t-status", "1", "--t-peer", "3", "--t-challenge", "0.5",
 ]  # fmt: skip
-"""Short grid and timers: a quick mission, a quick challenge of a silent assignee."""
+"""Short grid and timers: a quick mission, a quick challenge of a silent assignee.
+The static executor performs exactly at the awarded time: these tests check the
+protocol over real networks, not a flight controller's accuracy."""
 
 MISSION_TIMEOUT = 45.0
 

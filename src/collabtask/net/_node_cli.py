@@ -14,6 +14,7 @@ import logging
 import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 __all__ = ["configure", "run"]
 
@@ -31,6 +32,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--at", required=True, metavar="X,Y,HEADING", help="start pose: metres, metres, degrees"
     )
     p.add_argument("--speed", help="cruise speed override (m/s)")
+    p.add_argument(
+        "--executor",
+        choices=("auto", "flight", "static"),
+        default="auto",
+        help="flight: fly the kind's kinematics in real time; static: perform at the "
+        "assigned time; auto (default): flight when available for the kind",
+    )
     p.add_argument("--journal", metavar="PATH", help="SQLite journal: resume duties after a crash")
     p.add_argument("-v", "--verbose", action="count", default=0)
     p.add_argument("-q", "--quiet", action="store_true")
@@ -50,6 +58,39 @@ def run(args: argparse.Namespace) -> int:
         return fail(PROG, exc)
     except KeyboardInterrupt:  # pragma: no cover - signal before the handler was installed
         return 130
+
+
+def _flight_executor(*, landed_only: bool) -> Any:
+    """The simulator's flying executor, if this collabtask has it (else None).
+
+    ``landed_only``: only once ``collabtask.sim`` exports it (``auto``); an
+    explicit ``--executor flight`` also takes the work-in-progress module.
+    """
+    try:
+        from collabtask.sim import FlightExecutor  # type: ignore[attr-defined,unused-ignore]
+    except ImportError:
+        if landed_only:
+            return None
+        try:
+            from collabtask.sim._flight import FlightExecutor  # type: ignore[no-redef,unused-ignore]
+        except ImportError:
+            return None
+    return FlightExecutor
+
+
+def _executor_factory(choice: str, kind: str, registered: Any) -> Any:
+    from collabtask.sim import SIMPLE_KIND, StaticExecutor
+
+    from ._options import UsageError
+
+    if choice == "static":
+        return StaticExecutor
+    flight = _flight_executor(landed_only=choice == "auto")
+    if choice == "flight":
+        if flight is None or kind == SIMPLE_KIND:
+            raise UsageError(f"--executor flight: not available for kind {kind!r}")
+        return flight
+    return flight if flight is not None and kind != SIMPLE_KIND else registered
 
 
 async def _main(args: argparse.Namespace) -> int:
@@ -102,7 +143,7 @@ async def _main(args: argparse.Namespace) -> int:
         journal.set_meta("kind", args.kind)
 
     vehicle = Vehicle(id=node_id, kind=args.kind, at=(at[0], at[1], at[2]), speed=speed)
-    factory = EXECUTORS.get(args.kind, StaticExecutor)
+    factory = _executor_factory(args.executor, args.kind, EXECUTORS.get(args.kind, StaticExecutor))
     host = RealTimeHost(clock, node_id)
     # The executor's bidder is the node's cost estimator: build the executor first.
     executor = factory(vehicle, host)
