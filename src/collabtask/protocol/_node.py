@@ -384,7 +384,7 @@ class Node:
         )
         inj = _Injector(group, wreq, interval=self.config.t_retry)
         self._injected[group] = inj
-        self._groups.setdefault(group, _Group(group, wreq, lead_heard=now))
+        self._schedule_monitor(self._groups.setdefault(group, _Group(group, wreq, lead_heard=now)))
         self._send(TaskOffer(group, wreq))
         self._set_timer(("offer", group), now + inj.interval)
         return group
@@ -715,13 +715,29 @@ class Node:
         for i, s in enumerate(g.slots):
             if s.done or s.mine is st.Assignee.ASSIGNED:
                 continue
-            if self._responsible(g, i) == self.id:
+            if self._owns(g, i):
                 continue
             deadlines.append(s.last_heard + self._t_peer(g, i) + self._monitor_offset)
         if deadlines:
             self._set_timer(("monitor", g.id), min(deadlines))
         else:
             self._cancel_timer(("monitor", g.id))
+
+    def _owns(self, g: _Group, idx: int) -> bool:
+        """Whether this node is *doing* what the slot's record says it is responsible for.
+
+        A restarted node finds itself named as assignee or lead in its peers'
+        records, but without the award accepted or the round in hand it owns
+        nothing: it must monitor the task like any peer, not answer for it.
+        """
+        s = g.slots[idx]
+        if s.assignee:
+            return s.assignee == self.id and s.mine is st.Assignee.ASSIGNED
+        if (s.lead or g.lead) != self.id:
+            return False
+        rid = self._round_of.get((g.id, idx))
+        r = self._rounds.get(rid) if rid is not None else None
+        return r is not None and r.state not in (st.Lead.DONE, st.Lead.ABANDONED)
 
     def _responsible(self, g: _Group, idx: int) -> str:
         s = g.slots[idx]
@@ -880,7 +896,7 @@ class Node:
                 # The sender believes in an older assignment (it was cut off while the
                 # task was re-offered).  Whoever is responsible now tells it.
                 self.stats["stale.slot_epoch"] += 1
-                if self._responsible(g, ws.index) == self.id:
+                if self._owns(g, ws.index):
                     self._throttled_status(g, ws.index, now)
         for ws in rec.slots:
             if g.slots[ws.index].done and not ws.done:
@@ -910,11 +926,12 @@ class Node:
         g = self._groups.get(m.group)
         if g is None:
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            self._schedule_monitor(g)
         elif g.lead or g.slots:
             # Already led: the injector missed our part of the handshake.  The lead
             # (only) repeats its claim so the injector can acknowledge it.
             if g.lead == self.id:
-                self._send(ClaimLead(m.group, g.epoch, -1, None))
+                self._send(ClaimLead(m.group, g.epoch, -1, g.record()))
             return
         self._offer_claim(g, now)
 
@@ -929,7 +946,7 @@ class Node:
         if m.request.version <= g.request.version and g.request.version > 0:
             # Already known.  If this node leads the new version, repeat the claim.
             if g.lead == self.id and self._claims.get((g.id, -1)) is None:
-                self._send(ClaimLead(m.group, g.epoch, -1, None))
+                self._send(ClaimLead(m.group, g.epoch, -1, g.record()))
             return
         g.request = m.request
         g.lead = ""
@@ -1028,10 +1045,12 @@ class Node:
         self._claims.pop((claim.group, claim.index), None)
         self._cancel_timer(("claim", claim.group, claim.index))
         g = self._groups.get(claim.group)
-        if g is not None and 0 <= claim.index < len(g.slots):
-            s = g.slots[claim.index]
-            if s.peer is st.Peer.CLAIMING:
-                s.peer = st.advance(st.PEER, s.peer, "claim_lost")
+        if g is not None:
+            if 0 <= claim.index < len(g.slots):
+                s = g.slots[claim.index]
+                if s.peer is st.Peer.CLAIMING:
+                    s.peer = st.advance(st.PEER, s.peer, "claim_lost")
+            self._schedule_monitor(g)
 
     def _start_claim(
         self, g: _Group, idx: int, kind: str, now: float, settle: float | None = None
@@ -1069,16 +1088,19 @@ class Node:
         if claim.kind == "offer" and claim.tries < self.config.claim_tries:
             # The injector acknowledges one claimer: keep asking until it answers.
             claim.tries += 1
-            self._send(ClaimLead(group, claim.epoch, -1, None))
+            self._send(ClaimLead(group, claim.epoch, -1, g.record()))
             self._set_timer(("claim", group, -1), now + self.config.t_retry * claim.tries)
             return
-        if claim.competitors and min(claim.competitors) < self.id:
-            # Simultaneous claims and nobody to arbitrate: the smaller id leads.
+        if claim.kind == "reoffer" and claim.competitors and min(claim.competitors) < self.id:
+            # Simultaneous re-offer claims: the smaller id leads.
             self._drop_claim(claim)
             return
         if claim.kind == "offer":
             # The injector has gone silent before acknowledging anyone: lead anyway
-            # rather than let the task fall on the floor (Claim 1).
+            # rather than let the task fall on the floor (Claim 1), even if others
+            # claimed too -- they may have given up on hearing an acknowledgement we
+            # missed.  Two leads of one round resolve to the smaller id when their
+            # solicitations meet.
             self._drop_claim(claim)
             self._lead_group(g, claim.epoch, now)
             return
@@ -1751,7 +1773,7 @@ class Node:
             for i, s in enumerate(g.slots)
             if not s.done
             and s.mine is not st.Assignee.ASSIGNED
-            and self._responsible(g, i) != self.id
+            and not self._owns(g, i)
             and now - s.last_heard >= self._t_peer(g, i) + self._monitor_offset - 1e-9
         ]
         if overdue:
@@ -1766,11 +1788,11 @@ class Node:
 
     def _challenge(self, g: _Group, idx: int, now: float, attempt: int = 1) -> None:
         if not self.can_lead:
-            # Peer *vehicles* challenge (paper Section 2): a console could not claim the
-            # lead after an unanswered challenge, and its challenges would only hold
-            # back the vehicles that can.  It tells its operator instead.
-            if attempt == 1:
-                self._events.append(Alert("overdue", g.id, idx, "no status report for t_peer"))
+            # A console cannot claim the lead after an unanswered challenge.  Its
+            # challenge still spreads the record (a vehicle that never heard of the task
+            # learns it: Claim 1's proof), marked so that vehicles do not hold back.
+            self._send(Challenge(g.record(), idx, claim=False))
+            self._events.append(Alert("overdue", g.id, idx, "no status report for t_peer"))
             for i in range(len(g.slots)) if idx < 0 else (idx,):
                 g.slots[i].last_heard = now
             g.lead_heard = now
@@ -1836,19 +1858,20 @@ class Node:
             if s.mine is st.Assignee.ASSIGNED:
                 s.mine = st.advance(st.ASSIGNEE, s.mine, "challenged")
                 self._send(Status(g.record(), i, s.values.get("time", 0.0)))
-            elif self._responsible(g, i) == self.id:
+            elif self._owns(g, i):
                 self._send(Status(g.record(), -1, 0.0))
-            else:
+            elif m.claim:
                 # Someone else is already challenging: hold back while its challenge
                 # and claim run their course, then challenge ourselves if nothing came
-                # of it (the challenger may be a console, which never claims).
+                # of it.
                 hold = self._challenge_grace() - self._t_peer(g, i)
                 s.last_heard = max(s.last_heard, now + hold)
         if m.index < 0 and not g.slots:
-            if g.lead == self.id:
+            if g.lead == self.id and (g.id, -1) in self._claims:
                 self._send(Status(g.record(), -1, 0.0))
-            hold = self._challenge_grace() - self._default_t_peer()
-            g.lead_heard = max(g.lead_heard, now + hold)
+            if m.claim:
+                hold = self._challenge_grace() - self._default_t_peer()
+                g.lead_heard = max(g.lead_heard, now + hold)
         self._schedule_monitor(g)
 
     # ---- completion, retraction ---------------------------------------

@@ -315,6 +315,9 @@ class Challenge(Struct, tag=10, array_like=True, frozen=True):
     record: GroupRecord
     index: Annotated[int, Meta(ge=-1, le=255)]
     """Challenged task; -1 challenges the group's lead."""
+    claim: bool = True
+    """Whether the challenger will claim the lead if unanswered (a console will not:
+    its challenge only spreads the record, and must not hold the vehicles back)."""
 
 
 class Complete(Struct, tag=11, array_like=True, frozen=True):
