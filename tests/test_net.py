@@ -478,3 +478,28 @@ def test_the_mission_completes_across_network_namespaces_with_packet_loss(
         ).stdout  # fmt: skip
         dropped += int(out.split("counter packets ")[1].split()[0])
     assert dropped > 0  # the loss was real
+
+
+def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(tmp_path: Path) -> None:
+    port = str(random.randint(20000, 60000))
+    argv = [sys.executable, "-m", "collabtask", "team", "--size", "2", "--port", port]
+    argv += ["--journal-dir", str(tmp_path), "--executor", "static"]
+    log = tmp_path / "team.log"
+    with log.open("wb") as f:
+        proc = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while log.read_text().count("transport udp, mission t=") < 2:
+            assert time.monotonic() < deadline, log.read_text()
+            assert proc.poll() is None, log.read_text()
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:  # pragma: no cover - diagnosed above
+            proc.kill()
+            proc.wait()
+    text = log.read_text()
+    assert "inject a task with:" in text and "collabtask inject three-phase" in text
+    assert "v0: stopped" in text and "v1: stopped" in text
+    assert sorted(p.name for p in tmp_path.glob("v*.db")) == ["v0.db", "v1.db"]

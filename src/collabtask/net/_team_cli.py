@@ -38,6 +38,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--zenoh-port-base", default="17447", help="first zenoh listen port (default 17447)"
     )
+    p.add_argument(
+        "--executor",
+        choices=("auto", "flight", "static"),
+        default="auto",
+        help="see collabtask node",
+    )
     add_transport_args(p)
     add_node_config_args(p)
 
@@ -105,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     procs: list[subprocess.Popen[bytes]] = []
     for i, (x, y, h) in enumerate(positions(size, (cx, cy), radius)):
         argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", args.kind]
+        argv += ["--executor", args.executor]
         argv += [f"--at={x},{y},{h}", "--journal", str(jdir / f"v{i}.db"), *common]
         argv += config_argv(args)
         if args.transport == "zenoh":
