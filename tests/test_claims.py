@@ -34,7 +34,9 @@ def test_claim1_every_task_completed_exactly_once_under_loss_delay_and_vehicle_l
     template: str,
 ) -> None:
     failures = [
-        f for seed in SEEDS if (f := _check(seed, template=template, tasks=1 + seed % 2)) is not None
+        f
+        for seed in SEEDS
+        if (f := _check(seed, template=template, tasks=1 + seed % 2)) is not None
     ]
     assert failures == []
 
@@ -47,7 +49,9 @@ def test_claim1_holds_with_vehicles_restarting_with_fresh_state() -> None:
 @pytest.mark.parametrize("template", ["verify", "three-phase"])
 def test_claim2_a_partition_that_heals_before_execution_leaves_one_executor(template: str) -> None:
     failures = [
-        f for seed in range(300) if (f := _check(seed, template=template, partition="heals")) is not None
+        f
+        for seed in range(300)
+        if (f := _check(seed, template=template, partition="heals")) is not None
     ]
     assert failures == []
 

@@ -68,8 +68,9 @@ def test_receive_never_raises_on_mutated_datagrams(kind: str) -> None:
             node.handle_timer(now)
     refused = sum(v for k, v in node.stats.items() if k.startswith(("drop.", "reject.")))
     assert refused > 0
-    # drop.semantic may be > 0 here: hostile input reaches ValueError paths (e.g. a
-    # Challenge with a constraint lo > hi) that the node catches; reported to the lead.
+    # Every refusal comes from a named check (bad_record, invalid ...), none from
+    # tripping over nonsense that slipped through.
+    assert node.stats["drop.semantic"] == 0
     assert sum(node.stats[k] for k in node.stats if k.startswith("recv.")) > 0
 
 

@@ -972,8 +972,7 @@ class Node:
             if g is None:
                 return
         if g is None:
-            self.stats["drop.unknown_group"] += 1
-            return
+            raise RemoteProtocolError("unknown_group")
         inj = self._injected.get(m.group)
         if m.index < 0 and inj is not None and inj.state is not st.Injector.RETRACTED:
             # Figure 1a: acknowledge the first claimer; repeat the same answer to later ones.
@@ -1261,8 +1260,7 @@ class Node:
                 break
         r = self._rounds.get(rid) if rid is not None else None
         if r is None or r.gepoch != m.group_epoch or r.epoch != m.epoch:
-            self.stats["drop.unknown_round"] += 1
-            return
+            raise RemoteProtocolError("unknown_round")
         # Acknowledge even late bids, so the bidder stops retransmitting.
         self._send(BidAck(m.group, m.group_epoch, m.epoch, m.part), dest=sender)
         if r.state is not st.Lead.SOLICITING or now > r.reply_by + 1e-9:
@@ -1417,8 +1415,7 @@ class Node:
         r = self._rounds.get(rid) if rid is not None else None
         g = self._groups.get(m.group)
         if r is None or g is None or r.gepoch != m.group_epoch:
-            self.stats["drop.unknown_round"] += 1
-            return
+            raise RemoteProtocolError("unknown_round")
         item = r.items.get(m.index)
         if (
             item is None
@@ -1426,8 +1423,7 @@ class Node:
             or item.epoch != m.epoch
             or r.state is not st.Lead.AWARDING
         ):
-            self.stats["drop.unexpected_ack"] += 1
-            return
+            raise RemoteProtocolError("unexpected_ack")
         if m.index in r.accepted:
             return
         if m.accept:
@@ -1619,8 +1615,7 @@ class Node:
     def _on_BidAck(self, m: BidAck, sender: str, now: float) -> None:
         bs = self._bids.get((m.group, m.group_epoch, m.epoch, sender))
         if bs is None:
-            self.stats["drop.unknown_bid"] += 1
-            return
+            raise RemoteProtocolError("unknown_bid")
         bs.acked.add(m.part)
         if bs.state is st.Bidder.BIDDING and len(bs.acked) >= len(bs.parts):
             bs.state = st.advance(st.BIDDER, bs.state, "bid_acknowledged")
