@@ -4,8 +4,8 @@ Every vehicle is a ``collabtask node`` subprocess on 127.0.0.1 (multicast
 pinned to ``lo``, Zenoh on explicit ``tcp/127.0.0.1`` endpoints with scouting
 off); the ground truth of what was performed is each vehicle's journal
 (``executed`` table), never what nodes log.  Ports are drawn at random per
-test.  Missions use a short bid grid and targets ~1.5 km from 150 m/s
-vehicles, so one completes in about 20 s of wall time.
+test.  Missions use a short bid grid and targets ~1 km from 150 m/s
+vehicles, so one completes in about 15 s of wall time.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ class Team:
         self.extra = list(extra if extra is not None else FAST)
         self.epoch = repr(time.time())
         self.procs: dict[int, subprocess.Popen[bytes]] = {}
-        self.poses = positions(size, (0.0, 0.0), 1500.0)
+        self.poses = positions(size, (0.0, 0.0), 1000.0)
         if transport == "udp":
             # 239.255.x.y on lo only; a random group byte and port per test.
             self.net = ["--transport", "udp", "--group", f"239.255.{random.randint(1, 254)}.7"]
