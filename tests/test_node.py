@@ -353,3 +353,29 @@ def test_restarted_node_resumes_its_assignment_from_a_snapshot() -> None:
     assert net.executions() == {task: 1}
     assert net.executed[0][1] == vehicle
     assert net.counts()["Challenge"] == 0
+
+
+def test_bids_on_the_wire_are_the_vehicle_estimators_cost_functions() -> None:
+    from collabtask.costs import decode_cost, encode_cost
+    from collabtask.protocol import Bid, Solicitation
+    from collabtask.protocol._wire import task_from_wire
+    from collabtask.vehicles import VehicleBidder, vehicle_kind
+
+    net = paper_team()
+    net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(3)
+    (sol,) = [s for s in net.sent if s.kind == "Solicitation"]
+    assert isinstance(sol.body, Solicitation)
+    tasks = [task_from_wire(t) for t in sol.body.record.tasks]
+    bids = [s for s in net.sent if s.kind == "Bid"]
+    assert {b.sender for b in bids} == set(PAPER)
+    for b in bids:
+        assert isinstance(b.body, Bid)
+        state = PAPER[b.sender]
+        estimator = VehicleBidder(vehicle_kind("ucav"), lambda s=state: s)
+        for wc in b.body.costs:
+            # computed when the solicitation arrived, which is when the bid went out
+            expected = estimator.cost(tasks[wc.index], now=b.time, commitments=[])
+            assert expected is not None
+            assert wc.data == encode_cost(expected, wc.encoding)
+            assert decode_cost(tasks[wc.index].axes, wc.data, wc.encoding).feasible()
