@@ -205,3 +205,19 @@ def test_duties_name_the_role_of_each_task() -> None:
     rec = GroupRecord("g", req, 0, "lead1", (), (), slots)
     roles = [(r[0], r[1]) for r in duties("me", [rec])]
     assert roles == [("g/0", "assigned"), ("g/1", "lead"), ("g/2", "done"), ("g/3", "monitor")]
+
+
+def test_a_node_whose_journal_snapshot_is_corrupt_refuses_to_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from collabtask.cli import main
+
+    j = Journal.open(tmp_path / "me.db", "me")
+    j.save_snapshot(b"\x93garbage")
+    j.close()
+    port = str(random.randint(20000, 60000))
+    argv = ["node", "--id", "me", "--at", "0,0,0", "--port", port]
+    assert main([*argv, "--journal", str(tmp_path / "me.db")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("collabtask node: error: ")
+    assert "me.db: cannot resume: not a node snapshot" in err[-1]

@@ -46,7 +46,7 @@ from collabtask.protocol import (
     TaskReleased,
 )
 
-from ._journal import Journal
+from ._journal import Journal, JournalError
 from ._transport import Transport
 
 __all__ = ["MissionClock", "NodeRuntime", "RealTimeHost"]
@@ -154,7 +154,10 @@ class NodeRuntime:
         if self.journal is not None:
             snap = self.journal.load_snapshot()
             if snap is not None:
-                self.node.restore(snap, self.clock.now())
+                try:
+                    self.node.restore(snap, self.clock.now())
+                except ValueError as exc:
+                    raise JournalError(f"{self.journal.path}: cannot resume: {exc}") from None
                 log.info(
                     "%s: resumed from journal %s (%d tasks performed before)",
                     self.node.id,
