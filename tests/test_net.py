@@ -133,11 +133,16 @@ class Team:
     def started(self, i: int) -> bool:
         return any(f"[v{i}] INFO v{i}: ucav at" in p.read_text() for p in self.logs if p.exists())
 
-    def inject(self, *extra: str, timeout: float = 15.0) -> subprocess.CompletedProcess[str]:
+    def inject(
+        self, *extra: str, timeout: float = 15.0, client: bool = False
+    ) -> subprocess.CompletedProcess[str]:
         argv = [*self.prefix.get("op", []), sys.executable, "-m", "collabtask", "inject"]
         argv += ["three-phase", "--at=0,0", *self._iface("op")]
         argv += [*self.net, "--epoch", self.epoch, "--timeout", str(timeout), *extra]
-        if self.endpoints:
+        if self.endpoints and client:
+            # Client mode: the console attaches to one vehicle, which routes for it.
+            argv += ["--zenoh-mode", "client", "--connect", self.endpoints[0]]
+        elif self.endpoints:
             argv += ["--connect", ",".join(self.endpoints)]
         return subprocess.run(argv, capture_output=True, text=True, timeout=timeout + 30)
 
@@ -215,9 +220,9 @@ def team_factory(tmp_path: Path) -> Iterator[Callable[..., Team]]:
         t.stop()
 
 
-def _mission(team: Team) -> str:
+def _mission(team: Team, *, client: bool = False) -> str:
     team.start_all()
-    res = team.inject()
+    res = team.inject(client=client)
     assert res.returncode == 0, res.stderr
     group = res.stdout.strip()
     assert group.startswith("op-") and "#" in group
@@ -240,7 +245,9 @@ def test_five_vehicle_processes_complete_the_three_phase_mission(
     if transport == "zenoh":
         pytest.importorskip("zenoh")
     team = team_factory(transport)
-    group = _mission(team)
+    # Over zenoh the console is a client of one vehicle (the router role of a
+    # multi-network team), the vehicles peers of each other.
+    group = _mission(team, client=transport == "zenoh")
     team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
     done = team.executed()
     assert set(done) == _parts(group)
