@@ -40,7 +40,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from collabtask.sim import ScenarioError
+    from collabtask.sim import ScenarioError, load_scenario
     from collabtask.sim import run as simulate
     from collabtask.tasks import TaskLanguageError, TaskLibrary
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"collabtask sim: error: --tasks: {exc}", file=sys.stderr)
         return 2
     try:
-        scenario = _load(args.scenario, library)
+        scenario = load_scenario(args.scenario, library=library)
         report = simulate(scenario, args.seed, library=library, log_events=True)
     except ScenarioError as exc:
         print(f"collabtask sim: error: {exc}", file=sys.stderr)
@@ -61,27 +61,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     _print_tables(summary, events=args.events)
     return 0
-
-
-def _load(path: str, library: Any) -> Any:
-    """``load_scenario``, but templates are checked against ``library`` (``--tasks``)."""
-    import tomllib
-    from pathlib import Path
-
-    import msgspec
-
-    from collabtask.sim import Scenario, load_scenario, validate_scenario
-
-    if library is None:
-        return load_scenario(path)
-    try:
-        scenario = msgspec.convert(
-            tomllib.loads(Path(path).read_text(encoding="utf-8")), Scenario, strict=False
-        )
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, msgspec.ValidationError):
-        return load_scenario(path)  # raises the file's error, with field paths
-    validate_scenario(scenario, source=str(path), library=library)
-    return scenario
 
 
 def _finite(value: Any) -> Any:  # pragma: no cover - msgspec builtins are JSON-ready

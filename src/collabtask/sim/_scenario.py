@@ -267,18 +267,23 @@ def _from_validation_error(source: str, exc: msgspec.ValidationError) -> Scenari
     return ScenarioError(f"{source}: {path}: {msg}")
 
 
-def parse_scenario(data: Mapping[str, Any], *, source: str = "<scenario>") -> Scenario:
-    """Convert decoded TOML (a mapping) into a validated :class:`Scenario`."""
+def parse_scenario(
+    data: Mapping[str, Any], *, source: str = "<scenario>", library: TaskLibrary | None = None
+) -> Scenario:
+    """Convert decoded TOML (a mapping) into a validated :class:`Scenario`.
+
+    Templates are checked against ``library`` (default: the packaged one).
+    """
     try:
         scenario = msgspec.convert(dict(data), Scenario, strict=False)
     except msgspec.ValidationError as exc:
         raise _from_validation_error(source, exc) from None
-    validate_scenario(scenario, source=source)
+    validate_scenario(scenario, source=source, library=library)
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read, convert and validate the TOML scenario file at ``path``."""
+def load_scenario(path: str | Path, *, library: TaskLibrary | None = None) -> Scenario:
+    """Read, convert and validate the TOML scenario file at ``path`` (templates from ``library``)."""
     p = Path(path)
     source = str(path)
     try:
@@ -293,7 +298,7 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
-    return parse_scenario(data, source=source)
+    return parse_scenario(data, source=source, library=library)
 
 
 # --------------------------------------------------------------------------- semantics
