@@ -206,9 +206,8 @@ async def _mission(
                 authenticator=authn,
             )
             rt = NodeRuntime(node, make_transport(i, name), clock, executor=ex, host=host)
-        plain = rt._on_datagram
 
-        def tapped(data: bytes, *, _rt: NodeRuntime = rt, _plain: Any = plain) -> None:
+        def tap(data: bytes, *, _rt: NodeRuntime = rt) -> None:
             now = time.perf_counter()
             if _rt.node.id == "v1":
                 heard.append((_rt.clock.now(), data))
@@ -219,9 +218,8 @@ async def _mission(
             body = env.body if env is not None and env.dest == _rt.node.id else None
             if isinstance(body, AwardAck) and body.accept:
                 acks.setdefault(body.index, now)
-            _plain(data)
 
-        rt._on_datagram = tapped  # type: ignore[method-assign]
+        rt.taps.append(tap)
         runtimes.append(rt)
     await asyncio.gather(*(rt.start() for rt in runtimes))
     await asyncio.sleep(0.5 if transport == "zenoh" else 0.05)  # let zenoh sessions link up

@@ -131,6 +131,10 @@ class NodeRuntime:
         self.journal = journal
         self.snapshot_interval = snapshot_interval
         self.listeners: list[Callable[[Event], None]] = [on_event] if on_event else []
+        """Called with every event the node emits (after the executor)."""
+        self.taps: list[Callable[[bytes], None]] = []
+        """Called with every datagram delivered to the node, self-addressed ones included
+        (benchmarks, traffic recorders)."""
         self.host = host if host is not None else RealTimeHost(clock, node.id)
         self.host._perform = self.perform
         self.executor: Any = executor
@@ -190,6 +194,8 @@ class NodeRuntime:
         if self._closed:
             return
         self.received += 1
+        for tap in self.taps:
+            tap(data)
         self.node.receive(data, self.clock.now())
         self.pump()
 
