@@ -40,15 +40,17 @@ import importlib
 import math
 import random
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 from collabtask.protocol import Event, GroupRecord, Node, NodeConfig, Outgoing, TaskRequest
 from collabtask.sim import Operator, Scenario, Simulation
 from collabtask.tasks import Bidder, TaskLibrary
 
 from ._motion import DisplayTrack, VehicleView
+
+_R = TypeVar("_R")
 
 __all__ = [
     "DEFAULT_CONSOLE_ID",
@@ -228,12 +230,7 @@ class SimBinding:
         )
         self.library = self.sim.library
         self._tracks = {v.id: DisplayTrack(v) for v in scenario.vehicles}
-        # The engine's public entry point runs a scenario to its end in one go;
-        # the console needs it stepwise, so it schedules the scenario and then
-        # advances the clock itself (see the report: a public start/advance
-        # pair on Simulation would replace these two private uses).
-        self.sim._schedule()
-        self.sim.clock.run_until(0.0)
+        self.sim.start()
 
     # ---- node factory (the tap)
 
@@ -280,7 +277,7 @@ class SimBinding:
     def advance(self, dt: float) -> None:
         """Run the simulation ``dt`` mission seconds further (regardless of pause)."""
         if dt > 0:
-            self.sim.clock.run_until(self.sim.clock.now + dt)
+            self.sim.advance_to(self.sim.clock.now + dt)
 
     async def run(self) -> None:
         """Advance in small steps: ``tick`` wall seconds times the speed factor each."""
@@ -297,52 +294,42 @@ class SimBinding:
 
     # ---- operator commands
 
-    def _console(self) -> _TappedNode:
-        slot = self.sim._slots[self.node_id]
-        if slot.node is None:
-            raise ConsoleError(f"operator node {self.node_id!r} is not running yet")
-        assert isinstance(slot.node, _TappedNode)
-        return slot.node
+    def _operate(self, command: Callable[[Node, float], _R]) -> _R:
+        """Run an operator command on the console's node; the engine delivers its output."""
 
-    def _pump(self) -> None:
-        self.sim._pump(self.sim._slots[self.node_id])
+        def on_console(tapped: object, now: float) -> _R:
+            assert isinstance(tapped, _TappedNode)
+            return command(tapped.node, now)
+
+        if self.sim.node(self.node_id) is None:
+            raise ConsoleError(f"operator node {self.node_id!r} is not running yet")
+        return self.sim.operate(self.node_id, on_console)
 
     def inject(self, request: TaskRequest) -> str:
-        node = self._console()
-        group = node.inject(request, self.now)
-        self._pump()
-        return group
+        return self._operate(lambda node, now: node.inject(request, now))
 
     def retract(self, group: str) -> None:
-        self._console().retract(group, self.now)
-        self._pump()
+        self._operate(lambda node, now: node.retract(group, now))
 
     def modify(self, group: str, request: TaskRequest) -> None:
-        self._console().modify(group, request, self.now)
-        self._pump()
+        self._operate(lambda node, now: node.modify(group, request, now))
 
     # ---- observations
 
     def groups(self) -> list[GroupRecord]:
-        slot = self.sim._slots[self.node_id]
-        if slot.node is None:
-            return []
-        assert isinstance(slot.node, _TappedNode)
-        return slot.node.node.known_groups()
+        tapped = self.sim.node(self.node_id)
+        return tapped.node.known_groups() if isinstance(tapped, _TappedNode) else []
 
     def alive(self, vehicle_id: str) -> bool:
-        slot = self.sim._slots.get(vehicle_id)
-        return slot is not None and slot.node is not None
+        return self.sim.node(vehicle_id) is not None
 
     def vehicles(self) -> list[VehicleView]:
         now = self.now
         views = []
         for vid, track in self._tracks.items():
-            slot = self.sim._slots[vid]
-            executor = slot.executor
-            tapped = slot.node
+            tapped = self.sim.node(vid)
             commitments = tapped.node.assigned() if isinstance(tapped, _TappedNode) else ()
-            views.append(track.view(now, slot.node is not None, executor, commitments))
+            views.append(track.view(now, tapped is not None, self.sim.executor(vid), commitments))
         return views
 
     def drain(self) -> tuple[list[Traffic], list[tuple[str, Event]]]:

@@ -40,7 +40,7 @@ import math
 import random
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 from collabtask.protocol import (
     Executing,
@@ -68,6 +68,8 @@ from ._report import (
     TaskCounts,
 )
 from ._scenario import Scenario, ScenarioError, Vehicle, validate_scenario
+
+T = TypeVar("T")
 
 __all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "Tap", "run"]
 
@@ -527,13 +529,49 @@ class Simulation:
 
     # ------------------------------------------------------------------ run
 
-    def run(self) -> Report:
-        """Run to the scenario's end and return the report."""
+    # ------------------------------------------------------------------ stepwise use
+
+    def start(self) -> None:
+        """Schedule the scenario and run time 0 (for stepwise use: consoles, notebooks)."""
         if self._ran:
             raise SimulationError("a Simulation runs once; build a new one")
         self._ran = True
-        wall0 = time.perf_counter()
         self._schedule()
+        self.clock.run_until(0.0)
+
+    def advance_to(self, until: float) -> None:
+        """Run the virtual clock up to ``until`` (after :meth:`start`)."""
+        if not self._ran:
+            raise SimulationError("call start() first")
+        self.clock.run_until(until)
+
+    def node(self, node_id: str) -> NodeLike | None:
+        """The running node of ``node_id`` (``None`` while it is down or not started)."""
+        slot = self._slots.get(node_id)
+        return slot.node if slot is not None else None
+
+    def executor(self, vehicle_id: str) -> VehicleExecutor | None:
+        """The current executor of ``vehicle_id``, if any."""
+        slot = self._slots.get(vehicle_id)
+        return slot.executor if slot is not None else None
+
+    def operate(self, node_id: str, command: Callable[[NodeLike, float], T]) -> T:
+        """Run ``command(node, now)`` on a running node and send what it queued.
+
+        This is how an operator outside the scenario (a console) injects,
+        retracts or modifies: the engine still does all the delivering.
+        """
+        slot = self._slots.get(node_id)
+        if slot is None or slot.node is None:
+            raise SimulationError(f"node {node_id!r} is not running")
+        result = command(slot.node, self.clock.now)
+        self._pump(slot)
+        return result
+
+    def run(self) -> Report:
+        """Run to the scenario's end and return the report."""
+        wall0 = time.perf_counter()
+        self.start()
         self.clock.run_until(self.scenario.duration)
         wall = time.perf_counter() - wall0
         for slot in self._running:
