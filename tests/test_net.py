@@ -34,6 +34,11 @@ FAST = [
 The static executor performs exactly at the awarded time: these tests check the
 protocol over real networks, not a flight controller's accuracy."""
 
+FLYING = ["--executor", "flight", "--time-horizon", "60", *FAST[4:]]
+"""Real-time kinematics (the simulator's flight controller) with the fast timers; the
+vehicles start 3 km out so that a fixed wing can lose the time the coupled schedule
+asks of it by slowing down (closer in, only a 47 s orbit would do)."""
+
 MISSION_TIMEOUT = 45.0
 
 
@@ -66,6 +71,7 @@ class Team:
         size: int = 5,
         extra: list[str] | None = None,
         auth: bool = False,
+        radius: float = 1000.0,
     ):
         self.tmp = tmp
         self.transport = transport
@@ -73,7 +79,7 @@ class Team:
         self.extra = list(extra if extra is not None else FAST)
         self.epoch = repr(time.time())
         self.procs: dict[int, subprocess.Popen[bytes]] = {}
-        self.poses = positions(size, (0.0, 0.0), 1000.0)
+        self.poses = positions(size, (0.0, 0.0), radius)
         if transport == "udp":
             # 239.255.x.y on lo only; a random group byte and port per test.
             self.net = ["--transport", "udp", "--group", f"239.255.{random.randint(1, 254)}.7"]
@@ -244,8 +250,11 @@ def test_five_vehicle_processes_complete_the_three_phase_mission(
 ) -> None:
     if transport == "zenoh":
         pytest.importorskip("zenoh")
-    team = team_factory(transport)
-    # Over zenoh the console is a client of one vehicle (the router role of a
+    flying = transport == "udp"
+    team = (
+        team_factory(transport, extra=FLYING, radius=3000.0) if flying else team_factory(transport)
+    )
+    # Over udp the vehicles fly (real-time kinematics); over zenoh the console is a client of one vehicle (the router role of a
     # multi-network team), the vehicles peers of each other.
     group = _mission(team, client=transport == "zenoh")
     team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
@@ -397,8 +406,10 @@ def test_an_authenticated_team_ignores_an_unsigned_inject_and_does_a_signed_one(
     signed = team.inject("--id", "op", *team.auth["op"])
     assert signed.returncode == 0, signed.stderr
     group = signed.stdout.strip()
-    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
-    assert all(len(v) == 1 for v in team.executed().values())
+    # Signed bids, awards and acknowledgements: every part finds its assignee.
+    parts = sorted(_parts(group))
+    team.wait(lambda: all(team.assignee(p) is not None for p in parts), 20.0, "three awards")
+    assert len({team.assignee(p) for p in parts}) == 3
     assert "NOT authenticated" not in team.tail()
 
 

@@ -31,7 +31,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", default="5", help="number of vehicles (default 5)")
     p.add_argument("--kind", default="ucav", help="vehicle kind (default ucav)")
     p.add_argument("--center", default="0,0", metavar="X,Y", help="team centre (default 0,0)")
-    p.add_argument("--radius", default="1500", help="start circle radius in metres (default 1500)")
+    p.add_argument("--radius", default="3000", help="start circle radius in metres (default 3000)")
     p.add_argument(
         "--journal-dir", metavar="DIR", help="journals here (default: a temporary directory)"
     )
