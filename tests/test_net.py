@@ -395,7 +395,7 @@ def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[
 
 
 @pytest.mark.slow
-def test_an_authenticated_team_ignores_an_unsigned_inject_and_does_a_signed_one(
+def test_an_authenticated_team_ignores_an_unsigned_inject_and_awards_a_signed_one(
     team_factory: Callable[..., Team],
 ) -> None:
     team = team_factory("udp", auth=True)
