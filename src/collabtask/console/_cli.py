@@ -64,6 +64,45 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--speed", type=_speed, default=1.0, help="mission seconds per wall second (default 1)"
     )
     parser.add_argument("--paused", action="store_true", help="start the simulation paused")
+    _configure_live(parser)
+
+
+def _configure_live(parser: argparse.ArgumentParser) -> None:
+    """A live team's network, named as ``collabtask node``'s options (``--port`` is the web
+    server's here, so the multicast port is ``--udp-port``)."""
+    from collabtask.net import DEFAULT_GROUP
+    from collabtask.net import DEFAULT_PORT as UDP_PORT
+
+    g = parser.add_argument_group("live team (with --transport)")
+    g.add_argument("--group", default=DEFAULT_GROUP, help=f"udp multicast group ({DEFAULT_GROUP})")
+    g.add_argument("--udp-port", default=str(UDP_PORT), help=f"udp port (default {UDP_PORT})")
+    g.add_argument(
+        "--interface", default="127.0.0.1", help="udp: IPv4 address of the interface (127.0.0.1)"
+    )
+    g.add_argument("--ttl", default="1", help="udp multicast TTL (default 1)")
+    g.add_argument("--team", default="default", help="zenoh key namespace collabtask/<team>/**")
+    g.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer")
+    g.add_argument("--listen", action="append", metavar="ENDPOINT", help="zenoh listen endpoint")
+    g.add_argument(
+        "--connect", action="append", metavar="ENDPOINT", help="zenoh peer/router to connect to"
+    )
+    g.add_argument("--scout", metavar="IFACE", help="zenoh multicast scouting interface")
+    g.add_argument("--epoch", help="the team's epoch, a UNIX time (default: now)")
+
+
+def _live_options(args: argparse.Namespace) -> dict[str, object]:
+    return {
+        "group": args.group,
+        "port": args.udp_port,
+        "interface": args.interface,
+        "ttl": args.ttl,
+        "team": args.team,
+        "zenoh_mode": args.zenoh_mode,
+        "listen": args.listen,
+        "connect": args.connect,
+        "scout": args.scout,
+        "epoch": args.epoch,
+    }
 
 
 def run(args: argparse.Namespace) -> int:
@@ -86,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
                 source=args.scenario,
             )
         else:
-            binding = open_live_binding(args.transport, console_id=args.id)
+            binding = open_live_binding(args.transport, console_id=args.id, **_live_options(args))
     except (ScenarioError, ConsoleError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -5,6 +5,10 @@ a SQLite journal that lets a killed node resume its duties.  See
 ``docs/net.md``.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from ._journal import SCHEMA_VERSION, Journal, JournalError, duties
 from ._runtime import MissionClock, NodeRuntime, RealTimeHost
 from ._transport import (
@@ -18,6 +22,22 @@ from ._transport import (
     ZenohConfig,
     ZenohTransport,
 )
+
+if TYPE_CHECKING:
+    from ._console import LiveBinding
+
+
+def console_binding(transport: str, *, node_id: str, **options: Any) -> LiveBinding:
+    """The operator console's binding to a live team (``collabtask console --transport``).
+
+    Imported on first use, so that ``collabtask.net`` does not pull in the
+    web console's dependencies; see :func:`collabtask.net._console.console_binding`
+    for the options.
+    """
+    from ._console import console_binding as make
+
+    return make(transport, node_id=node_id, **options)
+
 
 __all__ = [
     "DEFAULT_GROUP",
@@ -35,5 +55,6 @@ __all__ = [
     "UdpMulticast",
     "ZenohConfig",
     "ZenohTransport",
+    "console_binding",
     "duties",
 ]

@@ -1,0 +1,290 @@
+"""The console bound to a live team: ``collabtask node`` processes and ``collabtask console``.
+
+Everything runs on loopback: vehicles and console are subprocesses of this
+test, UDP multicast pinned to 127.0.0.1 with a random group and port, Zenoh on
+explicit ``tcp/127.0.0.1`` endpoints with scouting off, and the console's web
+server on a free 127.0.0.1 port.  The operator's actions go through the
+console's HTTP API, and what the console saw is read back from ``/api/state``
+-- the same frames the page draws.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from collabtask.console import ConsoleError, Traffic, open_live_binding
+from collabtask.net import console_binding
+from collabtask.net._team_cli import positions
+from collabtask.protocol import TaskRequest, decode
+
+FAST = [
+    "--executor", "static", "--time-horizon", "40", "--time-step", "1",
+    "--t-status", "1", "--t-peer", "3", "--t-challenge", "0.5",
+]  # fmt: skip
+"""The net tests' short grid and timers; the static executor performs at the awarded time."""
+
+VEHICLES = 4
+MISSION_TIMEOUT = 45.0
+
+
+def _free_tcp_ports(n: int) -> list[int]:
+    """``n`` distinct TCP ports free on 127.0.0.1 right now (checked by binding)."""
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind(("127.0.0.1", 0))
+            socks.append(s)
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+class LiveTeam:
+    """Vehicle processes plus one console process, all stopped by :meth:`stop`."""
+
+    def __init__(self, tmp: Path, transport: str) -> None:
+        self.tmp = tmp
+        self.epoch = repr(time.time())
+        self.procs: list[subprocess.Popen[bytes]] = []
+        self.logs: list[Path] = []
+        ports = _free_tcp_ports(VEHICLES + 2)
+        self.web_port = ports[0]
+        if transport == "udp":
+            group = f"239.255.{random.randint(1, 254)}.9"
+            udp_port = str(random.randint(20000, 60000))
+            self.vehicle_net = ["--transport", "udp", "--group", group, "--port", udp_port]
+            self.console_net = ["--transport", "udp", "--group", group, "--udp-port", udp_port]
+            self.endpoints: list[str] = []
+        else:
+            team = f"c{os.getpid()}x{ports[1]}"
+            self.endpoints = [f"tcp/127.0.0.1:{p}" for p in ports[1:]]
+            self.vehicle_net = ["--transport", "zenoh", "--team", team]
+            self.console_net = list(self.vehicle_net)
+
+    def _spawn(self, name: str, argv: list[str]) -> None:
+        log = self.tmp / f"{name}.log"
+        self.logs.append(log)
+        with log.open("wb") as f:
+            self.procs.append(subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL))
+
+    def start(self) -> None:
+        poses = positions(VEHICLES, (0.0, 0.0), 1000.0)
+        for i, (x, y, h) in enumerate(poses):
+            argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
+            argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--epoch", self.epoch]
+            argv += [*self.vehicle_net, *FAST, "--seed", str(i)]
+            if self.endpoints:
+                others = [e for j, e in enumerate(self.endpoints[:VEHICLES]) if j != i]
+                argv += ["--listen", self.endpoints[i], "--connect", ",".join(others)]
+            self._spawn(f"v{i}", argv)
+        argv = [sys.executable, "-m", "collabtask", "console", *self.console_net]
+        argv += ["--port", str(self.web_port), "--epoch", self.epoch, "--id", "console"]
+        if self.endpoints:
+            argv += ["--listen", self.endpoints[VEHICLES]]
+            argv += ["--connect", ",".join(self.endpoints[:VEHICLES])]
+        self._spawn("console", argv)
+        self.wait(
+            lambda: all(f"[v{i}] INFO v{i}: ucav at" in self.log(f"v{i}") for i in range(VEHICLES)),
+            20.0,
+            "the vehicles to start",
+        )
+        self.wait(self._serving, 20.0, "the console to serve")
+
+    def log(self, name: str) -> str:
+        path = self.tmp / f"{name}.log"
+        return path.read_text() if path.exists() else ""
+
+    def _serving(self) -> bool:
+        try:
+            self.get("/api/state")
+        except (OSError, urllib.error.URLError):
+            return False
+        return True
+
+    def url(self, path: str) -> str:
+        return f"http://127.0.0.1:{self.web_port}{path}"
+
+    def get(self, path: str) -> Any:
+        with urllib.request.urlopen(self.url(path), timeout=5) as r:
+            return json.loads(r.read())
+
+    def post(self, path: str, body: dict[str, Any]) -> tuple[int, Any]:
+        req = urllib.request.Request(
+            self.url(path),
+            data=json.dumps(body).encode(),
+            headers={"Content-Type": "application/json"},
+            method="POST",
+        )
+        try:
+            with urllib.request.urlopen(req, timeout=5) as r:
+                return r.status, json.loads(r.read())
+        except urllib.error.HTTPError as exc:
+            return exc.code, json.loads(exc.read())
+
+    def wait(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not pred():
+            for p in self.procs:
+                if p.poll() is not None:
+                    raise AssertionError(f"a process exited ({p.args}); logs:\n{self.tail()}")
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {what}; logs:\n{self.tail()}")
+            time.sleep(0.2)
+
+    def tail(self) -> str:
+        return "\n".join(f"--- {p.name}\n{p.read_text()[-2000:]}" for p in self.logs if p.exists())
+
+    def stop(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in self.procs:
+            try:
+                p.wait(timeout=15)
+            except subprocess.TimeoutExpired:  # pragma: no cover - a hung process
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture
+def live_team(tmp_path: Path) -> Iterator[Callable[[str], LiveTeam]]:
+    teams: list[LiveTeam] = []
+
+    def make(transport: str) -> LiveTeam:
+        team = LiveTeam(tmp_path, transport)
+        teams.append(team)
+        return team
+
+    yield make
+    for team in teams:
+        team.stop()
+
+
+def _mission_through_the_console(team: LiveTeam) -> None:
+    team.start()
+    state = team.get("/api/state")
+    assert state["clock"]["controllable"] is False  # live time: no pause, no speed
+    status, body = team.post("/api/control", {"paused": True})
+    assert status == 400 and "wall clock" in body["error"]
+
+    status, body = team.post("/api/inject", {"template": "three-phase", "x": 0.0, "y": 0.0})
+    assert status == 200, body
+    group = body["group"]
+    assert group.startswith("console#")
+
+    seen: set[str] = set()
+    final: dict[str, Any] = {}
+
+    def done() -> bool:
+        nonlocal final
+        frame = team.get("/api/state")
+        seen.update(row["type"] for row in frame["timeline"])
+        task = next((t for t in frame["tasks"] if t["group"] == group), None)
+        if task is None or task["state"] != "done":
+            return False
+        final = frame
+        return True
+
+    team.wait(done, MISSION_TIMEOUT, f"task {group} done in the console")
+    task = next(t for t in final["tasks"] if t["group"] == group)
+    parts = task["tasks"]
+    assert [p["state"] for p in parts] == ["done", "done", "done"]
+    assignees = [p["assignee"] for p in parts]
+    assert len(set(assignees)) == 3 and set(assignees) <= {f"v{i}" for i in range(VEHICLES)}
+    # The whole negotiation is on the timeline, directed bids and awards included.
+    assert {"TaskOffer", "Solicitation", "Bid", "Award", "Status", "Complete"} <= seen, seen
+    # The assignees are drawn at the targets they performed (what their reports imply).
+    drawn = {v["id"]: v for v in final["vehicles"]}
+    for p in parts:
+        v = drawn[p["assignee"]]
+        assert v["alive"] and v["modelled"]
+        assert [v["x"], v["y"]] in [list(pt) for pt in v["trail"]]
+
+
+@pytest.mark.slow
+def test_console_over_udp_sees_a_live_team_assign_and_complete_an_injected_task(
+    live_team: Callable[[str], LiveTeam],
+) -> None:
+    _mission_through_the_console(live_team("udp"))
+
+
+@pytest.mark.slow
+def test_console_over_zenoh_sees_a_live_team_assign_and_complete_an_injected_task(
+    live_team: Callable[[str], LiveTeam],
+) -> None:
+    pytest.importorskip("zenoh")
+    _mission_through_the_console(live_team("zenoh"))
+
+
+def test_live_binding_refuses_commands_before_its_network_is_open() -> None:
+    b = open_live_binding("udp", console_id="console", port=random.randint(20000, 60000))
+    assert b.controllable is False and b.paused is False and b.speed == 1.0
+    with pytest.raises(ConsoleError, match="not open yet"):
+        b.inject(TaskRequest("three-phase", (0.0, 0.0), {}))
+    with pytest.raises(ConsoleError, match="wall clock"):
+        b.control(speed=2.0)
+    b.control(paused=False)  # asking for what a live team already does is fine
+
+
+@pytest.mark.parametrize(
+    ("transport", "options", "message"),
+    [
+        ("udp", {"port": "http"}, "--udp-port: expected an integer"),
+        ("udp", {"port": 70000}, "--udp-port: expected 1..65535"),
+        ("udp", {"group": "10.0.0.1"}, "multicast"),
+        ("udp", {"epoch": "yesterday"}, "--epoch"),
+        ("zenoh", {"team": "a/b"}, "team"),
+        ("zenoh", {"zenoh_mode": "client"}, "client mode needs --connect"),
+        ("pigeon", {}, "unknown transport"),
+    ],
+)
+def test_bad_live_options_raise_a_console_error_naming_them(
+    transport: str, options: dict[str, Any], message: str
+) -> None:
+    with pytest.raises(ConsoleError, match=message):
+        console_binding(transport, node_id="console", **options)
+
+
+def test_live_binding_hears_its_own_inject_once_and_cannot_draw_silent_vehicles() -> None:
+    port = random.randint(20000, 60000)
+    group_addr = f"239.255.{random.randint(1, 254)}.11"
+
+    async def scenario() -> tuple[list[Traffic], int, str]:
+        b = console_binding("udp", node_id="console", group=group_addr, port=port)
+        runner = asyncio.create_task(b.run())
+        while not b.running:
+            await asyncio.sleep(0.01)
+        gid = b.inject(TaskRequest("three-phase", (100.0, 0.0), {}))
+        await asyncio.sleep(0.3)  # the multicast loop brings our own offer back
+        traffic, _ = b.drain()
+        vehicles = len(b.vehicles())
+        runner.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await runner
+        return traffic, vehicles, gid
+
+    traffic, vehicles, gid = asyncio.run(scenario())
+    assert traffic and {t.kind for t in traffic} == {"TaskOffer"}
+    assert {t.sender for t in traffic} == {"console"}
+    # Recorded as sent and heard again through the multicast loop: once per envelope.
+    envelopes = [(e.sender, e.seq) for e in (decode(t.data) for t in traffic)]
+    assert len(set(envelopes)) == len(envelopes)
+    assert gid.startswith("console#")
+    assert vehicles == 0  # nobody reported anything: no position is implied
