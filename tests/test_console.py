@@ -310,27 +310,16 @@ def test_inject_through_the_binding_returns_the_group() -> None:
     assert [r.group for r in b.groups()] == [group]
 
 
-def test_live_transport_without_runtime_fails_clearly() -> None:
-    import collabtask.net as net
-
-    if hasattr(net, "console_binding"):  # pragma: no cover - once the runtime lands
-        pytest.skip("collabtask.net has a console binding now")
-    with pytest.raises(ConsoleError, match="no live network runtime"):
-        open_live_binding("udp")
+def test_unknown_live_transport_fails_clearly() -> None:
     with pytest.raises(ConsoleError, match="unknown transport"):
         open_live_binding("carrier-pigeon")
 
 
-def test_cli_reports_bad_scenario_and_missing_runtime(tmp_path: Any, capsys: Any) -> None:
+def test_cli_reports_a_bad_scenario_in_one_line(tmp_path: Any, capsys: Any) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text("duration = -1\n")
     assert main(["console", "--scenario", str(bad)]) == 2
     assert "bad.toml" in capsys.readouterr().err
-    import collabtask.net as net
-
-    if not hasattr(net, "console_binding"):
-        assert main(["console", "--transport", "udp"]) == 2
-        assert "no live network runtime" in capsys.readouterr().err
 
 
 def test_cli_defaults_to_loopback_on_the_documented_port() -> None:
