@@ -52,6 +52,7 @@ import numpy as np
 
 from collabtask.costs import FloatArray
 
+from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
 from ._solver import Solver, register
 
@@ -213,6 +214,14 @@ class _Search:
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
         self.nodes = 0
+        # Real costs drive the incumbent; Lagrangian-priced costs drive every
+        # bound (see :mod:`._lagrange`: valid for any prices >= 0).
+        self._dive()
+        upper = self.best_total if math.isfinite(self.best_total) else None
+        priced = prices(group, self.cost, self.vgrp, upper)
+        self.mcost: list[FloatArray] = list(priced.mcost)
+        self.constant = priced.constant
+        self.best = [m.min(axis=0) for m in self.mcost]
 
     def _bfs_order(self) -> list[int]:
         n = len(self.group.tasks)
@@ -240,11 +249,68 @@ class _Search:
                         q.append(b)
         return order
 
-    def run(self) -> GroupResult:
-        n = len(self.group.tasks)
+    def _roots(self) -> tuple[list[BoolArray], list[BoolArray]]:
         tmask = [np.ones(len(td.times), dtype=np.bool_) for td in self.group.tasks]
         hmask = [np.ones(len(td.headings), dtype=np.bool_) for td in self.group.tasks]
-        self._dfs(0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+        return tmask, hmask
+
+    def _propagate(
+        self,
+        i: int,
+        t: int,
+        h: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        hmask: list[BoolArray],
+    ) -> tuple[list[BoolArray], list[BoolArray]]:
+        """Domains of ``rest`` once task ``i`` is fixed at ``(t, h)`` (forward checking)."""
+        new_t = list(tmask)
+        new_h = list(hmask)
+        for j in rest:
+            tc = self.tcomp.get((i, j))
+            if tc is not None:
+                new_t[j] = tmask[j] & tc[t]
+            hc = self.hcomp.get((i, j))
+            if hc is not None:
+                new_h[j] = hmask[j] & hc[h]
+        return new_t, new_h
+
+    def _dive(self) -> None:
+        """A first incumbent: each task in search order to its cheapest compatible bid.
+
+        Only sets ``best_total`` (an upper bound that steers the price
+        ascent and lets the search prune from its first node); it may fail,
+        which proves nothing.
+        """
+        tmask, hmask = self._roots()
+        choice: list[tuple[int, int, int]] = []
+        total = 0.0
+        for level, i in enumerate(self.order):
+            done = self.order[:level]
+            forbidden = [
+                self.vgrp[a][c] for a, c in zip(done, choice, strict=True) if self.differ[a][i]
+            ]
+            ok = tmask[i][None, :, None] & hmask[i][None, None, :]
+            cost = np.where(ok, self.cost[i], np.inf)
+            if forbidden:
+                cost = np.where(np.isin(self.vgrp[i], forbidden), np.inf, cost)
+            k = int(np.argmin(cost))
+            if not math.isfinite(float(cost.flat[k])):
+                return
+            r, t, h = (int(x) for x in np.unravel_index(k, cost.shape))
+            choice.append((r, t, h))
+            total += float(cost.flat[k])
+            tmask, hmask = self._propagate(i, t, h, self.order[level + 1 :], tmask, hmask)
+        self.best_total = total
+        full: list[tuple[int, int, int]] = [(0, 0, 0)] * len(self.order)
+        for i, c in zip(self.order, choice, strict=True):
+            full[i] = c
+        self.best_choice = full
+
+    def run(self) -> GroupResult:
+        n = len(self.group.tasks)
+        tmask, hmask = self._roots()
+        self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
         if self.best_choice is None:
             return GroupResult(None)
         out = []
@@ -272,7 +338,7 @@ class _Search:
         n = len(self.group.tasks)
         masked: dict[int, FloatArray] = {}
         for j in tasks:
-            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], self.cost[j], np.inf)
+            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], self.mcost[j], np.inf)
             if banned[j]:
                 m = np.where(np.isin(self.vgrp[j], banned[j]), np.inf, m)
             masked[j] = m
@@ -297,39 +363,104 @@ class _Search:
         hmask: list[BoolArray],
         t_idx: IntArray,
         h_idx: IntArray,
+        vcand: IntArray,
+        banned: list[list[int]],
+        src: list[FloatArray],
     ) -> FloatArray:
-        """``(len(t_idx), len(h_idx))``: sum over ``rest`` of each task's cheapest
-        bid compatible with task ``i`` at each (time, heading) and with its domain."""
-        total = np.zeros((len(t_idx), len(h_idx)))
+        """``(R, len(t_idx), len(h_idx))``: for each candidate of task ``i``, the sum
+        over ``rest`` of each task's cheapest bid (costs ``src``) inside its
+        domain, compatible with the candidate's time and heading, on a vehicle
+        not banned by the assigned tasks and -- when the two must differ --
+        other than the candidate's vehicle ``vcand``.
+
+        With one task left this is its exact best completion.  Vehicle
+        awareness uses the classic "best and best with another label" pair:
+        per point the two cheapest bidders (distinct vehicles by
+        construction), reduced over compatible headings then times keeping
+        the minimum, its vehicle, and the minimum over other vehicles.
+        """
+        total = np.zeros(vcand.shape)
         for j in rest:
-            masked = np.where(tmask[j][:, None] & hmask[j][None, :], self.best[j], np.inf)
-            tc = self.tcomp.get((i, j))
-            hc = self.hcomp.get((i, j))
-            if tc is None and hc is None:
-                total += masked.min()
-                continue
-            if hc is not None:
-                hsub = hc[h_idx]  # (h_i, H_j)
-                # g[t', h]: cheapest of task j at time t' over headings compatible with h
-                g = np.where(hsub[None, :, :], masked[:, None, :], np.inf).min(axis=2)
+            layers = src[j]
+            dom = tmask[j][None, :, None] & hmask[j][None, None, :]
+            if banned[j]:
+                dom = dom & ~np.isin(self.vgrp[j], banned[j])
+            masked = np.where(dom, layers, np.inf)  # (R, T, H)
+            arg = np.argmin(masked, axis=0)
+            b1 = np.take_along_axis(masked, arg[None], axis=0)[0]
+            lab = np.take_along_axis(self.vgrp[j], arg[None], axis=0)[0]
+            if masked.shape[0] > 1:
+                b2 = np.partition(masked, 1, axis=0)[1]
             else:
-                g = np.broadcast_to(masked.min(axis=1)[:, None], (masked.shape[0], len(h_idx)))
-            if tc is not None:
-                tsub = tc[t_idx]  # (t_i, T_j)
-                lb = np.where(tsub[:, :, None], g[None, :, :], np.inf).min(axis=1)
+                b2 = np.full_like(b1, np.inf)
+            m1, l1, m2 = self._reduce(b1, lab, b2, self.hcomp.get((i, j)), h_idx, axis=1)
+            m1, l1, m2 = self._reduce(m1, l1, m2, self.tcomp.get((i, j)), t_idx, axis=0)
+            if self.differ[i][j]:
+                total += np.where(vcand == l1[None], m2[None], m1[None])
             else:
-                lb = np.broadcast_to(g.min(axis=0)[None, :], (len(t_idx), len(h_idx)))
-            total += lb
+                total += m1[None]
         return total
+
+    @staticmethod
+    def _reduce(
+        b1: FloatArray,
+        lab: IntArray,
+        b2: FloatArray,
+        comp: BoolArray | None,
+        idx: IntArray,
+        axis: int,
+    ) -> tuple[FloatArray, IntArray, FloatArray]:
+        """Reduce ``axis`` of a (best, its vehicle, best other vehicle) triple.
+
+        With ``comp`` (``(n_i, n_j)`` compatibility of task ``i``'s values
+        ``idx`` with task ``j``'s), the result has ``len(idx)`` entries on
+        ``axis``, each reducing over the compatible ones only; without it,
+        one reduction broadcast to ``len(idx)``.
+        """
+        b1 = np.moveaxis(b1, axis, 0)
+        lab = np.moveaxis(lab, axis, 0)
+        b2 = np.moveaxis(b2, axis, 0)  # (n_j, other)
+        if comp is None:
+            a = np.argmin(b1, axis=0)  # (other,)
+            m1 = np.take_along_axis(b1, a[None], axis=0)[0]
+            l1 = np.take_along_axis(lab, a[None], axis=0)[0]
+            m2 = np.where(lab == l1[None], b2, b1).min(axis=0)
+            shape = (len(idx), *m1.shape)
+            m1, l1, m2 = (np.broadcast_to(x[None], shape) for x in (m1, l1, m2))
+        else:
+            ok = comp[idx][:, :, None]  # (n_i, n_j, 1)
+            c1 = np.where(ok, b1[None], np.inf)  # (n_i, n_j, other)
+            a = np.argmin(c1, axis=1)  # (n_i, other)
+            m1 = np.take_along_axis(c1, a[:, None], axis=1)[:, 0]
+            l1 = lab[a, np.arange(lab.shape[1])[None, :]]
+            alt = np.where(lab[None] == l1[:, None], b2[None], b1[None])
+            m2 = np.where(ok, alt, np.inf).min(axis=1)
+        return (
+            np.moveaxis(m1, 0, axis),
+            np.moveaxis(l1, 0, axis),
+            np.moveaxis(m2, 0, axis),
+        )
+
+    def _prunes(self, bound: float) -> bool:
+        """Whether a subtree whose priced bound is ``bound`` can hold no better solution.
+
+        ``bound`` is on priced costs; subtracting the price constant makes it
+        a bound on real costs.  A relative slack of 1e-12 absorbs rounding in
+        the priced sums (far inside the 1e-9 the tests compare costs with).
+        """
+        real = bound - self.constant
+        return real >= self.best_total - 1e-12 * max(1.0, abs(self.best_total))
 
     def _dfs(
         self,
         level: int,
         so_far: float,
+        priced: float,
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         choice: list[tuple[int, int, int]],
     ) -> None:
+        """Expand task ``order[level]``; ``so_far`` / ``priced``: real / priced cost so far."""
         self.nodes += 1
         i = self.order[level]
         rest = self.order[level + 1 :]
@@ -337,47 +468,71 @@ class _Search:
         h_idx = np.flatnonzero(hmask[i])
         if len(t_idx) == 0 or len(h_idx) == 0:
             return
-        cost = self.cost[i][:, t_idx][:, :, h_idx]  # (R, t, h)
+        cost = self.cost[i][:, t_idx][:, :, h_idx]  # (R, t, h), real
         forbidden = [self.vgrp[a][choice[a]] for a in self.order[:level] if self.differ[a][i]]
-        if rest and (self.group.distinct or self.heading_clash):
-            banned = [
-                [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
-                for j in range(len(self.group.tasks))
-            ]
-            if so_far + self._matching_bound([i, *rest], tmask, hmask, banned) >= self.best_total:
-                return
         if forbidden:
             vg = self.vgrp[i][:, t_idx][:, :, h_idx]
             cost = np.where(np.isin(vg, forbidden), np.inf, cost)
-        bound = cost + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx)[None, :, :]
-        bound = so_far + bound
-        flat = bound.ravel()
         if not rest:
+            # Last task: the cheapest real completion, no bound needed.
+            flat = so_far + cost.ravel()
             k = int(np.argmin(flat))
             if flat[k] < self.best_total:
-                r, ti, hi = np.unravel_index(k, bound.shape)
+                r, ti, hi = np.unravel_index(k, cost.shape)
                 choice[i] = (int(r), int(t_idx[ti]), int(h_idx[hi]))
                 self.best_total = float(flat[k])
                 self.best_choice = list(choice)
             return
+        banned = [
+            [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
+            for j in range(len(self.group.tasks))
+        ]
+        if (self.group.distinct or self.heading_clash) and self._prunes(
+            priced + self._matching_bound([i, *rest], tmask, hmask, banned)
+        ):
+            return
+        vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
+        if len(rest) == 1:
+            # One task left: the lookahead on real costs is its exact best
+            # completion, so only the best child can improve the incumbent.
+            exact = (
+                so_far
+                + cost
+                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
+            )
+            k = int(np.argmin(exact))
+            if not exact.flat[k] < self.best_total:
+                return
+            r, ti, hi = np.unravel_index(k, exact.shape)
+            t, h = int(t_idx[ti]), int(h_idx[hi])
+            choice[i] = (int(r), t, h)
+            new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
+            self._dfs(level + 1, so_far + float(cost[r, ti, hi]), 0.0, new_t, new_h, choice)
+            return
+        mcost = self.mcost[i][:, t_idx][:, :, h_idx]
+        mcost = np.where(np.isfinite(cost), mcost, np.inf)
+        bound = (
+            priced
+            + mcost
+            + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.mcost)
+        )
+        flat = bound.ravel()
         order = np.argsort(flat, kind="stable")
-        order = order[flat[order] < self.best_total]
         for k in order:
-            if not flat[k] < self.best_total:
+            if self._prunes(float(flat[k])):
                 break  # every later child's bound is at least as high
             r, ti, hi = np.unravel_index(int(k), bound.shape)
             t, h = int(t_idx[ti]), int(h_idx[hi])
             choice[i] = (int(r), t, h)
-            new_t = list(tmask)
-            new_h = list(hmask)
-            for j in rest:
-                tc = self.tcomp.get((i, j))
-                if tc is not None:
-                    new_t[j] = tmask[j] & tc[t]
-                hc = self.hcomp.get((i, j))
-                if hc is not None:
-                    new_h[j] = hmask[j] & hc[h]
-            self._dfs(level + 1, so_far + float(cost[r, ti, hi]), new_t, new_h, choice)
+            new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
+            self._dfs(
+                level + 1,
+                so_far + float(cost[r, ti, hi]),
+                priced + float(mcost[r, ti, hi]),
+                new_t,
+                new_h,
+                choice,
+            )
 
 
 register(Exact())
