@@ -39,6 +39,7 @@ from collabtask.protocol import (
     Alert,
     Event,
     Executing,
+    ExecutionFailed,
     LeadAcknowledged,
     Node,
     TaskAssigned,
@@ -83,6 +84,7 @@ class RealTimeHost:
         self._id = vehicle_id
         self._alive = True
         self._perform: Callable[[str, float | None], None] | None = None
+        self._fail: Callable[[str, str], None] | None = None
 
     @property
     def now(self) -> float:
@@ -104,6 +106,11 @@ class RealTimeHost:
     def perform(self, task_id: str, *, heading: float | None = None) -> None:
         if self._alive and self._perform is not None:
             self._perform(task_id, heading)
+
+    def fail(self, task_id: str, reason: str) -> None:
+        """The executor cannot perform ``task_id`` as assigned: the node re-offers it."""
+        if self._alive and self._fail is not None:
+            self._fail(task_id, reason)
 
     def stop(self) -> None:
         """The vehicle stops: its pending callbacks never run."""
@@ -137,6 +144,7 @@ class NodeRuntime:
         (benchmarks, traffic recorders)."""
         self.host = host if host is not None else RealTimeHost(clock, node.id)
         self.host._perform = self.perform
+        self.host._fail = self.fail
         self.executor: Any = executor
         """A :class:`collabtask.sim.VehicleExecutor` (or None: a console)."""
         self._executed: dict[str, float] = journal.executed() if journal else {}
@@ -225,6 +233,12 @@ class NodeRuntime:
         )
         self.node.report(Executing(task_id), now)
         self.pump(save_now=True)
+
+    def fail(self, task_id: str, reason: str) -> None:
+        """The executor gives ``task_id`` back (``ExecutionFailed``): the node re-offers it."""
+        log.warning("%s: cannot perform %s: %s", self.node.id, task_id, reason)
+        self.node.report(ExecutionFailed(task_id, reason), self.clock.now())
+        self.pump()
 
     def _already_performed(self, task_id: str) -> None:
         if self._closed:

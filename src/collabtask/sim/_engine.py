@@ -44,6 +44,7 @@ from typing import Any, Protocol, TypeVar
 
 from collabtask.protocol import (
     Executing,
+    ExecutionFailed,
     LinkRestored,
     Node,
     NodeConfig,
@@ -175,6 +176,11 @@ class _Host:
         if not self.alive:
             return
         self._sim._perform(self._slot, task_id, heading)
+
+    def fail(self, task_id: str, reason: str) -> None:
+        if not self.alive:
+            return
+        self._sim._fail(self._slot, task_id, reason)
 
 
 class Simulation:
@@ -520,6 +526,14 @@ class Simulation:
         if record is not None:
             record.executed.setdefault(task_id, []).append(slot.id)
         self._log(slot.id, "executed", task_id)
+        self._pump(slot)
+
+    def _fail(self, slot: _Slot, task_id: str, reason: str) -> None:
+        node = slot.node
+        assert node is not None
+        slot.assigned.pop(task_id, None)
+        node.report(ExecutionFailed(task_id, reason), self.clock.now)
+        self._log(slot.id, "execution failed", task_id, reason)
         self._pump(slot)
 
     def _note_part(self, task_id: str) -> None:

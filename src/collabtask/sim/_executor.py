@@ -65,6 +65,14 @@ class ExecutorHost(Protocol):
         """The vehicle performs ``task_id`` now: report ``Executing`` and record it."""
         ...
 
+    def fail(self, task_id: str, reason: str) -> None:
+        """The vehicle cannot perform ``task_id`` as assigned: report ``ExecutionFailed``.
+
+        The node gives the task back to the team (a re-offer) instead of the
+        vehicle crossing late or never.
+        """
+        ...
+
 
 class VehicleExecutor(Protocol):
     """One simulated vehicle's execution subsystem."""

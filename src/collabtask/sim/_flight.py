@@ -56,13 +56,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collabtask.costs import FloatArray
 from collabtask.tasks import Bidder, ExecutableTask
 from collabtask.vehicles import VehicleKind, VehicleState, dubins_lengths, dubins_path
+from collabtask.vehicles._dubins import _words
 
 from ._executor import ExecutorHost, default_bidder, vehicle_kind_of
 from ._scenario import Vehicle
 
-__all__ = ["TICK", "FlightExecutor", "Segment", "TrackPoint"]
+__all__ = ["REACTION", "TICK", "FlightExecutor", "Segment", "TrackPoint"]
 
 TICK = 0.25
 """Control period, seconds of mission time (the paper's controller ran at 1 s)."""
@@ -75,7 +77,23 @@ _CORRIDOR_TIME = 10.0
 # Egress straight along the crossing heading: this many seconds of flight ...
 _CORRIDOR_MIN = 500.0
 # ... and at least this many metres (fixed wings: at least two turn radii).
-_ORBIT_PHIS = np.linspace(0.0, 2.0 * math.pi, 36, endpoint=False)
+REACTION = 1.5
+"""Seconds between a bid and the award it may win, as the bid assumes.
+
+The node's lead collects bids for ``NodeConfig.t_bid`` (1 s by default) before
+it awards, and the vehicle keeps flying meanwhile.  A bid is computed from the
+pose the vehicle will have this long after ``now`` on its current motion (see
+:attr:`FlightExecutor.bid_state`); the executor offers that motion as the
+first leg of every plan, so the bid's path stays flyable if the award comes
+within this time."""
+_SPEED_UP_MARGIN = 0.25
+# Seconds added to a bid's start on top of the time lost reaching full speed.
+_ARC_PHIS = np.linspace(0.0, 2.0 * math.pi, 73)[1:-1]
+# Turn-away angles for path stretching (the arc families of the planner).
+_STRAIGHTS = 160
+# Straight-first distances sampled by the planner (0 .. the longest usable length).
+_LATE_OK = 0.3
+# A plan predicted this many seconds late or early is reported as a failure.
 _FREE_HEADINGS = np.radians(np.arange(0.0, 360.0, 10.0))
 _TWO_PI = 2.0 * math.pi
 
@@ -167,9 +185,13 @@ class _Plan:
             return seconds
         return math.inf if speed <= 0 else seconds + metres / speed
 
-    def walk(self, speed: float, dt: float) -> tuple[int, float, bool]:
-        """Cursor after ``dt`` seconds at ``speed`` (not applied); ``True`` if the end is reached."""
-        i, p = self.index, self.progress
+    def walk(
+        self, speed: float, dt: float, start: tuple[int, float] | None = None
+    ) -> tuple[int, float, bool]:
+        """Cursor after ``dt`` s at ``speed`` from ``start`` (default: the cursor; not applied).
+
+        ``True`` if the end is reached."""
+        i, p = (self.index, self.progress) if start is None else start
         while dt > 0:
             seg = self.segments[i]
             left = _size(seg) - p
@@ -203,21 +225,73 @@ def _wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+def _dubins_many(
+    xs: FloatArray, ys: FloatArray, ths: FloatArray, goal: tuple[float, float, float], r: float
+) -> FloatArray:
+    """Shortest Dubins length (m) from each start pose to one goal pose (vectorised over starts)."""
+    dx, dy = goal[0] - xs, goal[1] - ys
+    d = np.hypot(dx, dy) / r
+    phi = np.where(d > 0, np.arctan2(dy, dx), 0.0)
+    alpha = np.mod(ths - phi, _TWO_PI)
+    beta = np.mod(goal[2] - phi, _TWO_PI)
+    t, p, q = _words(alpha, beta, d)
+    return np.asarray(np.nanmin(t + p + q, axis=0) * r, dtype=np.float64)
+
+
+def _dubins_segments(
+    start: tuple[float, float, float], goal: tuple[float, float, float], r: float
+) -> list[Segment]:
+    path = dubins_path(start, goal, r)
+    return [
+        Segment(w, s, r) if w != "S" else Segment("S", s)
+        for w, s in zip(path.word, path.segments, strict=True)
+    ]
+
+
+def _cut(plan: _Plan, metres: float) -> tuple[list[Segment], tuple[float, float, float]]:
+    """The first ``metres`` of a (turn-free) plan from its cursor, and the pose there."""
+    out: list[Segment] = []
+    i, p = plan.index, plan.progress
+    left = metres
+    while left > 1e-12 and i < len(plan.segments):
+        seg = plan.segments[i]
+        take = min(_size(seg) - p, left)
+        if take > 0:
+            out.append(Segment(seg.kind, take, seg.radius))
+        left -= take
+        if left > 1e-12:
+            i, p = i + 1, 0.0
+        else:
+            p += take
+    if i >= len(plan.segments):
+        i, p = len(plan.segments) - 1, _size(plan.segments[-1])
+    return out, plan.pose_at(i, p)
+
+
 class FlightExecutor:
     """A simulated vehicle that flies (or drives) its kinematics to hit each assigned time.
 
     Implements :class:`collabtask.sim.VehicleExecutor`; register it in
     :data:`collabtask.sim.EXECUTORS` or let the simulator use it for every
-    packaged kind (its default).
+    packaged kind (its default).  ``reaction`` is how far ahead of ``now`` its
+    bids start (:data:`REACTION`).
     """
 
-    def __init__(self, vehicle: Vehicle, host: ExecutorHost, *, tick: float = TICK) -> None:
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        host: ExecutorHost,
+        *,
+        tick: float = TICK,
+        reaction: float = REACTION,
+    ) -> None:
         kind = vehicle_kind_of(vehicle)
         if kind is None:
             raise ValueError(f"vehicle {vehicle.id!r}: kind {vehicle.kind!r} has no kinematics")
         self.kind: VehicleKind = kind
         self._host = host
         self._tick = tick
+        self.reaction = reaction
         self.fixed_wing = kind.min_speed > 0 and kind.min_turn_radius > 0
         self.ground = kind.estimator == "ground"
         self.vmax = kind.max_speed / (kind.detour_factor if self.ground else 1.0)
@@ -235,6 +309,9 @@ class FlightExecutor:
         self._t0 = host.now
         self._plan = _Plan((x, y, math.radians(h)), [])
         self._burn = 0.0
+        self._switch: float | None = None
+        """When an idle fixed wing slows to ``min_speed`` (end of its hold), if pending."""
+        self._egress_end = -math.inf
         self._mode = "idle"
         self._job: _Job | None = None
         self._queue: list[_Job] = []
@@ -243,8 +320,10 @@ class FlightExecutor:
         self.track: list[TrackPoint] = [TrackPoint(self._t0, x, y, h % 360.0)]
         self.crossings: list[tuple[str, float, float, float, float]] = []
         """``(task_id, time, x, y, heading)`` of every crossing performed."""
+        self.failures: list[tuple[str, float, str]] = []
+        """``(task_id, time, reason)`` of every assignment it gave back (ExecutionFailed)."""
         self._idle()
-        self._bidder = default_bidder(vehicle, lambda: host.now, state=lambda: self.state)
+        self._bidder = default_bidder(vehicle, lambda: host.now, state=lambda: self.bid_state)
 
     # -------------------------------------------------------------- VehicleExecutor
 
@@ -254,11 +333,48 @@ class FlightExecutor:
 
     @property
     def state(self) -> VehicleState:
-        """Where the vehicle is now and what it has left (what its bidder reads)."""
+        """Where the vehicle is now and what it has left."""
         now = self._host.now
         x, y, th = self._pose_at(now)
         fuel = max(self._fuel - self._burn * (now - self._t0), 0.0)
         return VehicleState(x, y, math.degrees(th) % 360.0, fuel, self.payload, time=now)
+
+    @property
+    def bid_state(self) -> VehicleState:
+        """What its bidder reads: where it can start a new task at full speed, and when.
+
+        That is the pose :attr:`reaction` s ahead on the current motion, at
+        the time it would have been there at full speed.
+
+        The award comes ``t_bid`` after the bid and the vehicle keeps flying
+        meanwhile (a fixed wing cannot stop), so a bid from the pose at
+        ``now`` would promise arrivals the vehicle can no longer make.  The
+        predicted pose is on the motion the vehicle is committed to (its hold
+        and loiter, or its egress), which the planner offers as a prefix of
+        every plan (:meth:`_stretch`).  During an egress the vehicle is free
+        only at the egress's end.
+        """
+        now = self._host.now
+        t = now + self.reaction
+        if self._mode == "egress":
+            t = max(t, self._egress_end)
+        x, y, th = self._pose_at(min(t, self._egress_end) if self._egress_cap() else t)
+        fuel = max(self._fuel - self._burn * (t - self._t0), 0.0)
+        # The estimator flies from the state's time at full speed: the state's
+        # time is when the vehicle would be there had it been at full speed,
+        # i.e. plus the time lost accelerating from the speed it will have.
+        if self._mode == "egress" and not self.fixed_wing:
+            v = 0.0
+        elif self._switch is not None and t > self._switch:
+            v = self.vmin
+        else:
+            v = self._speed
+        lag = (self.vmax - v) ** 2 / (2.0 * self.accel * self.vmax) + _SPEED_UP_MARGIN
+        return VehicleState(x, y, math.degrees(th) % 360.0, fuel, self.payload, time=t + lag)
+
+    def _egress_cap(self) -> bool:
+        # A vehicle that can stop stops at the end of its egress.
+        return self._mode == "egress" and not self.fixed_wing
 
     @property
     def mode(self) -> str:
@@ -310,9 +426,19 @@ class FlightExecutor:
 
     # -------------------------------------------------------------- motion
 
+    def _cursor_at(self, t: float) -> tuple[int, float]:
+        """Plan cursor at ``t`` on the current motion (the idle slow-down included)."""
+        plan = self._plan
+        start = (plan.index, plan.progress)
+        if self._switch is not None and t > self._switch:
+            i, p, _ = plan.walk(self._speed, self._switch - self._t0, start)
+            i, p, _ = plan.walk(self.vmin, t - self._switch, (i, p))
+            return i, p
+        i, p, _ = plan.walk(self._speed, t - self._t0, start)
+        return i, p
+
     def _pose_at(self, t: float) -> tuple[float, float, float]:
-        i, p, _ = self._plan.walk(self._speed, t - self._t0)
-        return self._plan.pose_at(i, p)
+        return self._plan.pose_at(*self._cursor_at(t))
 
     def _sync(self, now: float) -> None:
         """Move the plan's cursor, fuel and track to ``now``."""
@@ -324,6 +450,15 @@ class FlightExecutor:
             x, y, th = self._pose_at(t)
             self.track.append(TrackPoint(t, x, y, math.degrees(th) % 360.0))
             t += _TRACK_STEP
+        if self._switch is not None and now >= self._switch:
+            # The hold ended: fuel at the moving rate until then, loitering after.
+            self._fuel = max(self._fuel - self._burn * (self._switch - self._t0), 0.0)
+            self._plan.index, self._plan.progress = self._cursor_at(self._switch)
+            self._t0 = self._switch
+            self._switch = None
+            self._speed = self.vmin
+            self._burn = self.kind.burn_idle
+            dt = now - self._t0
         i, p, _ = self._plan.walk(self._speed, dt)
         self._plan.index, self._plan.progress = i, p
         self._fuel = max(self._fuel - self._burn * dt, 0.0)
@@ -335,6 +470,7 @@ class FlightExecutor:
         self._plan = plan
         self._speed = speed
         self._burn = self.kind.burn_rate if moving else self.kind.burn_idle
+        self._switch = None
 
     def _idle(self) -> None:
         self._mode = "idle"
@@ -346,22 +482,15 @@ class FlightExecutor:
             return
         # It cannot stop.  It first holds its course at its speed (an aircraft
         # arriving in the area is en route, and its latest bid assumed this
-        # pose), then loiters left on a circle at min speed (closed form, no ticks).
+        # pose), then loiters left on a circle at min speed.  Both are one
+        # plan, so a bid's predicted pose lies on the geometry it will fly.
         speed = max(self._speed, self.vmin)
-        if speed > self.vmin:
-            hold = Segment("S", speed * _HOLD)
-            self._set_motion(_Plan(pose, [hold]), speed, True)
-            gen = self._gen
-            self._host.call_at(self._host.now + _HOLD, functools.partial(self._loiter, gen=gen))
-        else:
-            self._loiter(self._host.now, self._gen)
-
-    def _loiter(self, now: float, gen: int) -> None:
-        if gen != self._gen or self._stopped:
-            return
-        self._sync(now)
         orbit = Segment("L", 1e15, self.radius)
-        self._set_motion(_Plan(self._plan.pose(), [orbit]), self.vmin, False)
+        if speed > self.vmin:
+            self._set_motion(_Plan(pose, [Segment("S", speed * _HOLD), orbit]), speed, True)
+            self._switch = self._host.now + _HOLD
+        else:
+            self._set_motion(_Plan(pose, [orbit]), self.vmin, False)
 
     def _next(self) -> None:
         if self._queue:
@@ -375,20 +504,41 @@ class FlightExecutor:
         self._sync(now)
         self._mode = "approach"
         self._job = job
-        self._replan(now)
-        self._control(now, self._gen)
+        if self._replan(now):
+            self._control(now, self._gen)
 
-    def _replan(self, now: float) -> None:
+    def _replan(self, now: float) -> bool:
+        """Plan the current job from the current motion; ``False``: it failed instead."""
         job = self._job
         assert job is not None
         start = self._plan.pose()
         speed = max(self._speed, self.vmin)
         if self.fixed_wing:
-            plan = self._fixed_wing_plan(start, job, now)
+            plan, error = self._fixed_wing_plan(start, job, now)
         else:
             plan = self._straight_plan(start, job)
+            error = self._hover_error(plan, job, now)
+        if error > _LATE_OK:
+            self._fail(now, f"cannot cross on time: {error:.1f} s late")
+            return False
+        if error < -_LATE_OK:
+            self._fail(now, f"cannot lose enough time: {-error:.1f} s early")
+            return False
         self._set_motion(plan, speed, True)
         self._gen += 1
+        return True
+
+    def _fail(self, now: float, reason: str) -> None:
+        """Give the job back (``ExecutionFailed``: the node re-offers it) and move on."""
+        job = self._job
+        assert job is not None
+        self.failures.append((job.task_id, now, reason))
+        self._job = None
+        self._gen += 1
+        self._next()
+        fail = getattr(self._host, "fail", None)
+        if fail is not None:
+            fail(job.task_id, reason)
 
     def _goal_heading(self, start: tuple[float, float, float], job: _Job) -> float:
         if job.heading is not None and not self.ground:
@@ -401,49 +551,122 @@ class FlightExecutor:
             return start[2]
         return math.atan2(ty - start[1], tx - start[0])
 
-    def _fixed_wing_plan(self, start: tuple[float, float, float], job: _Job, now: float) -> _Plan:
+    def _reach(self, v: float, span: float) -> float:
+        """Metres covered in ``span`` s changing speed from the current one to ``v`` at the limit."""
+        v0 = self._speed
+        ramp = abs(v - v0) / self.accel
+        if ramp >= span:
+            end = v0 + math.copysign(self.accel * span, v - v0)
+            return 0.5 * (v0 + end) * span
+        return v * span - 0.5 * (v - v0) * ramp
+
+    def _fixed_wing_plan(
+        self, start: tuple[float, float, float], job: _Job, now: float
+    ) -> tuple[_Plan, float]:
+        """The plan to the job's pose, and its predicted time error (s; > 0: late)."""
         tx, ty = job.task.location
         goal = (tx, ty, self._goal_heading(start, job))
-        r = self.radius
-        direct = dubins_path(start, goal, r)
-        segs = [
-            Segment(w, s, r) if w != "S" else Segment("S", s)
-            for w, s in zip(direct.word, direct.segments, strict=True)
-        ]
         if job.time is None or job.time - now <= 0:
-            return _Plan(start, segs)
-        span = job.time - now
-        # Keep a speed margin either side so the feedback can correct drift.
-        lo = self.vmin + 0.05 * (self.vmax - self.vmin)
-        hi = self.vmax - 0.02 * (self.vmax - self.vmin)
-        if direct.length >= lo * span:
-            return _Plan(start, segs)
-        # Too early even at min speed: orbit first (a partial turn plus whole
-        # circles), choosing the orbit that puts the speed nearest a low cruise.
-        prefer = (lo + 0.3 * (hi - lo)) * span
+            return _Plan(start, _dubins_segments(start, goal, self.radius)), 0.0
+        segs, error = self._stretch(start, goal, job.time - now)
+        return _Plan(start, segs), error
+
+    def _stretch(
+        self, start: tuple[float, float, float], goal: tuple[float, float, float], span: float
+    ) -> tuple[list[Segment], float]:
+        """A path from ``start`` to ``goal`` whose length can be flown in exactly ``span`` s.
+
+        A fixed wing can fly any length from its shortest Dubins length up
+        (the paper's Section 4 controller stretches the path or loiters), but
+        not every path family reaches every length: the Dubins length jumps
+        where the goal passes from ahead to behind.  So the planner samples
+        several one-parameter families -- continue the committed motion (the
+        hold or loiter the bid assumed) for ``s`` metres, fly straight for
+        ``d``, or turn away left or right by ``phi`` -- each followed by the
+        shortest Dubins path, plus whole circles at the start (each returns to
+        the start pose), and keeps the length nearest a comfortable cruise
+        that the speed limits and acceleration can fly in ``span``.  The
+        controller then absorbs the rest by speed.  Returns the segments and
+        the predicted time error (0 when some length fits).
+        """
+        r = self.radius
         circle = _TWO_PI * r
-        best: tuple[float, str, float, list[Segment]] | None = None
-        for word in ("L", "R"):
-            for phi in _ORBIT_PHIS:
-                pre = Segment(word, float(phi) * r, r)
-                pose = _advance(start, pre, pre.length)
-                path = dubins_path(pose, goal, r)
-                base = pre.length + path.length
-                k = max(0, math.ceil((lo * span - base) / circle))
-                length = base + k * circle
-                if length > hi * span:
-                    score = length - hi * span + 1e9  # infeasible: least-too-long
-                else:
-                    score = abs(length - prefer)
-                if best is None or score < best[0]:
-                    rest = [
-                        Segment(w, s, r) if w != "S" else Segment("S", s)
-                        for w, s in zip(path.word, path.segments, strict=True)
-                    ]
-                    best = (score, word, pre.length + k * circle, rest)
-        assert best is not None
-        _, word, orbit, rest = best
-        return _Plan(start, [Segment(word, orbit, r), *rest])
+        width = self.vmax - self.vmin
+        lmax = self._reach(self.vmax, span) - 0.005 * width * span
+        lmin = self._reach(self.vmin + 0.03 * width, span)
+        cruise = min(max(self._speed, self.vmin + 0.25 * width), self.vmax - 0.25 * width)
+        lpref = self._reach(cruise, span)
+        x0, y0, th0 = start
+        xs: list[FloatArray] = []
+        ys: list[FloatArray] = []
+        ths: list[FloatArray] = []
+        pre: list[FloatArray] = []
+        tags: list[tuple[str, float]] = []
+        # Committed motion: its first metres (dense: the bid's predicted pose is there).
+        committed = self._plan.remaining()[0]
+        near = min(committed, (self.reaction + 2.0) * self.vmax, max(lmax, 0.0))
+        far = min(committed, max(lmax, 0.0))
+        ss = np.unique(np.concatenate([np.linspace(0, near, 121), np.linspace(near, far, 60)]))
+        for s in ss:
+            _, pose = _cut(self._plan, float(s))
+            xs.append(np.asarray([pose[0]]))
+            ys.append(np.asarray([pose[1]]))
+            ths.append(np.asarray([pose[2]]))
+            pre.append(np.asarray([s]))
+            tags.append(("C", float(s)))
+        # Straight first.
+        ds = np.linspace(0.0, max(lmax, 0.0), _STRAIGHTS)
+        xs.append(x0 + ds * math.cos(th0))
+        ys.append(y0 + ds * math.sin(th0))
+        ths.append(np.full_like(ds, th0))
+        pre.append(ds)
+        tags.extend(("S", float(d)) for d in ds)
+        # Turn away left or right by phi.
+        for word, sign in (("L", 1.0), ("R", -1.0)):
+            dth = sign * _ARC_PHIS
+            xs.append(x0 + r * sign * (np.sin(th0 + dth) - math.sin(th0)))
+            ys.append(y0 + r * sign * (math.cos(th0) - np.cos(th0 + dth)))
+            ths.append(th0 + dth)
+            pre.append(_ARC_PHIS * r)
+            tags.extend((word, float(phi) * r) for phi in _ARC_PHIS)
+        base = np.concatenate(pre) + _dubins_many(
+            np.concatenate(xs), np.concatenate(ys), np.concatenate(ths), goal, r
+        )
+        kmin = np.maximum(np.ceil((lmin - base) / circle), 0.0)
+        kmax = np.floor((lmax - base) / circle)
+        fits = kmin <= kmax
+        k = np.clip(np.round((lpref - base) / circle), kmin, np.maximum(kmax, kmin))
+        length = base + k * circle
+        if fits.any():
+            score = np.where(fits, np.abs(length - lpref), np.inf)
+            best = int(np.argmin(score))
+            error = 0.0
+        else:
+            # Nothing fits: the least-wrong length (too short: early; too long: late).
+            short = base + np.maximum(kmin - 1.0, 0.0) * circle
+            early = np.where(short < lmin, (lmin - short) / max(self.vmin, 1e-9), np.inf)
+            late = (np.maximum(base + np.maximum(kmin, 0.0) * circle, base) - lmax) / self.vmax
+            late = np.where(late > 0, late, np.inf)
+            best = int(np.argmin(np.minimum(early, late)))
+            if early[best] < late[best]:
+                k[best] = max(kmin[best] - 1.0, 0.0)
+                error = -float(early[best])
+            else:
+                k[best] = kmin[best]
+                error = float(late[best])
+        family, amount = tags[best]
+        segs: list[Segment] = []
+        if k[best] > 0:
+            segs.append(Segment("L", float(k[best]) * circle, r))
+        if family == "C":
+            prefix, pose = _cut(self._plan, amount)
+        elif family == "S":
+            prefix = [Segment("S", amount)]
+            pose = _advance(start, prefix[0], amount)
+        else:
+            prefix = [Segment(family, amount, r)]
+            pose = _advance(start, prefix[0], amount)
+        return [*segs, *prefix, *_dubins_segments(pose, goal, r)], error
 
     def _straight_plan(self, start: tuple[float, float, float], job: _Job) -> _Plan:
         tx, ty = job.task.location
@@ -463,6 +686,19 @@ class FlightExecutor:
             segs.append(self._turn(_wrap(h - heading), rate))
             segs.append(Segment("S", run_in))
         return _Plan(start, segs)
+
+    def _hover_error(self, plan: _Plan, job: _Job, now: float) -> float:
+        """How late (s) a vehicle that can wait would be flat out; 0 if on time or early."""
+        if job.time is None:
+            return 0.0
+        metres, turning = plan.remaining()
+        span = job.time - now - turning
+        if metres <= 1e-9:
+            return max(-span, 0.0)
+        if span <= 0:
+            return -span + metres / self.vmax
+        short = metres - self._reach(self.vmax, span)
+        return max(short / self.vmax, 0.0)
 
     @staticmethod
     def _turn(angle: float, rate: float) -> Segment:
@@ -484,6 +720,24 @@ class FlightExecutor:
             wanted = self.vmax
         else:
             left = job.time - now - turning
+            if (
+                self.fixed_wing
+                and left > 2.0 * self._tick
+                and not (
+                    self._reach(self.vmin, left) - 0.1 * self.vmin
+                    <= metres
+                    <= self._reach(self.vmax, left) + 0.1 * self.vmax
+                )
+            ):
+                # Drifted out of what speed alone can fix: plan again from here.
+                if not self._replan(now):
+                    return
+                gen = self._gen
+                plan = self._plan
+                metres, turning = plan.remaining()
+            elif not self.fixed_wing and self._hover_error(plan, job, now) > _LATE_OK:
+                self._fail(now, "fell behind its assigned time")
+                return
             wanted = metres / left if left > 1e-9 else math.inf
             if (
                 not self.fixed_wing
@@ -523,13 +777,26 @@ class FlightExecutor:
             self.payload[item] = self.payload.get(item, 0.0) - amount
         self._job = None
         self._mode = "egress"
-        speed = max(self._speed, self.vmin, 0.6 * self.vmax if not self.fixed_wing else 0.0)
-        length = max(_CORRIDOR_TIME * speed, _CORRIDOR_MIN, 2 * self.radius)
-        length = max(length, speed * job.task.duration)
-        self._set_motion(_Plan((x, y, th), [Segment("S", length)]), speed, True)
+        if self._queue:
+            # The next task's bid started from here after this task's duration
+            # (VehicleBidder chains commitments): a fixed wing flies on at min
+            # speed, a vehicle that can stop waits at the target.
+            speed = self.vmin
+            dwell = job.task.duration
+            segs = [Segment("S", speed * dwell)] if self.fixed_wing else []
+        else:
+            speed = max(self._speed, self.vmin, 0.6 * self.vmax if not self.fixed_wing else 0.0)
+            length = max(_CORRIDOR_TIME * speed, _CORRIDOR_MIN, 2 * self.radius)
+            length = max(length, speed * job.task.duration)
+            dwell = length / speed
+            # A fixed wing flies on straight after its egress (its idle hold),
+            # and its bids during the egress assume so: one straight.
+            segs = [Segment("S", length + (1e7 if self.fixed_wing else 0.0))]
+        self._set_motion(_Plan((x, y, th), segs), speed, speed > 0)
+        self._egress_end = now + dwell
         self._gen += 1
         gen = self._gen
-        self._host.call_at(now + length / speed, functools.partial(self._egressed, gen=gen))
+        self._host.call_at(now + dwell, functools.partial(self._egressed, gen=gen))
         self._host.perform(job.task_id, heading=heading)
 
     def _egressed(self, now: float, gen: int) -> None:

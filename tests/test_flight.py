@@ -1,0 +1,110 @@
+"""The flight executor crosses every target on a (time, heading) its own bid marked feasible."""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+from collections.abc import Callable
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from collabtask.costs import Axis
+from collabtask.sim import FlightExecutor, Vehicle
+from collabtask.tasks import ExecutableTask
+
+T_BID = 1.0  # NodeConfig.t_bid: the award comes this long after the bid
+
+
+class FakeHost:
+    """A virtual clock and the executor's reports, without a node."""
+
+    def __init__(self, vehicle_id: str = "v") -> None:
+        self.now = 0.0
+        self.vehicle_id = vehicle_id
+        self._heap: list[tuple[float, int, Callable[[float], None]]] = []
+        self._seq = itertools.count()
+        self.performed: list[tuple[str, float, float | None]] = []
+        self.failed: list[tuple[str, float, str]] = []
+
+    def call_at(self, when: float, fn: Callable[[float], None]) -> None:
+        heapq.heappush(self._heap, (max(when, self.now), next(self._seq), fn))
+
+    def perform(self, task_id: str, *, heading: float | None = None) -> None:
+        self.performed.append((task_id, self.now, heading))
+
+    def fail(self, task_id: str, reason: str) -> None:
+        self.failed.append((task_id, self.now, reason))
+
+    def run_until(self, until: float, stop: Callable[[], bool] = lambda: False) -> None:
+        while self._heap and self._heap[0][0] <= until and not stop():
+            when, _, fn = heapq.heappop(self._heap)
+            self.now = when
+            fn(when)
+        self.now = max(self.now, until) if not stop() else self.now
+
+
+def _angle(a: float, b: float) -> float:
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+@st.composite
+def missions(draw: st.DrawFn) -> tuple[str, tuple[float, float, float], float, float, float]:
+    kind = draw(st.sampled_from(["ucav", "fixed-wing", "rotorcraft", "ground"]))
+    dist = draw(st.floats(500.0, 6000.0))
+    bearing = draw(st.floats(0.0, 360.0))
+    heading = draw(st.floats(0.0, 359.99))
+    idle = draw(st.floats(0.0, 30.0))  # how long it has been idle (holding, then loitering)
+    u = draw(st.floats(0.0, 1.0))  # which feasible (time, heading) of its bid is awarded
+    b = math.radians(bearing)
+    return kind, (dist * math.cos(b), dist * math.sin(b), heading), idle, u, dist
+
+
+@settings(max_examples=200, deadline=None)
+@given(missions())
+def test_flight_executor_meets_every_time_and_heading_its_bid_marks_feasible(
+    mission: tuple[str, tuple[float, float, float], float, float, float],
+) -> None:
+    kind, at, idle, u, dist = mission
+    host = FakeHost()
+    ex = FlightExecutor(Vehicle(id="v", kind=kind, at=at), host)
+    host.run_until(idle)
+    now = host.now
+    horizon = 4.0 * dist / ex.kind.max_speed + 60.0
+    axes = (Axis("time", now, 2.5, math.ceil(horizon / 2.5)), Axis.heading(30.0))
+    task = ExecutableTask(
+        kind="verify", location=(0.0, 0.0), axes=axes, capabilities=frozenset({"sensor"})
+    )
+    bidder = ex.bidder
+    assert bidder is not None
+    cf = bidder.cost(task, now=now, commitments=())
+    assert cf is not None
+    idx = np.argwhere(cf.feasible_mask())
+    assert len(idx) > 0  # within 6 km every kind has some feasible point
+    i, j = idx[min(int(u * len(idx)), len(idx) - 1)]
+    t_award, h_award = axes[0].value(int(i)), axes[1].value(int(j))
+    host.run_until(now + T_BID)
+    ex.assigned("task", task, {"time": t_award, "heading": h_award})
+    host.run_until(t_award + 30.0, stop=lambda: bool(host.performed or host.failed))
+    assert not host.failed, host.failed
+    (task_id, when, heading), *_ = host.performed
+    assert task_id == "task"
+    assert abs(when - t_award) <= 0.5
+    if kind != "ground":  # a ground vehicle's bid does not depend on the heading
+        assert heading is not None and _angle(heading, h_award) <= 5.0
+
+
+def test_flight_executor_reports_execution_failed_for_an_impossible_time() -> None:
+    host = FakeHost()
+    ex = FlightExecutor(Vehicle(id="v", kind="ucav", at=(5000.0, 0.0, 0.0)), host)
+    axes = (Axis("time", 0.0, 1.0, 10), Axis.heading(30.0))
+    task = ExecutableTask(
+        kind="verify", location=(0.0, 0.0), axes=axes, capabilities=frozenset({"sensor"})
+    )
+    ex.assigned("task", task, {"time": 5.0, "heading": 0.0})  # 5 km in 5 s: 1000 m/s
+    host.run_until(60.0)
+    assert [f[0] for f in host.failed] == ["task"]
+    assert host.performed == []
+    assert ex.mode != "approach"
