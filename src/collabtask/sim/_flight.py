@@ -567,7 +567,11 @@ class FlightExecutor:
         tx, ty = job.task.location
         goal = (tx, ty, self._goal_heading(start, job))
         if job.time is None or job.time - now <= 0:
-            return _Plan(start, _dubins_segments(start, goal, self.radius)), 0.0
+            plan = _Plan(start, _dubins_segments(start, goal, self.radius))
+            if job.time is None:
+                return plan, 0.0
+            # Its time has passed (e.g. queued behind a task at the same time): late.
+            return plan, now - job.time + plan.remaining()[0] / self.vmax
         segs, error = self._stretch(start, goal, job.time - now)
         return _Plan(start, segs), error
 
