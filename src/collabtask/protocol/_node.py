@@ -1153,15 +1153,17 @@ class Node:
         if todo:
             self._solicit(g, todo, 0, now)
 
-    def _solicit(self, g: _Group, indices: tuple[int, ...], epoch: int, now: float) -> None:
+    def _solicit(
+        self, g: _Group, indices: tuple[int, ...], epoch: int, now: float, *, relax: bool = False
+    ) -> None:
         fixed = self._fixed_siblings(g, indices)
         tasks: dict[int, ExecutableTask] = {}
         relaxed = False
         for i in indices:
             task = task_from_wire(g.tasks[i])
             if fixed:
-                lo, hi = self._window(g, i, fixed)
-                axes = self._reoffer_axes(task, lo, hi, now)
+                lo, hi = (-math.inf, math.inf) if relax else self._window(g, i, fixed)
+                axes = None if relax else self._reoffer_axes(task, lo, hi, now)
                 if axes is None:
                     relaxed = True
                     axes = self._reoffer_axes(task, -math.inf, math.inf, now)
@@ -1175,7 +1177,8 @@ class Node:
                 g.tasks[i] = task_to_wire(task)
             tasks[i] = task
         if relaxed:
-            self._events.append(Alert("relaxed", g.id, indices[0], "coupling window already past"))
+            why = "no vehicle can make the coupling window" if relax else "coupling window past"
+            self._events.append(Alert("relaxed", g.id, indices[0], why))
         self._rid += 1
         r = _Round(self._rid, g.id, g.epoch, epoch, indices, tasks, now + self.config.t_bid)
         r.relaxed = relaxed
@@ -1290,6 +1293,12 @@ class Node:
         if not sol.feasible:
             r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
             self._events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
+            if not r.relaxed and self._fixed_siblings(g, r.indices):
+                # Nobody can make the window the assigned siblings leave, and it is a
+                # few seconds wide: waiting to retry would only let it pass.  Take the
+                # earliest slot anyone can make instead -- late beats never (Claim 1).
+                self._resolicit(g, r, now, relax=True)
+                return
             self._set_timer(("resolicit", rid), now + self._backoff(g.id, r.indices))
             return
         r.state = st.advance(st.LEAD, r.state, "reply_by_passed")
@@ -1469,6 +1478,10 @@ class Node:
         g = self._groups.get(r.group) if r is not None else None
         if r is None or g is None or r.state is not st.Lead.WAITING or g.id in self._tombstones:
             return
+        self._resolicit(g, r, now)
+
+    def _resolicit(self, g: _Group, r: _Round, now: float, *, relax: bool = False) -> None:
+        """A new round (next epoch) for the tasks of a round that found no assignment."""
         r.state = st.advance(st.LEAD, r.state, "resolicit")
         self._forget_round(r)
         self._rounds.pop(r.rid, None)
@@ -1478,7 +1491,7 @@ class Node:
         epoch = max(g.slots[i].epoch for i in todo) + 1
         for i in todo:
             g.slots[i].epoch, g.slots[i].lead, g.slots[i].assignee = epoch, self.id, ""
-        self._solicit(g, todo, epoch, now)
+        self._solicit(g, todo, epoch, now, relax=relax)
 
     def _backoff(self, group: str, indices: tuple[int, ...]) -> float:
         n = self._resolicits[(group, indices)]
