@@ -1,0 +1,374 @@
+"""Hypothesis stateful tests of a team: real nodes, a virtual clock, faults chosen by Hypothesis.
+
+A :class:`TeamMachine` drives real :class:`collabtask.protocol.Node` objects --
+vehicles bidding with :class:`collabtask.vehicles.VehicleBidder` on static
+states and one console ``op`` -- over the hand-driven network of
+``tests/_harness.py``.  Hypothesis picks a sequence of rules: vehicles join,
+are lost, restart with no memory; the loss rate changes, a partition starts
+or heals; time advances; the console injects single tasks and the paper's
+three-phase mission, retracts and modifies them.
+
+Invariants checked after every step:
+
+* no exception escapes any node call (a rule would fail);
+* ``drop.semantic`` stays 0 on every node ever created: honest traffic is
+  never rejected as nonsense;
+* an executable task (at one version: its location) is performed more than
+  once only by two vehicles a partition separated from before the later of
+  their awards until (within ``t_status`` of) the earlier performance -- the
+  caveat of the paper's Claim 2, as ``collabtask soak`` counts it.
+
+At the end (``teardown``) the network heals, the loss stops, lost vehicles
+come back (fresh) until at least four are alive, and the team runs long
+enough for every injected, not retracted task to be performed at its latest
+version (paper Section 2: tasks are never dropped while a vehicle can do
+them).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+from hypothesis.stateful import (
+    RuleBasedStateMachine,
+    initialize,
+    invariant,
+    precondition,
+    rule,
+)
+
+from _harness import Net
+from collabtask.protocol import Node, NodeConfig, TaskAssigned, TaskCompleted, TaskRequest
+
+# Short peer timeouts keep the interesting recoveries (challenge, claim,
+# re-offer) inside a few dozen simulated seconds.
+CONFIG = NodeConfig(t_peer=12.0)
+GRACE = CONFIG.t_status
+"""How long after a partition heals its two sides may still not have heard each other."""
+MAX_VEHICLES = 6
+SPOTS = (
+    (0.0, 0.0, 0.0),
+    (3000.0, 500.0, 90.0),
+    (-2500.0, 1500.0, 180.0),
+    (1000.0, -3000.0, 270.0),
+    (-1500.0, -2000.0, 45.0),
+    (2500.0, 2500.0, 225.0),
+)
+"""Start positions (x, y, heading) of v1..v6: a few km apart, every target within reach."""
+TARGETS = ((1500.0, 1000.0), (-1000.0, -500.0), (500.0, 2500.0), (-2000.0, 2000.0))
+SINGLE = ("verify", "act", "assess", "survey", "goto")
+SIZES = {"three-phase": 3}
+
+
+@dataclass
+class Partition:
+    start: float
+    side: frozenset[str]
+    end: float = float("inf")
+
+    def separates(self, a: str, b: str) -> bool:
+        return (a in self.side) != (b in self.side)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One performance: ``vehicle`` performed ``task`` at ``location`` at ``time``."""
+
+    task: str
+    location: tuple[float, float]
+    vehicle: str
+    time: float
+    assigned: float
+    """When this vehicle (this incarnation) was first assigned this task at this location."""
+    incarnation: int
+
+
+class TeamNet(Net):
+    """The harness network, also remembering what each performance was assigned (location, time)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.assignment: dict[tuple[str, str], TaskAssigned] = {}
+        self.first_assigned: dict[tuple[str, str, tuple[float, float]], float] = {}
+        self.runs: list[Run] = []
+        self.every_node: list[Node] = []
+        self.incarnation: dict[str, int] = {}
+        self.ended: dict[tuple[str, int], float] = {}
+        """(node, incarnation) -> when it was lost or replaced by a fresh restart."""
+        self.learned: dict[str, list[tuple[str, int]]] = defaultdict(list)
+        """task id -> (node, incarnation) of every node that learned it was performed."""
+
+    def add(self, node: Node) -> Node:
+        self.every_node.append(node)
+        if node.id in self.incarnation:
+            key = (node.id, self.incarnation[node.id])
+            self.ended.setdefault(key, self.now)
+        self.incarnation[node.id] = self.incarnation.get(node.id, -1) + 1
+        return super().add(node)
+
+    def kill(self, node_id: str) -> None:
+        self.ended.setdefault((node_id, self.incarnation[node_id]), self.now)
+        super().kill(node_id)
+
+    def _pump(self, nid: str) -> None:
+        seen = len(self.events)
+        super()._pump(nid)
+        for t, who, ev in self.events[seen:]:
+            if isinstance(ev, TaskAssigned):
+                self.assignment[(who, ev.task_id)] = ev
+                key = (ev.task_id, f"{who}@{self.incarnation[who]}", ev.task.location)
+                self.first_assigned.setdefault(key, t)
+            elif isinstance(ev, TaskCompleted):
+                self.learned[ev.task_id].append((who, self.incarnation[who]))
+
+    def _execute(self, nid: str, task_id: str, t: float) -> None:
+        done = len(self.executed)
+        super()._execute(nid, task_id, t)
+        if len(self.executed) > done:
+            loc = self.assignment[(nid, task_id)].task.location
+            inc = self.incarnation[nid]
+            first = self.first_assigned[(task_id, f"{nid}@{inc}", loc)]
+            self.runs.append(Run(task_id, loc, nid, t, first, inc))
+
+
+class TeamMachine(RuleBasedStateMachine):
+    """A console and up to six UCAVs under faults Hypothesis chooses (module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.net = TeamNet(delay=0.02, drop=self._drop)
+        self.partitions: list[Partition] = []
+        self.groups: dict[str, tuple[str, tuple[float, float]]] = {}
+        """Injected, not retracted group -> (template, latest location)."""
+        self.retracted: set[str] = set()
+        self.lost: set[str] = set()
+
+    # ---- the network's drop predicate: an open partition cuts its two sides apart
+
+    def _drop(self, kind: str, sender: str, dest: str, t: float) -> bool:
+        p = self.partitions[-1] if self.partitions else None
+        return p is not None and p.end == float("inf") and p.separates(sender, dest)
+
+    def _vehicles(self) -> list[str]:
+        return sorted(n for n in self.net.nodes if n != "op")
+
+    def _alive(self) -> list[str]:
+        return [v for v in self._vehicles() if v in self.net.alive]
+
+    def _spawn(self, vid: str) -> None:
+        x, y, h = SPOTS[int(vid[1:]) - 1]
+        self.net.vehicle(vid, x, y, h, config=CONFIG)
+        self.lost.discard(vid)
+
+    # ---- rules
+
+    @initialize(n=st.integers(min_value=2, max_value=4), seed=st.integers(0, 2**16))
+    def team(self, n: int, seed: int) -> None:
+        self.net.rng.seed(seed)
+        for i in range(1, n + 1):
+            self._spawn(f"v{i}")
+        self.net.console("op", config=CONFIG)
+
+    @precondition(lambda self: len(self.net.nodes) - 1 < MAX_VEHICLES)
+    @rule()
+    def join(self) -> None:
+        self._spawn(f"v{len(self.net.nodes)}")  # op is one of the nodes: next free index
+
+    @precondition(lambda self: bool(self._alive()))
+    @rule(i=st.integers(min_value=0))
+    def lose(self, i: int) -> None:
+        alive = self._alive()
+        vid = alive[i % len(alive)]
+        self.net.kill(vid)
+        self.lost.add(vid)
+
+    @rule(i=st.integers(min_value=0))
+    def restart_fresh(self, i: int) -> None:
+        """A vehicle (lost or not) comes back as a new node with no memory, same id."""
+        vehicles = self._vehicles()
+        self._spawn(vehicles[i % len(vehicles)])
+
+    @rule(loss=st.sampled_from((0.0, 0.1, 0.2, 0.3)))
+    def set_loss(self, loss: float) -> None:
+        self.net.loss = loss
+
+    @precondition(lambda self: not self.partitions or self.partitions[-1].end < float("inf"))
+    @rule(mask=st.integers(min_value=1, max_value=2**7 - 2))
+    def partition_starts(self, mask: int) -> None:
+        names = ["op", *self._vehicles()]
+        side = frozenset(n for k, n in enumerate(names) if mask >> k & 1)
+        self.partitions.append(Partition(self.net.now, side))
+
+    @precondition(lambda self: bool(self.partitions) and self.partitions[-1].end == float("inf"))
+    @rule()
+    def partition_heals(self) -> None:
+        self.partitions[-1].end = self.net.now
+
+    @rule(dt=st.sampled_from((0.5, 2.0, 5.0, 15.0, 40.0)))
+    def advance(self, dt: float) -> None:
+        self.net.run_until(self.net.now + dt)
+
+    def _inject(self, template: str, where: tuple[float, float]) -> None:
+        gid = self.net.inject("op", template, where)
+        self.groups[gid] = (template, where)
+
+    @precondition(lambda self: len(self.groups) + len(self.retracted) < 8)
+    @rule(template=st.sampled_from(SINGLE), where=st.sampled_from(TARGETS))
+    def inject_single(self, template: str, where: tuple[float, float]) -> None:
+        self._inject(template, where)
+
+    # Retract only with two or more tasks pending, so that most runs end with work to check.
+    @precondition(lambda self: len(self.groups) >= 2)
+    @rule(i=st.integers(min_value=0))
+    def retract(self, i: int) -> None:
+        gid = sorted(self.groups)[i % len(self.groups)]
+        self.net.call("op", lambda n, now: n.retract(gid, now))
+        del self.groups[gid]
+        self.retracted.add(gid)
+
+    # ---- invariants
+
+    @invariant()
+    def honest_traffic_is_never_rejected_as_nonsense(self) -> None:
+        for node in self.net.every_node:
+            assert node.stats["drop.semantic"] == 0, (node.id, dict(node.stats))
+
+    @invariant()
+    def a_task_is_performed_twice_only_across_a_partition(self) -> None:
+        by_task: dict[tuple[str, tuple[float, float]], list[Run]] = defaultdict(list)
+        for r in self.net.runs:
+            by_task[(r.task, r.location)].append(r)
+        for runs in by_task.values():
+            for k, a in enumerate(runs):
+                for b in runs[k + 1 :]:
+                    assert self._unavoidable(a, b), (
+                        f"duplicate not explained by a partition: {a} {b}"
+                    )
+
+    def _unavoidable(self, a: Run, b: Run) -> bool:
+        """Whether the second performance could not have been prevented (``a`` is the earlier).
+
+        Either a partition separated the two performers from before the later
+        award until the earlier performance (Claim 2's caveat), or the earlier
+        performer was lost or restarted with no memory before the later award
+        and no node that learned of its performance outlived it to say so (the
+        only witness is gone: a lost vehicle's work is redone).
+        """
+        net = self.net
+        end = net.ended.get((a.vehicle, a.incarnation), float("inf"))
+        if end <= b.assigned and not any(
+            (n, k) != (a.vehicle, a.incarnation)
+            and net.ended.get((n, k), float("inf")) > b.assigned
+            for n, k in net.learned[a.task]
+        ):
+            return True
+        if a.vehicle == b.vehicle:
+            return False
+        later_award = max(a.assigned, b.assigned)
+        first_run = min(a.time, b.time)
+        return any(
+            p.separates(a.vehicle, b.vehicle)
+            and p.start <= later_award
+            and p.end + GRACE > first_run
+            for p in self.partitions
+        )
+
+    def teardown(self) -> None:
+        """Heal, stop the loss, bring the team back to four vehicles, and check nothing was lost."""
+        if not self.net.nodes:  # initialize never ran (Hypothesis gave up early)
+            return
+        if self.partitions and self.partitions[-1].end == float("inf"):
+            self.partitions[-1].end = self.net.now
+        self.net.loss = 0.0
+        for vid in sorted(self.lost):
+            if len(self._alive()) >= 4:
+                break
+            self._spawn(vid)
+        while len(self._alive()) < 4:
+            self._spawn(f"v{len(self.net.nodes)}")
+        self.net.run_until(self.net.now + 400.0)
+        self.a_task_is_performed_twice_only_across_a_partition()
+        self.honest_traffic_is_never_rejected_as_nonsense()
+        performed = {(r.task, r.location) for r in self.net.runs}
+        missing = [
+            f"{gid}/{i} at {where}"
+            for gid, (template, where) in sorted(self.groups.items())
+            for i in range(SIZES.get(template, 1))
+            if (f"{gid}/{i}", where) not in performed
+        ]
+        assert not missing, f"injected, not retracted, never performed: {missing}"
+
+
+class ModifyingTeamMachine(TeamMachine):
+    """The same team and faults; the console also modifies (moves) tasks underway."""
+
+    @precondition(lambda self: bool(self.groups))
+    @rule(i=st.integers(min_value=0), where=st.sampled_from(TARGETS))
+    def modify(self, i: int, where: tuple[float, float]) -> None:
+        gid = sorted(self.groups)[i % len(self.groups)]
+        template, old = self.groups[gid]
+        if where == old:  # a modification moves the task (a new version at a new place)
+            where = (old[0] + 700.0, old[1] - 400.0)
+        self.net.call("op", lambda n, now: n.modify(gid, TaskRequest(template, where), now))
+        self.groups[gid] = (template, where)
+
+
+class ThreePhaseTeamMachine(ModifyingTeamMachine):
+    """The same team and faults, also injecting the paper's coupled three-phase mission."""
+
+    @precondition(lambda self: len(self.groups) + len(self.retracted) < 8)
+    @rule(where=st.sampled_from(TARGETS))
+    def inject_three_phase(self, where: tuple[float, float]) -> None:
+        self._inject("three-phase", where)
+
+
+SETTINGS = settings(
+    max_examples=35,
+    stateful_step_count=40,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+TeamMachine.TestCase.settings = SETTINGS
+ModifyingTeamMachine.TestCase.settings = SETTINGS
+ThreePhaseTeamMachine.TestCase.settings = SETTINGS
+test_team_with_single_tasks_under_random_faults = TeamMachine.TestCase
+test_team_with_modified_tasks_under_random_faults = ModifyingTeamMachine.TestCase
+test_team_with_three_phase_missions_under_random_faults = ThreePhaseTeamMachine.TestCase
+
+
+# ---- protocol bugs the machines found, replayed step by step (deterministic).
+# Strict: once the protocol is fixed these pass and the marks must go.
+
+
+def _replay(steps: str) -> None:
+    machine = ThreePhaseTeamMachine()
+    machine.team(n=2, seed=7498)
+    for line in steps.split(";"):
+        name, _, arg = line.strip().partition(" ")
+        kwargs = eval(f"dict({arg})")
+        getattr(machine, name)(**kwargs)
+    machine.teardown()
+
+
+_PREFIX = (
+    "restart_fresh i=175; join; join; advance dt=0.5; advance dt=15.0; set_loss loss=0.3;"
+    "advance dt=0.5; lose i=7688421; advance dt=0.5; advance dt=0.5;"
+    "inject_three_phase where=(1500.0, 1000.0); join"
+)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="protocol bug: see the report")
+def test_replay_modify_during_a_round_performs_one_role_at_the_old_location() -> None:
+    # Modify reaches the leading v1 mid-round; v6 claims the new version; both
+    # lead at group epoch 0.  v1 keeps slot 0 at the old target and flies it.
+    _replay(
+        _PREFIX + "; partition_starts mask=2; inject_three_phase where=(500.0, 2500.0);"
+        "partition_heals; advance dt=0.5; join; retract i=3; advance dt=0.5; set_loss loss=0.0;"
+        "inject_three_phase where=(500.0, 2500.0); modify i=0, where=(-1000.0, -500.0)"
+    )
