@@ -789,8 +789,13 @@ class Node:
             raise RemoteProtocolError("bad_record", "non-finite target location")
         if not all(math.isfinite(v) for v in rec.request.params.values()):
             raise RemoteProtocolError("bad_record", "non-finite parameter")
-        for c in rec.constraints:
-            constraint_from_wire(c, n)
+        known = self._groups.get(rec.group)
+        # Status reports repeat the same tasks and constraints every few seconds: what
+        # equals what we already hold was checked when it first arrived.
+        same = known is not None and tuple(known.tasks) == rec.tasks
+        if not (same and known is not None and known.constraints == rec.constraints):
+            for c in rec.constraints:
+                constraint_from_wire(c, n)
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:
@@ -798,8 +803,9 @@ class Node:
             if not all(math.isfinite(v) for v in s.values.values()):
                 raise RemoteProtocolError("bad_record", "non-finite constraint value")
             seen.add(s.index)
-        for t in rec.tasks:
-            task_from_wire(t)
+        if not same:
+            for t in rec.tasks:
+                task_from_wire(t)
 
     def _merge(self, rec: GroupRecord, now: float) -> _Group | None:
         """Merge a peer's record of a group into ours (see the module docstring)."""
