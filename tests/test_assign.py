@@ -7,6 +7,8 @@ import random
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from collabtask.assign import (
     SOLVERS,
@@ -335,3 +337,85 @@ def test_unconstrained_extra_axis_values_are_reported() -> None:
     values = np.array([[3.0, 1.0, 2.0], [4.0, 5.0, 6.0]])
     (a,) = solve(Problem(1, (Bid("a", 0, CostFunction(axes, values)),))).assignments
     assert dict(a.values) == {"time": 0.0, "altitude": 200.0} and a.cost == 1.0
+
+
+def _fine_small_team_problem(seed: int) -> Problem:
+    """The slow shapes at an oracle-checkable size: few vehicles, many headings, k 3-4,
+    offset chains (exact and windows), pairwise heading separations, distinct vehicles."""
+    rng = np.random.default_rng(1000 + seed)
+    k = int(rng.integers(3, 5))  # k = 6 at this grid is beyond the oracle's reach
+    n_v = int(rng.integers(k, k + 2))
+    n_t = int(rng.integers(3, 6))
+    n_h = 12
+    axes = (Axis("time", 0.0, 1.0, n_t), Axis("heading", 0.0, 360.0 / n_h, n_h, periodic=True))
+    heads = axes[1].values()[None, :]
+    bids = []
+    for v in range(n_v):
+        bearing = rng.uniform(0.0, 360.0)
+        for task in range(k):
+            smooth = 5.0 * (1.0 - np.cos(np.radians(heads - bearing - 40.0 * task)))
+            c = rng.uniform(1.0, 3.0) + smooth + 0.1 * np.arange(n_t)[:, None]
+            c = c + rng.uniform(0.0, 0.05, c.shape)
+            c[rng.random(c.shape) < 0.1] = np.inf
+            bids.append(Bid(f"v{v}", task, CostFunction(axes, c)))
+    window = rng.random() < 0.5
+    cons: list[object] = [
+        TimeOffset(t, t + 1, 0.0, 1.0) if window else TimeOffset(t, t + 1, 0.0, 0.0)
+        for t in range(k - 1)
+    ]
+    sep = float(rng.choice([300.0 / k, 360.0 / k]))  # tight packing: headings compete
+    cons += [HeadingSeparation(a, b, sep) for a in range(k) for b in range(a + 1, k)]
+    cons.append(DistinctVehicles(tuple(range(k))))
+    return Problem(k, tuple(bids), tuple(cons))  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("chunk", range(2))
+def test_exact_matches_brute_force_on_small_teams_with_many_headings(chunk: int) -> None:
+    feasible = 0
+    for seed in range(chunk * 12, chunk * 12 + 12):
+        problem = _fine_small_team_problem(seed)
+        exact = solve(problem, solver="exact")
+        oracle = solve(problem, solver="brute-force")
+        assert _same_cost(exact, oracle), (seed, exact.total_cost, oracle.total_cost)
+        if exact.feasible:
+            feasible += 1
+            assert violations(problem, exact) == [], seed
+    assert feasible >= 3
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_refine_never_violates_and_never_raises_interpolated_cost(seed: int) -> None:
+    problem = _random_problem(seed)
+    plain = solve(problem)
+    refined = solve(problem, refine=True)
+    assert refined.feasible == plain.feasible
+    if not plain.feasible:
+        return
+    assert violations(problem, refined) == []
+    bids = {(b.task, b.vehicle): b.cost for b in problem.bids}
+    start = math.fsum(
+        bids[(a.task, a.vehicle)].interpolate(dict(a.values)) for a in plain.assignments
+    )
+    assert refined.total_cost <= start + 1e-9 * max(1.0, abs(start))
+    for a, b in zip(plain.assignments, refined.assignments, strict=True):
+        assert a.vehicle == b.vehicle
+        assert b.cost == pytest.approx(bids[(b.task, b.vehicle)].interpolate(dict(b.values)))
+
+
+def test_refine_moves_an_offset_between_samples_when_that_is_cheaper() -> None:
+    # On a 5 s grid a 0..2.5 s offset forces equal times; between samples the
+    # second task can start 2.5 s later, where it is cheaper.
+    axes = (Axis.time(0.0, 20.0, 5.0),)
+    times = axes[0].values()
+    bids = (
+        Bid("a", 0, CostFunction(axes, 50.0 + times)),
+        Bid("b", 1, CostFunction(axes, 50.0 - 2.0 * times)),
+    )
+    problem = Problem(2, bids, (TimeOffset(0, 1, 0.0, 2.5),))
+    plain = solve(problem)
+    refined = solve(problem, refine=True)
+    assert plain.total_cost == pytest.approx(80.0)
+    assert refined.total_cost == pytest.approx(77.5)
+    t0, t1 = (a.values["time"] for a in refined.assignments)
+    assert t1 - t0 == pytest.approx(2.5) and violations(problem, refined) == []
