@@ -37,6 +37,15 @@ using three facts about the problem's structure.
    found, so the first solution that survives to the end of the search is
    optimal over the sample points.
 
+4. **Two bounds, the larger kept.**  Every bound above is computed both on
+   the real costs and on Lagrangian-priced costs (:mod:`._lagrange`) minus
+   the price constant; both are valid lower bounds, so their maximum is.
+   Measured on the benchmark's instances, priced bounds alone were tighter
+   on some seeds and much looser on others (k = 6, V = 100, 101 x 36:
+   medians 0.19 s / 1.2 s but single seeds up to 1.2 s / 5.2 s, against
+   0.66 s / 1.8 s and up to 4.9 s / 13 s unpriced); the maximum expands
+   fewer nodes than either and cut the worst seed to 0.3 s / 0.7 s.
+
 Tasks in no constraint are their own groups (see :mod:`._model`) and are a
 single vectorised ``argmin``.
 """
@@ -221,6 +230,7 @@ class _Search:
         priced = prices(group, self.cost, self.vgrp, upper)
         self.mcost: list[FloatArray] = list(priced.mcost)
         self.constant = priced.constant
+        self.priced = priced.constant > 0.0
         self.best = [m.min(axis=0) for m in self.mcost]
 
     def _bfs_order(self) -> list[int]:
@@ -324,6 +334,7 @@ class _Search:
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         banned: list[list[int]],
+        src: list[FloatArray],
     ) -> float:
         """Lower bound on the cost of ``tasks`` that keeps one all-different, dropping the rest.
 
@@ -338,7 +349,7 @@ class _Search:
         n = len(self.group.tasks)
         masked: dict[int, FloatArray] = {}
         for j in tasks:
-            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], self.mcost[j], np.inf)
+            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], src[j], np.inf)
             if banned[j]:
                 m = np.where(np.isin(self.vgrp[j], banned[j]), np.inf, m)
             masked[j] = m
@@ -448,7 +459,10 @@ class _Search:
         a bound on real costs.  A relative slack of 1e-12 absorbs rounding in
         the priced sums (far inside the 1e-9 the tests compare costs with).
         """
-        real = bound - self.constant
+        return self._prunes_real(bound - self.constant)
+
+    def _prunes_real(self, real: float) -> bool:
+        """Whether a lower bound ``real`` on real costs proves a subtree holds nothing better."""
         return real >= self.best_total - 1e-12 * max(1.0, abs(self.best_total))
 
     def _dfs(
@@ -487,10 +501,15 @@ class _Search:
             [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
             for j in range(len(self.group.tasks))
         ]
-        if (self.group.distinct or self.heading_clash) and self._prunes(
-            priced + self._matching_bound([i, *rest], tmask, hmask, banned)
-        ):
-            return
+        if self.group.distinct or self.heading_clash:
+            if self._prunes_real(
+                so_far + self._matching_bound([i, *rest], tmask, hmask, banned, self.cost)
+            ):
+                return
+            if self.priced and self._prunes(
+                priced + self._matching_bound([i, *rest], tmask, hmask, banned, self.mcost)
+            ):
+                return
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
@@ -509,17 +528,28 @@ class _Search:
             new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
             self._dfs(level + 1, so_far + float(cost[r, ti, hi]), 0.0, new_t, new_h, choice)
             return
+        # Two valid lower bounds on each child's real cost: on real costs,
+        # and (when prices were found) on priced costs minus the constant.
+        # Their max is valid too and never looser than either.
+        bound = (
+            so_far
+            + cost
+            + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
+        )
         mcost = self.mcost[i][:, t_idx][:, :, h_idx]
         mcost = np.where(np.isfinite(cost), mcost, np.inf)
-        bound = (
-            priced
-            + mcost
-            + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.mcost)
-        )
+        if self.priced:
+            pbound = (
+                priced
+                + mcost
+                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.mcost)
+                - self.constant
+            )
+            bound = np.maximum(bound, pbound)
         flat = bound.ravel()
         order = np.argsort(flat, kind="stable")
         for k in order:
-            if self._prunes(float(flat[k])):
+            if self._prunes_real(float(flat[k])):
                 break  # every later child's bound is at least as high
             r, ti, hi = np.unravel_index(int(k), bound.shape)
             t, h = int(t_idx[ti]), int(h_idx[hi])
