@@ -8,11 +8,12 @@ new task's feasible ``(vehicle, point)`` candidates are crossed with every
 row and the pairs that break a constraint with an earlier task are dropped.
 Nothing is pruned by cost, so the result is the optimum over the sample
 points by exhaustion.  Work grows as the product of the candidate counts;
-``max_pairs`` bounds it for benchmarks.
+``max_pairs`` and ``max_seconds`` bound it for benchmarks.
 """
 
 from __future__ import annotations
 
+import time
 from typing import ClassVar
 
 import numpy as np
@@ -27,7 +28,11 @@ _CHUNK = 1 << 21
 
 
 class BudgetExceeded(RuntimeError):
-    """Brute force would check more pairings than its ``max_pairs`` budget."""
+    """A solver given a work budget (pairings, search nodes or seconds) would exceed it.
+
+    Only solvers constructed with a budget raise it (benchmarks); the
+    registered solvers that :func:`solve` uses have none.
+    """
 
 
 class BruteForce(Solver):
@@ -35,13 +40,17 @@ class BruteForce(Solver):
 
     name: ClassVar[str] = "brute-force"
 
-    def __init__(self, *, max_pairs: int | None = None) -> None:
+    def __init__(self, *, max_pairs: int | None = None, max_seconds: float | None = None) -> None:
         self.max_pairs = max_pairs
+        """Pairings one :meth:`solve_group` may check before :class:`BudgetExceeded`."""
+        self.max_seconds = max_seconds
+        """Wall seconds one :meth:`solve_group` may take before :class:`BudgetExceeded`."""
         self.pairs_checked = 0
         """Pairings examined by the last :meth:`solve_group` calls (reset by the caller)."""
 
     def solve_group(self, group: Group) -> GroupResult:
         n = len(group.tasks)
+        deadline = None if self.max_seconds is None else time.perf_counter() + self.max_seconds
         cands: list[tuple[IntArray, IntArray, IntArray]] = [
             tuple(np.nonzero(np.isfinite(td.cost)))  # type: ignore[misc]
             for td in group.tasks
@@ -74,6 +83,8 @@ class BruteForce(Solver):
             keep_r: list[IntArray] = []
             keep_c: list[IntArray] = []
             for r0 in range(0, rows, step):
+                if deadline is not None and time.perf_counter() > deadline:
+                    raise BudgetExceeded(f"more than {self.max_seconds} s")
                 r1 = min(rows, r0 + step)
                 ok: BoolArray = np.ones((r1 - r0, len(cv)), dtype=np.bool_)
                 for j, tc, hc, differ, vidx in checks:

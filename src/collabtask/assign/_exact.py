@@ -53,6 +53,7 @@ single vectorised ``argmin``.
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 from collections.abc import Callable
 from typing import ClassVar
@@ -61,6 +62,7 @@ import numpy as np
 
 from collabtask.costs import FloatArray
 
+from ._brute import BudgetExceeded
 from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
 from ._solver import Solver, register
@@ -140,12 +142,30 @@ def _matching(
     return total + float(dp[(1 << m) - 1])
 
 
+PROBE_NODES = 40
+"""Nodes the unpriced search may expand before prices are computed and it restarts.
+
+Measured on the benchmark's instances: easy groups (the paper's case, large
+teams on the coarse grid) finish in a few nodes, and the 60-step price ascent
+would be most of their time; hard ones (k = 6 on the fine grid, small teams)
+take hundreds to thousands of nodes, where priced bounds cut the count.
+"""
+
+
+class _ProbeOver(Exception):
+    """The unpriced probe ran out of nodes (internal to :class:`_Search`)."""
+
+
 class Exact(Solver):
     """Optimum over the sample points by bidder reduction and branch and bound."""
 
     name: ClassVar[str] = "exact"
 
-    def __init__(self) -> None:
+    def __init__(self, *, max_nodes: int | None = None, max_seconds: float | None = None) -> None:
+        self.max_nodes = max_nodes
+        """Search nodes one group may expand before :class:`BudgetExceeded` (benchmarks)."""
+        self.max_seconds = max_seconds
+        """Wall seconds one group's search may take before :class:`BudgetExceeded`."""
         self.nodes = 0
         """Search nodes expanded by the last call (for benchmarks)."""
 
@@ -159,7 +179,8 @@ class Exact(Solver):
                 return GroupResult(None)
             v, t, h = np.unravel_index(flat, td.cost.shape)
             return GroupResult(((int(v), int(t), int(h)),))
-        search = _Search(group)
+        deadline = None if self.max_seconds is None else time.perf_counter() + self.max_seconds
+        search = _Search(group, deadline=deadline, max_nodes=self.max_nodes)
         result = search.run()
         self.nodes = search.nodes
         return result
@@ -168,8 +189,12 @@ class Exact(Solver):
 class _Search:
     """One branch-and-bound search over a group (see the module docstring)."""
 
-    def __init__(self, group: Group) -> None:
+    def __init__(
+        self, group: Group, *, deadline: float | None = None, max_nodes: int | None = None
+    ) -> None:
         self.group = group
+        self.deadline = deadline
+        self.max_nodes = max_nodes
         n = len(group.tasks)
         degree = [0] * n
         for a, b in group.distinct:
@@ -183,8 +208,6 @@ class _Search:
             self.cost.append(c)
             self.vloc.append(vl)
             self.vgrp.append(vg)
-        # best[j][t, h]: cheapest bid at each point, ignoring distinctness.
-        self.best: list[FloatArray] = [c[0] for c in self.cost]
         implied = _implied_windows(group)
         slack = EPS * (n + 1)  # implied bounds add up several EPS-tolerant offsets
         self.tcomp: dict[tuple[int, int], BoolArray] = {}
@@ -223,15 +246,23 @@ class _Search:
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
         self.nodes = 0
-        # Real costs drive the incumbent; Lagrangian-priced costs drive every
-        # bound (see :mod:`._lagrange`: valid for any prices >= 0).
+        # Real costs drive the incumbent.  Prices (see :mod:`._lagrange`: any
+        # prices >= 0 give valid bounds) cost a fixed ascent per group, which
+        # dominates easy groups, so they are computed only once an unpriced
+        # probe of PROBE_NODES nodes has not finished (see :meth:`run`).
         self._dive()
+        self.mcost: list[FloatArray] = self.cost
+        self.constant = 0.0
+        self.priced = False
+        self.node_limit: int | None = None
+
+    def _price(self) -> None:
+        """Compute Lagrangian prices, steered by the incumbent if there is one."""
         upper = self.best_total if math.isfinite(self.best_total) else None
-        priced = prices(group, self.cost, self.vgrp, upper)
-        self.mcost: list[FloatArray] = list(priced.mcost)
+        priced = prices(self.group, self.cost, self.vgrp, upper)
+        self.mcost = list(priced.mcost)
         self.constant = priced.constant
         self.priced = priced.constant > 0.0
-        self.best = [m.min(axis=0) for m in self.mcost]
 
     def _bfs_order(self) -> list[int]:
         n = len(self.group.tasks)
@@ -320,7 +351,15 @@ class _Search:
     def run(self) -> GroupResult:
         n = len(self.group.tasks)
         tmask, hmask = self._roots()
-        self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+        self.node_limit = PROBE_NODES
+        try:
+            self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+        except _ProbeOver:
+            # A hard group: restart with priced bounds as well, keeping the
+            # probe's incumbent (a real solution, so pruning with it is safe).
+            self.node_limit = None
+            self._price()
+            self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
         if self.best_choice is None:
             return GroupResult(None)
         out = []
@@ -463,6 +502,10 @@ class _Search:
 
     def _prunes_real(self, real: float) -> bool:
         """Whether a lower bound ``real`` on real costs proves a subtree holds nothing better."""
+        if real == math.inf:
+            return True  # no feasible completion (also when there is no incumbent yet)
+        if self.best_total == math.inf:
+            return False
         return real >= self.best_total - 1e-12 * max(1.0, abs(self.best_total))
 
     def _dfs(
@@ -476,6 +519,12 @@ class _Search:
     ) -> None:
         """Expand task ``order[level]``; ``so_far`` / ``priced``: real / priced cost so far."""
         self.nodes += 1
+        if self.node_limit is not None and self.nodes > self.node_limit:
+            raise _ProbeOver
+        if self.max_nodes is not None and self.nodes > self.max_nodes:
+            raise BudgetExceeded(f"more than {self.max_nodes} search nodes")
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise BudgetExceeded("search time budget exhausted")
         i = self.order[level]
         rest = self.order[level + 1 :]
         t_idx = np.flatnonzero(tmask[i])
