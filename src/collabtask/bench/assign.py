@@ -33,6 +33,20 @@ GROUPS = (1, 3, 6)
 CONSTRAINTS = ("exact", "window")
 BRUTE_FORCE_PAIRS = 30_000_000
 """Pairings brute force may check per instance before it is skipped (about 1-2 s here)."""
+BRUTE_FORCE_SECONDS = 3.0
+"""Wall seconds brute force may take per solve before it is marked over budget."""
+EXACT_SECONDS = 3.0
+"""Wall seconds ``exact``'s search may take per solve before the row is marked over budget."""
+QUICK_SECONDS = 1.0
+"""``exact``'s budget under ``--quick``."""
+QUICK_BRUTE_FORCE_SECONDS = 0.5
+"""Brute force's budget under ``--quick``."""
+TARGETS: tuple[tuple[str, int, int, str, float], ...] = (
+    ("paper case", 10, 3, "21x8", 0.010),
+    ("k = 3, V = 1000", 1000, 3, "21x8", 0.100),
+    ("k = 6, V = 100, fine grid", 100, 6, "101x36", 1.0),
+)
+"""The issue's targets: (name, V, k, grid, seconds), for both kinds of offsets."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -109,6 +123,9 @@ class _Row:
     cost: float | None
     optimal: bool | None
     skipped: bool = False
+    over_budget: int = 0
+    """Instances whose solve ran out of its time budget (``seconds`` is then null)."""
+    instances: int = 0
     violates: float | None = None
     cost_ratio: float | None = None
     speedup_vs_brute_force: float | None = None
@@ -138,11 +155,13 @@ def _timed(fn: Any, budget: float = 0.3, max_runs: int = 5) -> tuple[float, Any]
 def _sweep(args: argparse.Namespace) -> list[_Row]:
     from rich.progress import Progress
 
-    from collabtask.assign import SOLVERS, BruteForce, BudgetExceeded, violations
+    from collabtask.assign import SOLVERS, BruteForce, BudgetExceeded, Exact, violations
 
     quick = bool(args.quick)
     vehicles = (3, 10, 100, 1000) if quick else VEHICLES
     n_inst = 2 if quick else 3
+    budget = QUICK_SECONDS if quick else EXACT_SECONDS
+    bf_budget = QUICK_BRUTE_FORCE_SECONDS if quick else BRUTE_FORCE_SECONDS
     configs = [
         (k, grid, cons, v)
         for k in GROUPS
@@ -152,6 +171,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
         if not (quick and grid == "101x36" and v > 100)
     ]
     rows: list[_Row] = []
+    # Brute force grows with V: once over budget for a shape, larger V are skipped.
     bf_dead: set[tuple[int, str, str]] = set()
     with Progress(transient=True, disable=bool(args.json) or not sys.stderr.isatty()) as bar:
         job = bar.add_task("bench assign", total=len(configs))
@@ -160,47 +180,68 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
             problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(n_inst)]
             exact_t, greedy_t, bf_t = [], [], []
             exact_c, greedy_c, bf_c = [], [], []
-            ratios, broken = [], 0
+            ratios, broken, ex_over, bf_over = [], 0, 0, 0
             bf_ok = (k, grid, cons) not in bf_dead
+            exact = Exact(max_seconds=budget)
             for prob in problems:
-                dt, ex = _timed(lambda prob=prob: SOLVERS["exact"].solve(prob))
-                exact_t.append(dt)
-                exact_c.append(ex.total_cost)
+                ex = None
+                try:
+                    dt, ex = _timed(lambda prob=prob, exact=exact: exact.solve(prob))
+                except BudgetExceeded:
+                    ex_over += 1
+                else:
+                    exact_t.append(dt)
+                    exact_c.append(ex.total_cost)
                 dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob))
                 greedy_t.append(dt)
                 nominal = math.fsum(a.cost for a in gr.assignments)
                 greedy_c.append(nominal)
                 if violations(prob, gr) or not gr.feasible:
                     broken += 1
-                elif ex.feasible:
+                elif ex is not None and ex.feasible:
                     ratios.append(nominal / ex.total_cost if ex.total_cost > 0 else 1.0)
                 if bf_ok:
-                    brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS)
+                    brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS, max_seconds=bf_budget)
                     try:
                         dt, bf = _timed(
                             lambda prob=prob, brute=brute: brute.solve(prob), max_runs=3
                         )
                     except BudgetExceeded:
                         bf_ok = False
+                        bf_over += 1
                         bf_dead.add((k, grid, cons))
                     else:
                         bf_t.append(dt)
                         bf_c.append(bf.total_cost)
-                        if not math.isclose(bf.total_cost, ex.total_cost, rel_tol=1e-9):
+                        if ex is not None and not math.isclose(
+                            bf.total_cost, ex.total_cost, rel_tol=1e-9
+                        ):
                             raise AssertionError(
                                 f"exact != brute force at k={k} V={v} {grid} {cons}"
                             )
-            ex_med = statistics.median(exact_t)
-            exact_row = _Row("exact", v, k, grid, cons, ex_med, statistics.fmean(exact_c), True)
+            n = len(problems)
+            if ex_over:
+                exact_row = _Row("exact", v, k, grid, cons, None, None, None, over_budget=ex_over)
+            else:
+                ex_med = statistics.median(exact_t)
+                exact_row = _Row("exact", v, k, grid, cons, ex_med, statistics.fmean(exact_c), True)
+            exact_row.instances = n
             rows.append(exact_row)
-            if bf_ok and bf_t:
+            if bf_ok and len(bf_t) == n:
                 bf_med = statistics.median(bf_t)
-                exact_row.speedup_vs_brute_force = bf_med / ex_med
+                if exact_row.seconds is not None:
+                    exact_row.speedup_vs_brute_force = bf_med / exact_row.seconds
                 rows.append(
                     _Row("brute-force", v, k, grid, cons, bf_med, statistics.fmean(bf_c), True)
                 )
             else:
-                rows.append(_Row("brute-force", v, k, grid, cons, None, None, None, skipped=True))
+                rows.append(
+                    _Row(
+                        "brute-force", v, k, grid, cons, None, None, None,
+                        skipped=not bf_over, over_budget=bf_over,
+                    )
+                )  # fmt: skip
+            rows[-1].instances = n
             rows.append(
                 _Row(
                     "greedy",
@@ -210,9 +251,12 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     cons,
                     statistics.median(greedy_t),
                     statistics.fmean(greedy_c),
-                    broken == 0 and all(math.isclose(r, 1.0) for r in ratios),
-                    violates=broken / len(problems),
+                    None
+                    if ex_over and not broken
+                    else broken == 0 and all(math.isclose(r, 1.0) for r in ratios),
+                    violates=broken / n,
                     cost_ratio=statistics.fmean(ratios) if ratios else None,
+                    instances=n,
                 )
             )
             bar.advance(job)
@@ -267,8 +311,65 @@ def _plot(rows: list[_Row], out: Path) -> Path:
     return path
 
 
-def _fmt_ms(s: float | None) -> str:
-    return "skipped" if s is None else f"{s * 1e3:.2f}"
+def _fmt_ms(row: _Row) -> str:
+    if row.over_budget:
+        return f"over budget ({row.over_budget}/{row.instances})"
+    return "skipped" if row.seconds is None else f"{row.seconds * 1e3:.2f}"
+
+
+def _fmt_cost(cost: float | None) -> str:
+    if cost is None:
+        return ""
+    return f"{cost:.2f}" if math.isfinite(cost) else "infeasible"
+
+
+def _summary(rows: list[_Row], quick: bool) -> list[str]:
+    """The issue's headline figures: targets, ratio to brute force, greedy's record."""
+    lines: list[str] = []
+    index = {(r.solver, r.vehicles, r.tasks, r.grid, r.constraints): r for r in rows}
+    for name, v, k, grid, limit in TARGETS:
+        for cons in CONSTRAINTS:
+            r = index.get(("exact", v, k, grid, cons))
+            if r is None:
+                continue
+            if r.seconds is None:
+                verdict = f"over the {_budget(quick)} s budget: NOT met"
+            else:
+                ok = "met" if r.seconds < limit else "NOT met"
+                verdict = f"{r.seconds * 1e3:.1f} ms (target < {limit * 1e3:.0f} ms): {ok}"
+            lines.append(f"target {name} ({grid}, {cons} offsets): {verdict}")
+    shapes = sorted({(r.tasks, r.grid, r.constraints) for r in rows if r.tasks > 1})
+    for k, grid, cons in shapes:
+        done = [
+            r
+            for r in rows
+            if r.solver == "exact"
+            and (r.tasks, r.grid, r.constraints) == (k, grid, cons)
+            and r.speedup_vs_brute_force is not None
+        ]
+        if done:
+            top = max(done, key=lambda r: r.vehicles)
+            lines.append(
+                f"k = {k}, {grid}, {cons} offsets: brute force finishes up to V = {top.vehicles};"
+                f" there exact is {top.speedup_vs_brute_force:.0f}x faster"
+            )
+        else:
+            lines.append(f"k = {k}, {grid}, {cons} offsets: brute force finishes at no V")
+    coupled = [r for r in rows if r.solver == "greedy" and r.tasks > 1]
+    if coupled:
+        total = sum(r.instances for r in coupled)
+        broken = sum(round((r.violates or 0.0) * r.instances) for r in coupled)
+        ratios = [r.cost_ratio for r in coupled if r.cost_ratio is not None]
+        lines.append(
+            f"greedy on coupled instances: {broken}/{total} ({broken / total:.0%}) break a "
+            "constraint; cost ratio to exact where it does not: "
+            + (f"mean {statistics.fmean(ratios):.3f}, max {max(ratios):.3f}" if ratios else "n/a")
+        )
+    return lines
+
+
+def _budget(quick: bool) -> float:
+    return QUICK_SECONDS if quick else EXACT_SECONDS
 
 
 def run(args: argparse.Namespace) -> int:
@@ -310,14 +411,17 @@ def run(args: argparse.Namespace) -> int:
         bf, gr = index[("brute-force", *key)], index[("greedy", *key)]
         table.add_row(
             str(r.tasks), r.grid, r.constraints, str(r.vehicles),
-            _fmt_ms(r.seconds), _fmt_ms(bf.seconds),
+            _fmt_ms(r), _fmt_ms(bf),
             "" if r.speedup_vs_brute_force is None else f"{r.speedup_vs_brute_force:.0f}x",
-            _fmt_ms(gr.seconds),
+            _fmt_ms(gr),
             f"{gr.violates:.0%}" if gr.violates is not None else "",
             "" if gr.cost_ratio is None else f"{gr.cost_ratio:.3f}",
-            f"{r.cost:.2f}" if r.cost is not None else "",
+            _fmt_cost(r.cost),
         )  # fmt: skip
-    console = Console()
+    # Wide enough for every column when printing to a pipe or file.
+    console = Console(width=None if sys.stdout.isatty() else 150)
     console.print(table)
+    for line in _summary(rows, bool(args.quick)):
+        console.print(line)
     console.print(f"plot: {plot}   total {time.perf_counter() - t0:.1f} s")
     return 0
