@@ -363,10 +363,11 @@ _PREFIX = (
 )
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="protocol bug: see the report")
-def test_replay_modify_during_a_round_performs_one_role_at_the_old_location() -> None:
-    # Modify reaches the leading v1 mid-round; v6 claims the new version; both
-    # lead at group epoch 0.  v1 keeps slot 0 at the old target and flies it.
+def test_replay_a_modify_during_a_round_is_performed_only_at_the_new_location() -> None:
+    # Found by the machine above: a Modify reached the leading v1 mid-round while v6
+    # claimed the new version; both led at group epoch 0 and v1 flew one role at the
+    # old target.  Each version now leads in its own epoch range and a Modify ends
+    # the old version's round.
     _replay(
         _PREFIX + "; partition_starts mask=2; inject_three_phase where=(500.0, 2500.0);"
         "partition_heals; advance dt=0.5; join; retract i=3; advance dt=0.5; set_loss loss=0.0;"

@@ -129,6 +129,8 @@ BROADCAST: None = None
 """``Outgoing.dest`` of a message for every node."""
 
 MAX_GROUP_TASKS = 16
+VERSION_SHIFT = 16
+"""Version v of a request is led at group epochs >= v << VERSION_SHIFT."""
 
 
 class RemoteProtocolError(ValueError):
@@ -237,6 +239,23 @@ class _Group:
     """When its lead itself was last heard from (only this answers a challenge)."""
     challenged_at: float = -math.inf
     peer: st.Peer = st.Peer.MONITORING
+    pending: WireRequest | None = None
+    """A newer version of the request (a modification) not yet decomposed; ``request``
+    stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
+    history: dict[tuple[str, float, float, str], str] = field(default_factory=dict)
+    """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
+
+    def performed(self) -> dict[tuple[str, float, float, str], str]:
+        """Every executable task of any version this node knows was performed, and by whom."""
+        done = dict(self.history)
+        for t, s in zip(self.tasks, self.slots, strict=False):
+            if s.done:
+                done[_signature(t)] = s.assignee
+        return done
+
+    def latest(self) -> WireRequest:
+        """The newest version of the request this node knows."""
+        return self.pending if self.pending is not None else self.request
 
     def record(self) -> GroupRecord:
         return GroupRecord(
@@ -411,7 +430,7 @@ class Node:
         if request.template not in self.library:
             raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
         g = self._groups.get(group)
-        old = g.request if g else None
+        old = g.latest() if g else None
         version = (old.version if old else 0) + 1
         wreq = WireRequest(
             template=request.template,
@@ -430,7 +449,7 @@ class Node:
         inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.config.t_retry, ""
         if g is None:
             g = self._groups[group] = _Group(group, wreq, lead_heard=now)
-        g.request = wreq
+        self._learn_version(g, wreq)
         self._send(Modify(group, wreq))
         self._set_timer(("offer", group), now + inj.interval)
 
@@ -822,10 +841,13 @@ class Node:
                             self._release(g, i, "superseded")
                 self._abandon_rounds(g.id, below=rec.epoch)
             old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
-            request = rec.request
-            if g is not None and g.request.version > request.version:
-                request = g.request
-            g2 = _Group(rec.group, request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints)
+            g2 = _Group(
+                rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints
+            )
+            if g is not None:
+                g2.history = g.performed()
+                if g.latest().version > rec.request.version:
+                    g2.pending = g.latest()
             g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
             for ws in rec.slots:
                 s = g2.slots[ws.index]
@@ -847,13 +869,12 @@ class Node:
                     s.mine = prev.mine
             g2.lead_heard = now
             self._groups[rec.group] = g2
+            self._carry_performed(g2, now)
             self._schedule_monitor(g2)
             return g2
         if rec.epoch < g.epoch:
             self.stats["stale.group_epoch"] += 1
             return g
-        if rec.request.version > g.request.version:
-            g.request = rec.request
         if rec.lead and not g.lead:
             g.lead = rec.lead
         for ws in rec.slots:
@@ -911,6 +932,25 @@ class Node:
         self._schedule_monitor(g)
         return g
 
+    def _carry_performed(self, g: _Group, now: float) -> None:
+        """Mark done the tasks of a new version identical to ones already performed.
+
+        A modification replaces the task, but an executable task identical (kind,
+        place, role) to one performed under an earlier version is not done again.
+        A node that knows of it says so (a completion report under the new epoch),
+        so that a lead that never heard of it -- one restarted without memory --
+        learns it before awarding.
+        """
+        for i, t in enumerate(g.tasks):
+            by = g.history.get(_signature(t))
+            s = g.slots[i]
+            if by is None or s.done:
+                continue
+            if s.mine is st.Assignee.ASSIGNED:
+                self._release(g, i, "superseded")
+            s.done, s.assignee, s.values = True, by or self.id, {}
+            self._answer_done(g, i, now)
+
     def _abandon_rounds(self, group: str, below: int) -> None:
         for r in list(self._rounds.values()):
             if (
@@ -949,22 +989,34 @@ class Node:
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
             self._offer_claim(g, now)
             return
-        if m.request.version <= g.request.version and g.request.version > 0:
+        if m.request.version <= g.latest().version:
             # Already known.  If this node leads the new version, repeat the claim.
-            if g.lead == self.id and self._claims.get((g.id, -1)) is None:
+            led = g.request.version == m.request.version and g.lead == self.id
+            if led and self._claims.get((g.id, -1)) is None:
                 self._send(ClaimLead(m.group, g.epoch, -1, g.record()))
             return
-        g.request = m.request
-        g.lead = ""
+        self._learn_version(g, m.request)
         self._offer_claim(g, now)
 
+    def _learn_version(self, g: _Group, request: WireRequest) -> None:
+        """A modification: stop any round of the old version; keep it until the new one is led."""
+        if g.slots:
+            g.pending = request
+        else:
+            g.request = request
+        g.lead = ""
+        self._abandon_rounds(g.id, below=2**31)
+
     def _offer_claim(self, g: _Group, now: float) -> None:
-        if not self.can_lead or (g.request.template not in self.library):
+        latest = g.latest()
+        if not self.can_lead or (latest.template not in self.library):
             return
         key = (g.id, -1)
         if key in self._claims:
             return
-        epoch = g.epoch + 1 if g.slots else g.epoch
+        # Each version of the request owns its own range of group epochs, so a node that
+        # never heard the old version's epochs still leads the new one above all of them.
+        epoch = max(g.epoch + 1 if g.slots else g.epoch, latest.version << VERSION_SHIFT)
         self._claims[key] = _Claim(g.id, -1, epoch, "offer")
         # Back off a random moment so that usually one vehicle answers (Claim 3 counts one).
         self._set_timer(("claim", g.id, -1), now + self.rng.uniform(0, self.config.t_claim_backoff))
@@ -980,8 +1032,11 @@ class Node:
         if g is None:
             raise RemoteProtocolError("unknown_group")
         inj = self._injected.get(m.group)
-        if m.index < 0 and inj is not None and inj.state is not st.Injector.RETRACTED:
-            # Figure 1a: acknowledge the first claimer; repeat the same answer to later ones.
+        current = inj is not None and m.epoch >= inj.request.version << VERSION_SHIFT
+        if m.index < 0 and inj is not None and current and inj.state is not st.Injector.RETRACTED:
+            # Figure 1a: acknowledge the first claimer (of the current version: a late
+            # claim of the request before a modification does not answer the
+            # modification); repeat the same answer to later claimers.
             if inj.state is st.Injector.OFFERING:
                 inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
                 inj.lead = sender
@@ -1130,31 +1185,34 @@ class Node:
     # ---- leading: Figure 1c -----------------------------------------
 
     def _lead_group(self, g: _Group, epoch: int, now: float) -> None:
-        """Decompose the request and solicit every executable task not yet done."""
+        """Decompose the (newest) request and solicit every executable task not yet done."""
+        request = g.latest()
+        epoch = max(epoch, request.version << VERSION_SHIFT)
         try:
             dec = self.library.decompose(
-                g.request.template,
-                (g.request.x, g.request.y),
+                request.template,
+                (request.x, request.y),
                 now=now,
                 grid=self.config.grid,
-                params=g.request.params,
+                params=request.params,
             )
         except Exception as exc:  # a template we cannot instantiate: let others try
             self.stats["lead.decompose_failed"] += 1
             log.warning("%s: cannot decompose %s: %s", self.id, g.id, exc)
             return
-        done = {i: s for i, s in enumerate(g.slots) if s.done}
+        # A modification replaces the task: what the new version asks for is done again,
+        # except an executable task identical (kind, place, role) to one already performed.
+        performed = g.performed()
         for i, s in enumerate(g.slots):
             if s.mine is st.Assignee.ASSIGNED:
                 self._release(g, i, "superseded")
         self._abandon_rounds(g.id, below=epoch + 1)
-        g.epoch, g.lead = epoch, self.id
+        g.epoch, g.lead, g.request, g.pending = epoch, self.id, request, None
+        g.history = performed
         g.tasks = [task_to_wire(t) for t in dec.tasks]
         g.constraints = tuple(constraint_to_wire(c) for c in dec.constraints)
-        g.slots = [_Slot(last_heard=now) for _ in dec.tasks]
-        for i, s in done.items():
-            if i < len(g.slots):
-                g.slots[i] = s
+        g.slots = [_Slot(last_heard=now) for _ in g.tasks]
+        self._carry_performed(g, now)
         todo = tuple(i for i, s in enumerate(g.slots) if not s.done)
         if todo:
             self._solicit(g, todo, 0, now)
@@ -1357,6 +1415,11 @@ class Node:
             for i in open_idx:
                 windows[i] = self._window(g, i, fixed)
         for i, (lo, hi) in windows.items():
+            if lo > hi + 1e-9:
+                # The fixed siblings leave no time at all for this task (their offsets
+                # contradict each other once re-offered): no assignment in this round.
+                why = f"task {i}: its assigned siblings leave an empty window {lo:g}..{hi:g}"
+                return Solution(False, (), math.inf, why, self.config.solver)
             if math.isfinite(lo) or math.isfinite(hi):
                 constraints.append(TimeWindow(local[i], lo, hi))
         bids = []
@@ -2006,6 +2069,10 @@ class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
     groups: tuple[_SavedGroup, ...]
     tombstones: tuple[str, ...]
     injected: tuple[_SavedInjection, ...]
+
+
+def _signature(task: WireTask) -> tuple[str, float, float, str]:
+    return (task.kind, float(task.x), float(task.y), task.name)
 
 
 def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
