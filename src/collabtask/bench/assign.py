@@ -31,8 +31,8 @@ GRIDS: dict[str, tuple[int, int]] = {"21x8": (21, 8), "101x36": (101, 36)}
 VEHICLES = (3, 10, 30, 100, 300, 1000)
 GROUPS = (1, 3, 6)
 CONSTRAINTS = ("exact", "window")
-BRUTE_FORCE_PAIRS = 30_000_000
-"""Pairings brute force may check per instance before it is skipped (about 1-2 s here)."""
+BRUTE_FORCE_PAIRS = 300_000_000
+"""Pairings brute force may check per instance before it is skipped (its time budget binds first)."""
 BRUTE_FORCE_SECONDS = 3.0
 """Wall seconds brute force may take per solve before it is marked over budget."""
 EXACT_SECONDS = 3.0
@@ -128,11 +128,13 @@ class _Row:
     instances: int = 0
     violates: float | None = None
     cost_ratio: float | None = None
+    nominal_ratio: float | None = None
+    """Greedy: mean of its nominal cost over exact's, on every instance exact solved."""
     speedup_vs_brute_force: float | None = None
 
     def as_json(self) -> dict[str, Any]:
         out = dict(self.__dict__)
-        for key in ("cost", "seconds", "cost_ratio"):
+        for key in ("cost", "seconds", "cost_ratio", "nominal_ratio"):
             if isinstance(out[key], float) and not math.isfinite(out[key]):
                 out[key] = None
         return out
@@ -162,6 +164,8 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
     n_inst = 2 if quick else 3
     budget = QUICK_SECONDS if quick else EXACT_SECONDS
     bf_budget = QUICK_BRUTE_FORCE_SECONDS if quick else BRUTE_FORCE_SECONDS
+    # Repeats per instance: fewer under --quick (the median is over instances too).
+    repeat: dict[str, Any] = {"budget": 0.1, "max_runs": 3} if quick else {}
     configs = [
         (k, grid, cons, v)
         for k in GROUPS
@@ -180,22 +184,27 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
             problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(n_inst)]
             exact_t, greedy_t, bf_t = [], [], []
             exact_c, greedy_c, bf_c = [], [], []
-            ratios, broken, ex_over, bf_over = [], 0, 0, 0
+            ratios, nominal_ratios, broken, ex_over, bf_over = [], [], 0, 0, 0
             bf_ok = (k, grid, cons) not in bf_dead
             exact = Exact(max_seconds=budget)
             for prob in problems:
                 ex = None
                 try:
-                    dt, ex = _timed(lambda prob=prob, exact=exact: exact.solve(prob))
+                    if quick and ex_over:
+                        # The row is over budget already; --quick does not confirm it.
+                        raise BudgetExceeded("skipped after an earlier instance")
+                    dt, ex = _timed(lambda prob=prob, exact=exact: exact.solve(prob), **repeat)
                 except BudgetExceeded:
                     ex_over += 1
                 else:
                     exact_t.append(dt)
                     exact_c.append(ex.total_cost)
-                dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob))
+                dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob), **repeat)
                 greedy_t.append(dt)
                 nominal = math.fsum(a.cost for a in gr.assignments)
                 greedy_c.append(nominal)
+                if ex is not None and ex.feasible and ex.total_cost > 0:
+                    nominal_ratios.append(nominal / ex.total_cost)
                 if violations(prob, gr) or not gr.feasible:
                     broken += 1
                 elif ex is not None and ex.feasible:
@@ -204,7 +213,8 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS, max_seconds=bf_budget)
                     try:
                         dt, bf = _timed(
-                            lambda prob=prob, brute=brute: brute.solve(prob), max_runs=3
+                            lambda prob=prob, brute=brute: brute.solve(prob),
+                            **{"max_runs": 3, **repeat},
                         )
                     except BudgetExceeded:
                         bf_ok = False
@@ -256,6 +266,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     else broken == 0 and all(math.isclose(r, 1.0) for r in ratios),
                     violates=broken / n,
                     cost_ratio=statistics.fmean(ratios) if ratios else None,
+                    nominal_ratio=statistics.fmean(nominal_ratios) if nominal_ratios else None,
                     instances=n,
                 )
             )
@@ -306,7 +317,7 @@ def _plot(rows: list[_Row], out: Path) -> Path:
     fig.suptitle("collabtask assigner: solve time against team size")
     fig.tight_layout()
     path = out / "assign-time.png"
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=75)  # small enough to commit (< 200 KB)
     plt.close(fig)
     return path
 
@@ -351,7 +362,7 @@ def _summary(rows: list[_Row], quick: bool) -> list[str]:
             top = max(done, key=lambda r: r.vehicles)
             lines.append(
                 f"k = {k}, {grid}, {cons} offsets: brute force finishes up to V = {top.vehicles};"
-                f" there exact is {top.speedup_vs_brute_force:.0f}x faster"
+                f" there exact is {top.speedup_vs_brute_force:.3g}x faster"
             )
         else:
             lines.append(f"k = {k}, {grid}, {cons} offsets: brute force finishes at no V")
@@ -365,6 +376,13 @@ def _summary(rows: list[_Row], quick: bool) -> list[str]:
             "constraint; cost ratio to exact where it does not: "
             + (f"mean {statistics.fmean(ratios):.3f}, max {max(ratios):.3f}" if ratios else "n/a")
         )
+        nominal = [r.nominal_ratio for r in coupled if r.nominal_ratio is not None]
+        if nominal:
+            lines.append(
+                "greedy's nominal cost / exact's on coupled instances (below 1 only by breaking "
+                f"constraints): mean {statistics.fmean(nominal):.3f}, "
+                f"range {min(nominal):.3f}-{max(nominal):.3f}"
+            )
     return lines
 
 
@@ -412,7 +430,7 @@ def run(args: argparse.Namespace) -> int:
         table.add_row(
             str(r.tasks), r.grid, r.constraints, str(r.vehicles),
             _fmt_ms(r), _fmt_ms(bf),
-            "" if r.speedup_vs_brute_force is None else f"{r.speedup_vs_brute_force:.0f}x",
+            "" if r.speedup_vs_brute_force is None else f"{r.speedup_vs_brute_force:.3g}x",
             _fmt_ms(gr),
             f"{gr.violates:.0%}" if gr.violates is not None else "",
             "" if gr.cost_ratio is None else f"{gr.cost_ratio:.3f}",
