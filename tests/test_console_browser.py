@@ -170,7 +170,7 @@ def test_click_to_inject_three_phase_task_assigned_and_completed(
         arg=group,
     )
     assert page.locator(f'.corridor[data-task^="{group}/"]').count() == 3
-    step(page, 14.0)  # between the first and the last crossing: mid-mission
+    step(page, 19.0)  # between the first crossing (t=20) and the last (t=30): mid-mission
     page.wait_for_function(
         "g => document.querySelector(`.task-card[data-group='${g}'] .part[data-state='done']`)",
         arg=group,
