@@ -311,7 +311,10 @@ class _Round:
     items: dict[int, AwardItem] = field(default_factory=dict)
     accepted: set[int] = field(default_factory=set)
     award_tries: int = 0
-    relaxed: bool = False
+    relaxed: int = 0
+    """How far the coupling with already-assigned siblings is relaxed: 0 not at all,
+    1 their time offsets (the window), 2 everything (also distinct vehicles and
+    heading separation)."""
     next_epoch: dict[int, int] = field(default_factory=dict)
     """Task epoch of the next award of each index (raised by every decline)."""
 
@@ -1218,18 +1221,18 @@ class Node:
             self._solicit(g, todo, 0, now)
 
     def _solicit(
-        self, g: _Group, indices: tuple[int, ...], epoch: int, now: float, *, relax: bool = False
+        self, g: _Group, indices: tuple[int, ...], epoch: int, now: float, *, relax: int = 0
     ) -> None:
         fixed = self._fixed_siblings(g, indices)
         tasks: dict[int, ExecutableTask] = {}
-        relaxed = False
+        relaxed = 0
         for i in indices:
             task = task_from_wire(g.tasks[i])
             if fixed:
                 lo, hi = (-math.inf, math.inf) if relax else self._window(g, i, fixed)
                 axes = None if relax else self._reoffer_axes(task, lo, hi, now)
                 if axes is None:
-                    relaxed = True
+                    relaxed = max(relax, 1)
                     axes = self._reoffer_axes(task, -math.inf, math.inf, now)
                     assert axes is not None
                 task = _with_axes(task, axes)
@@ -1241,7 +1244,11 @@ class Node:
                 g.tasks[i] = task_to_wire(task)
             tasks[i] = task
         if relaxed:
-            why = "no vehicle can make the coupling window" if relax else "coupling window past"
+            why = {
+                0: "coupling window past",
+                1: "no vehicle can make the coupling window",
+                2: "no distinct vehicle can do it: every coupling dropped",
+            }[relax]
             self._events.append(Alert("relaxed", g.id, indices[0], why))
         self._rid += 1
         r = _Round(self._rid, g.id, g.epoch, epoch, indices, tasks, now + self.config.t_bid)
@@ -1357,11 +1364,13 @@ class Node:
         if not sol.feasible:
             r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
             self._events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
-            if not r.relaxed and self._fixed_siblings(g, r.indices):
+            if r.relaxed < 2 and self._fixed_siblings(g, r.indices):
                 # Nobody can make the window the assigned siblings leave, and it is a
                 # few seconds wide: waiting to retry would only let it pass.  Take the
-                # earliest slot anyone can make instead -- late beats never (Claim 1).
-                self._resolicit(g, r, now, relax=True)
+                # earliest slot anyone can make instead -- late beats never (Claim 1) --
+                # still on a different vehicle and a separated heading; and if even
+                # that is impossible, on whatever vehicle can.
+                self._resolicit(g, r, now, relax=r.relaxed + 1)
                 return
             self._set_timer(("resolicit", rid), now + self._backoff(g.id, r.indices))
             return
@@ -1374,9 +1383,9 @@ class Node:
         Tasks in ``hold`` keep their current award and constrain the others
         exactly as already-assigned siblings do.
         """
-        # A relaxed round (the coupling window with already-assigned siblings is
-        # past) drops every coupling with them: late is better than never (Claim 1).
-        fixed = {} if r.relaxed else self._fixed_siblings(g, r.indices)
+        # A relaxed round drops the coupling with already-assigned siblings: their
+        # time offsets first, everything at the second level (see _Round.relaxed).
+        fixed = {} if r.relaxed >= 2 else self._fixed_siblings(g, r.indices)
         for i in hold or ():
             item = r.items[i]
             fixed[i] = _Slot(assignee=item.vehicle, values=dict(item.values))
@@ -1549,7 +1558,7 @@ class Node:
             return
         self._resolicit(g, r, now)
 
-    def _resolicit(self, g: _Group, r: _Round, now: float, *, relax: bool = False) -> None:
+    def _resolicit(self, g: _Group, r: _Round, now: float, *, relax: int = 0) -> None:
         """A new round (next epoch) for the tasks of a round that found no assignment."""
         r.state = st.advance(st.LEAD, r.state, "resolicit")
         self._forget_round(r)
