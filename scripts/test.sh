@@ -4,8 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -e '.[test]'
-# The console's browser tests drive Debian's Chromium through Playwright.
-sh scripts/install-browser.sh >/dev/null
+# Debian's Chromium for the console's browser tests, iproute2 and nftables for the
+# network-namespace test.
+sh scripts/install-system-deps.sh >/dev/null
 status=0
 python3 -m pytest "$@" || status=$?
 if [ "$status" -eq 5 ]; then

@@ -48,7 +48,7 @@ def _chromium() -> str | None:
 
 def _unavailable(why: str) -> None:
     if os.environ.get("CI"):
-        pytest.fail(f"browser tests must run in CI: {why} (run scripts/install-browser.sh)")
+        pytest.fail(f"browser tests must run in CI: {why} (run scripts/install-system-deps.sh)")
     pytest.skip(why)
 
 
