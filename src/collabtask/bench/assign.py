@@ -312,10 +312,14 @@ def _plot(rows: list[_Row], out: Path) -> Path:
             ax.set_xlabel("vehicles V")
             ax.set_ylabel("solve time (s)")
             ax.grid(True, which="both", alpha=0.3)
-            if r == 0 and c == 0:
-                ax.legend(fontsize=7)
-    fig.suptitle("collabtask assigner: solve time against team size")
-    fig.tight_layout()
+    # One legend for the figure, from the panel with the most series (k = 1 has
+    # no offset windows, so its own legend would miss half of them).
+    handles, labels = max(
+        (ax.get_legend_handles_labels() for ax in axs.flat), key=lambda h: len(h[1])
+    )
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
+    fig.suptitle("collabtask assigner: solve time against team size (dashed: offset windows)")
+    fig.tight_layout(rect=(0.0, 0.05, 1.0, 1.0))
     path = out / "assign-time.png"
     fig.savefig(path, dpi=75)  # small enough to commit (< 200 KB)
     plt.close(fig)
