@@ -209,7 +209,8 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     broken += 1
                 elif ex is not None and ex.feasible:
                     ratios.append(nominal / ex.total_cost if ex.total_cost > 0 else 1.0)
-                if bf_ok:
+                if bf_ok and not (quick and bf_t):
+                    # --quick times brute force on the first instance only.
                     brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS, max_seconds=bf_budget)
                     try:
                         dt, bf = _timed(
@@ -237,7 +238,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                 exact_row = _Row("exact", v, k, grid, cons, ex_med, statistics.fmean(exact_c), True)
             exact_row.instances = n
             rows.append(exact_row)
-            if bf_ok and len(bf_t) == n:
+            if bf_ok and bf_t:
                 bf_med = statistics.median(bf_t)
                 if exact_row.seconds is not None:
                     exact_row.speedup_vs_brute_force = bf_med / exact_row.seconds
