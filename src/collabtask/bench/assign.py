@@ -182,9 +182,15 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
         for k, grid, cons, v in configs:
             bar.update(job, description=f"k={k} V={v} {grid} {cons}")
             problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(n_inst)]
-            exact_t, greedy_t, bf_t = [], [], []
-            exact_c, greedy_c, bf_c = [], [], []
-            ratios, nominal_ratios, broken, ex_over, bf_over = [], [], 0, 0, 0
+            exact_t: list[float] = []
+            greedy_t: list[float] = []
+            bf_t: list[float] = []
+            exact_c: list[float] = []
+            greedy_c: list[float] = []
+            bf_c: list[float] = []
+            ratios: list[float] = []
+            nominal_ratios: list[float] = []
+            broken, ex_over, bf_over = 0, 0, 0
             bf_ok = (k, grid, cons) not in bf_dead
             exact = Exact(max_seconds=budget)
             for prob in problems:
