@@ -248,6 +248,42 @@ def _dubins_segments(
     ]
 
 
+def _poses_along(plan: _Plan, ss: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Poses ``ss`` metres (sorted, >= 0) along a turn-free plan from its cursor, vectorised.
+
+    The same poses as ``_cut(plan, s)[1]`` for each ``s``, one numpy pass per segment
+    instead of a Python walk per distance (the planner asks for ~180 of them).
+    """
+    xs, ys, ths = np.empty_like(ss), np.empty_like(ss), np.empty_like(ss)
+    i, p = plan.index, plan.progress
+    x, y, th = plan.pose()
+    offset = 0.0
+    done = 0
+    while done < len(ss):
+        seg = plan.segments[i]
+        size = _size(seg) - p
+        last = i + 1 == len(plan.segments)
+        end = len(ss) if last else int(np.searchsorted(ss, offset + size, side="right"))
+        d = ss[done:end] - offset
+        if seg.kind == "S" or seg.kind == "T":
+            xs[done:end] = x + d * math.cos(th)
+            ys[done:end] = y + d * math.sin(th)
+            ths[done:end] = th
+        else:
+            sign = 1.0 if seg.kind == "L" else -1.0
+            dth = sign * d / seg.radius
+            xs[done:end] = x + seg.radius * sign * (np.sin(th + dth) - math.sin(th))
+            ys[done:end] = y + seg.radius * sign * (math.cos(th) - np.cos(th + dth))
+            ths[done:end] = th + dth
+        done = end
+        if last:
+            break
+        x, y, th = _advance((x, y, th), seg, size)
+        offset += size
+        i, p = i + 1, 0.0
+    return xs, ys, ths
+
+
 def _cut(plan: _Plan, metres: float) -> tuple[list[Segment], tuple[float, float, float]]:
     """The first ``metres`` of a (turn-free) plan from its cursor, and the pose there."""
     out: list[Segment] = []
@@ -611,13 +647,12 @@ class FlightExecutor:
         near = min(committed, (self.reaction + 2.0) * self.vmax, max(lmax, 0.0))
         far = min(committed, max(lmax, 0.0))
         ss = np.unique(np.concatenate([np.linspace(0, near, 121), np.linspace(near, far, 60)]))
-        for s in ss:
-            _, pose = _cut(self._plan, float(s))
-            xs.append(np.asarray([pose[0]]))
-            ys.append(np.asarray([pose[1]]))
-            ths.append(np.asarray([pose[2]]))
-            pre.append(np.asarray([s]))
-            tags.append(("C", float(s)))
+        cx, cy, cth = _poses_along(self._plan, ss)
+        xs.append(cx)
+        ys.append(cy)
+        ths.append(cth)
+        pre.append(ss)
+        tags.extend(("C", float(v)) for v in ss)
         # Straight first.
         ds = np.linspace(0.0, max(lmax, 0.0), _STRAIGHTS)
         xs.append(x0 + ds * math.cos(th0))
