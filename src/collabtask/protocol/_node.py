@@ -212,7 +212,6 @@ class _Slot:
     lead: str = ""
     last_heard: float = 0.0
     peer: st.Peer = st.Peer.MONITORING
-    challenged_at: float = -math.inf
     mine: st.Assignee | None = None
     """Set while this node is (or was) the assignee at the current epoch."""
     accepted_at: float = 0.0
@@ -238,7 +237,6 @@ class _Group:
     lead_answered: float = -math.inf
     """When its lead itself was last heard from (only this answers a challenge)."""
     challenged_at: float = -math.inf
-    peer: st.Peer = st.Peer.MONITORING
     pending: WireRequest | None = None
     """A newer version of the request (a modification) not yet decomposed; ``request``
     stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
@@ -291,8 +289,6 @@ class _Claim:
     kind: str
     """``offer`` (answering a TaskOffer or Modify; the injector acknowledges) or ``reoffer``."""
     tries: int = 0
-    base_epoch: int = 0
-    """The slot epoch whose assignee's reappearance cancels a re-offer claim."""
     competitors: set[str] = field(default_factory=set)
 
 
@@ -1124,18 +1120,13 @@ class Node:
         key = (g.id, idx)
         if key in self._claims:
             return
-        if idx < 0:
-            epoch = g.epoch + 1
-            base = g.epoch
-        else:
-            base = g.slots[idx].epoch
-            epoch = base + 1
-        claim = _Claim(g.id, idx, epoch, kind, base_epoch=base)
+        epoch = (g.epoch if idx < 0 else g.slots[idx].epoch) + 1
+        claim = _Claim(g.id, idx, epoch, kind)
         self._claims[key] = claim
         self._send(ClaimLead(g.id, epoch, idx, g.record()))
         claim.tries = 1
         if idx >= 0:
-            g.slots[idx].peer = st.Peer.CLAIMING
+            g.slots[idx].peer = st.advance(st.PEER, g.slots[idx].peer, "claim_started")
         self._events.append(
             Alert("claim", g.id, idx, f"{self.id} claims the lead at epoch {epoch}")
         )
@@ -1167,17 +1158,19 @@ class Node:
             self._drop_claim(claim)
             self._lead_group(g, claim.epoch, now)
             return
-        self._drop_claim(claim)
         if idx < 0:
+            self._drop_claim(claim)
             self._events.append(Alert("reoffer", group, -1, f"{self.id} re-offers the group"))
             self._lead_group(g, claim.epoch, now)
         else:
             s = g.slots[idx]
             if s.done or s.epoch >= claim.epoch:
+                self._drop_claim(claim)  # overtaken while we waited
                 return
+            self._claims.pop((group, idx), None)
             if s.mine is st.Assignee.ASSIGNED:
                 self._release(g, idx, "superseded")
-            s.peer = st.Peer.CLOSED
+            s.peer = st.advance(st.PEER, s.peer, "claim_confirmed")
             s.epoch, s.assignee, s.values, s.lead = claim.epoch, "", {}, self.id
             s.last_heard = now
             self._events.append(
@@ -1919,8 +1912,6 @@ class Node:
         if idx >= 0:
             s.peer = st.advance(st.PEER, s.peer, "challenge_unanswered")
         self._start_claim(g, idx, "reoffer", now)
-        if idx >= 0 and not self.can_lead:
-            g.slots[idx].peer = st.Peer.MONITORING
 
     def _on_Challenge(self, m: Challenge, sender: str, now: float) -> None:
         g = self._merge(m.record, now)
@@ -1976,7 +1967,8 @@ class Node:
             self._release(g, m.index, "superseded")
         s.done = True
         s.assignee = m.vehicle
-        s.peer = st.Peer.CLOSED
+        if s.peer is not st.Peer.CLOSED:
+            s.peer = st.advance(st.PEER, s.peer, "completed")
         self._events.append(TaskCompleted(f"{g.id}/{m.index}", m.vehicle, m.time))
         self._schedule_monitor(g)
 

@@ -142,6 +142,10 @@ PEER: dict[tuple[Peer, str], Peer] = {
     (Peer.CHALLENGING, "completed"): Peer.CLOSED,
     (Peer.CLAIMING, "completed"): Peer.CLOSED,
     (Peer.CLOSED, "reassigned"): Peer.MONITORING,
+    (Peer.MONITORING, "claim_started"): Peer.CLAIMING,
+    (Peer.CHALLENGING, "claim_started"): Peer.CLAIMING,
+    (Peer.CLAIMING, "claim_started"): Peer.CLAIMING,
+    (Peer.CLOSED, "claim_started"): Peer.CLAIMING,
 }
 
 ROLES: dict[str, dict[tuple[Enum, str], Enum]] = {
