@@ -1603,17 +1603,9 @@ class Node:
                 and r.gepoch == m.record.epoch
                 and r.epoch == m.epoch
                 and sender < self.id
-            ) and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
-                r.state = (
-                    st.advance(st.LEAD, r.state, "superseded")
-                    if r.state
-                    in (
-                        st.Lead.SOLICITING,
-                        st.Lead.AWARDING,
-                        st.Lead.WAITING,
-                    )
-                    else r.state
-                )
+                and r.state not in (st.Lead.DONE, st.Lead.ABANDONED)
+            ):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
                 self._forget_round(r)
         if m.epoch == 0 and not any(g.slots[i].lead for i in m.indices):
             g.lead = sender
