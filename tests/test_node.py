@@ -379,3 +379,23 @@ def test_bids_on_the_wire_are_the_vehicle_estimators_cost_functions() -> None:
             assert expected is not None
             assert wc.data == encode_cost(expected, wc.encoding)
             assert decode_cost(tasks[wc.index].axes, wc.data, wc.encoding).feasible()
+
+
+def test_a_request_no_lead_could_decompose_is_refused_locally_and_from_the_network() -> None:
+    import pytest
+
+    from collabtask.protocol import PROTOCOL_VERSION, Envelope, LocalProtocolError, encode
+    from collabtask.protocol._wire import TaskOffer, WireRequest
+
+    net = paper_team()
+    with pytest.raises(LocalProtocolError, match="priority"):
+        net.inject("op", "verify", PAPER_TARGET, priority=1e30)  # would not fit 32 bits
+    hostile = TaskOffer("x#1", WireRequest("verify", 3180, 2790, {"priority": 1e30}, 0, "x"))
+    data = encode(Envelope(PROTOCOL_VERSION, "x", 1, 0.0, hostile, ""))
+    for node in net.nodes.values():
+        node.receive(data, 0.0)  # must not raise, now or later
+    for nid in list(net.nodes):
+        net.call(nid, lambda n, now: None)
+    net.run_until(30)
+    assert net.stat("drop.bad_request") == len(net.nodes)
+    assert net.counts()["ClaimLead"] == 0

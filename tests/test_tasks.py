@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -295,14 +296,21 @@ roles = [
     ("params", "message"),
     [
         ({"speed": 1.0}, 'params: unknown parameter "speed"'),
-        ({"priority": 1.5}, "params.priority: expected an integer, got 1.5"),
+        (
+            {"priority": 1.5},
+            "params.priority: expected an integer between -2147483647 and 2147483647, got 1.5",
+        ),
+        (
+            {"priority": 1e30},
+            "params.priority: expected an integer between -2147483647 and 2147483647, got 1e+30",
+        ),
         ({"t_peer": 0.0}, "params.t_peer: expected a finite number > 0, got 0.0"),
         ({"deadline": math.inf}, "params.deadline: expected a finite number > 0, got inf"),
         ({"duration": -1.0}, "params.duration: expected a finite number >= 0, got -1.0"),
     ],
 )
 def test_bad_params_are_rejected_by_name(params: dict[str, float], message: str) -> None:
-    with pytest.raises(TaskLanguageError, match=message.replace(".", r"\.")):
+    with pytest.raises(TaskLanguageError, match=re.escape(message)):
         TaskLibrary.default().decompose("relay", TARGET, now=0.0, params=params)
 
 

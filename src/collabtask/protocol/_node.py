@@ -388,8 +388,7 @@ class Node:
     def inject(self, request: TaskRequest, now: float) -> str:
         """Figure 1a: transmit a new task; returns its (composite) task id."""
         self._now = now
-        if request.template not in self.library:
-            raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
+        self._check_request(request, now)
         self._n_injected += 1
         group = f"{self.id}#{self._boot:04x}.{self._n_injected}"
         wreq = WireRequest(
@@ -426,8 +425,7 @@ class Node:
         group = group.split("/")[0]
         if group in self._tombstones:
             raise st.LocalProtocolError(f"task {group} was retracted")
-        if request.template not in self.library:
-            raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
+        self._check_request(request, now)
         g = self._groups.get(group)
         old = g.latest() if g else None
         version = (old.version if old else 0) + 1
@@ -451,6 +449,29 @@ class Node:
         self._learn_version(g, wreq)
         self._send(Modify(group, wreq))
         self._set_timer(("offer", group), now + inj.interval)
+
+    def _check_request(self, request: TaskRequest, now: float) -> None:
+        """Refuse, before anything is sent, a request no lead could decompose."""
+        if request.template not in self.library:
+            raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
+        x, y = request.location
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise st.LocalProtocolError(f"target location must be finite, got {request.location}")
+        try:
+            self.library.decompose(
+                request.template, (x, y), now=now, grid=self.config.grid, params=request.params
+            )
+        except ValueError as exc:
+            raise st.LocalProtocolError(f"{request.template}: {exc}") from None
+
+    def _check_remote_request(self, request: WireRequest, now: float) -> None:
+        """An offered request no lead could decompose is refused, not claimed."""
+        try:
+            self._check_request(
+                TaskRequest(request.template, (request.x, request.y), request.params), now
+            )
+        except st.LocalProtocolError as exc:
+            raise RemoteProtocolError("bad_request", str(exc)) from None
 
     def receive(self, data: bytes, now: float) -> None:
         """Handle one datagram from the network.  Never raises: bad input is counted and dropped."""
@@ -968,6 +989,7 @@ class Node:
     def _on_TaskOffer(self, m: TaskOffer, sender: str, now: float) -> None:
         if self._answer_tombstone(m.group, now):
             return
+        self._check_remote_request(m.request, now)
         g = self._groups.get(m.group)
         if g is None:
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
@@ -983,6 +1005,7 @@ class Node:
     def _on_Modify(self, m: Modify, sender: str, now: float) -> None:
         if self._answer_tombstone(m.group, now):
             return
+        self._check_remote_request(m.request, now)
         g = self._groups.get(m.group)
         if g is None:
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
@@ -1192,7 +1215,7 @@ class Node:
                 grid=self.config.grid,
                 params=request.params,
             )
-        except Exception as exc:  # a template we cannot instantiate: let others try
+        except ValueError as exc:  # TaskLanguageError: unknown template, bad parameters
             self.stats["lead.decompose_failed"] += 1
             log.warning("%s: cannot decompose %s: %s", self.id, g.id, exc)
             return

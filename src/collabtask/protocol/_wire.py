@@ -135,7 +135,7 @@ class WireTask(Struct, array_like=True, frozen=True):
     """Capabilities a bidder must have."""
     consumes: dict[Name, Num] = {}
     """Payload used by performing the task."""
-    priority: int = 0
+    priority: Annotated[int, Meta(ge=-(2**31), le=2**31 - 1)] = 0
     """Higher-priority tasks may displace lower ones on a vehicle."""
     t_peer: PeerTimeout = 30
     """Seconds a peer waits for a status report before challenging (Claim 2)."""

@@ -80,6 +80,9 @@ __all__ = [
 AXIS_NAMES: tuple[str, ...] = ("time", "heading")
 """The constraint axes a kind may take, in the order cost-function grids use."""
 
+PRIORITY_LIMIT = 2**31 - 1
+"""Largest task priority (priorities are 32-bit on the wire)."""
+
 PARAMS: Mapping[str, str] = MappingProxyType(
     {
         "priority": "priority of every task (an integer), overriding role, template and kind",
@@ -442,8 +445,9 @@ def _check_params(params: Mapping[str, float] | None) -> dict[str, float]:
             continue
         ok = _is_number(value) and math.isfinite(value)
         if key == "priority":
-            ok = ok and float(value).is_integer()
-            want = "an integer"
+            # Priorities travel as 32-bit integers in every message about the task.
+            ok = ok and float(value).is_integer() and abs(value) <= PRIORITY_LIMIT
+            want = f"an integer between -{PRIORITY_LIMIT} and {PRIORITY_LIMIT}"
         elif key == "duration":
             ok = ok and value >= 0
             want = "a finite number >= 0"
