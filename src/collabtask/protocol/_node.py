@@ -131,6 +131,8 @@ BROADCAST: None = None
 MAX_GROUP_TASKS = 16
 VERSION_SHIFT = 16
 """Version v of a request is led at group epochs >= v << VERSION_SHIFT."""
+MAX_VERSION = 2**31 >> VERSION_SHIFT
+"""Modifications of one task beyond this would overflow the wire's 31-bit epochs."""
 
 
 class RemoteProtocolError(ValueError):
@@ -429,6 +431,10 @@ class Node:
         g = self._groups.get(group)
         old = g.latest() if g else None
         version = (old.version if old else 0) + 1
+        if version >= MAX_VERSION:
+            raise st.LocalProtocolError(
+                f"task {group} was modified {MAX_VERSION - 1} times already"
+            )
         wreq = WireRequest(
             template=request.template,
             x=compact(float(request.location[0])),
@@ -466,6 +472,8 @@ class Node:
 
     def _check_remote_request(self, request: WireRequest, now: float) -> None:
         """An offered request no lead could decompose is refused, not claimed."""
+        if request.version >= MAX_VERSION:
+            raise RemoteProtocolError("bad_request", f"version {request.version}")
         try:
             self._check_request(
                 TaskRequest(request.template, (request.x, request.y), request.params), now
