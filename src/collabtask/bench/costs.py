@@ -23,6 +23,8 @@ import statistics
 import time
 from typing import Any
 
+from collabtask._argtypes import positive_int
+
 __all__ = ["configure", "run"]
 
 GRIDS = {"paper 21x8": (5.0, 45.0), "fine 101x72": (1.0, 5.0)}
@@ -33,21 +35,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
         "--draws",
-        type=_positive_int,
+        type=positive_int,
         default=300,
         help="random vehicle/target draws per measurement (default 300)",
     )
     parser.add_argument("--seed", type=int, default=1)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
 
 
 def _draws(kind: Any, n: int, rng: Any, axes: Any) -> list[tuple[Any, Any]]:

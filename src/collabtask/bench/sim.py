@@ -18,6 +18,8 @@ import json
 import random
 from typing import Any
 
+from collabtask._argtypes import positive
+
 __all__ = ["bench_scenario", "configure", "run"]
 
 TEAMS = (10, 100, 1000)
@@ -42,7 +44,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="vehicle kind ('simple' = distance-and-delay bidder, no kinematics)",
     )
     parser.add_argument(
-        "--interval", type=_positive, default=10.0, help="seconds between injected tasks"
+        "--interval", type=positive, default=10.0, help="seconds between injected tasks"
     )
     parser.add_argument("--seed", type=int, default=1)
 
@@ -55,16 +57,6 @@ def _teams(text: str) -> tuple[int, ...]:
     if not sizes or min(sizes) < 1:
         raise argparse.ArgumentTypeError(f"team sizes must be >= 1, got {text!r}")
     return sizes
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return v
 
 
 def bench_scenario(

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from collabtask._argtypes import seed
+
 __all__ = ["DEFAULT_PORT", "configure", "run"]
 
 DEFAULT_PORT = 8765
@@ -37,13 +39,6 @@ def _speed(text: str) -> float:
     return speed
 
 
-def _seed(text: str) -> int:
-    try:
-        return int(text, 0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--scenario", metavar="FILE", help="run this scenario file in real time")
@@ -59,7 +54,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
     )
     parser.add_argument("--id", default="console", help="the console's node id (default console)")
-    parser.add_argument("--seed", type=_seed, default=None, help="simulation seed")
+    parser.add_argument("--seed", type=seed, default=None, help="simulation seed")
     parser.add_argument(
         "--speed", type=_speed, default=1.0, help="mission seconds per wall second (default 1)"
     )

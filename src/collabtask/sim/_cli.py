@@ -7,14 +7,9 @@ import json
 import sys
 from typing import Any
 
+from collabtask._argtypes import seed
+
 __all__ = ["configure", "run"]
-
-
-def _seed(text: str) -> int:
-    try:
-        return int(text, 0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +17,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "scenario", metavar="SCENARIO", help="scenario file (TOML, see docs/scenarios.md)"
     )
     parser.add_argument(
-        "--seed", type=_seed, default=None, help="random seed (default: the scenario's seed)"
+        "--seed", type=seed, default=None, help="random seed (default: the scenario's seed)"
     )
     parser.add_argument(
         "--json", action="store_true", help="print one JSON object instead of tables"

@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from collabtask._argtypes import seed
+
 if TYPE_CHECKING:
     from collabtask.costs import Axis, CostFunction
 
@@ -43,19 +45,12 @@ DURATION = 60.0
 """Mission seconds simulated: the last crossing is near t = 25 s; then egress."""
 
 
-def _seed(text: str) -> int:
-    try:
-        return int(text, 0)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead")
     parser.add_argument(
         "--out", type=Path, default=Path("out/demo"), help="figure folder (default: out/demo)"
     )
-    parser.add_argument("--seed", type=_seed, default=1, help="random seed (default: 1)")
+    parser.add_argument("--seed", type=seed, default=1, help="random seed (default: 1)")
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
 
 

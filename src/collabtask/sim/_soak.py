@@ -32,6 +32,8 @@ from typing import Any
 
 import msgspec
 
+from collabtask._argtypes import positive_int, probability
+
 __all__ = ["SeedResult", "configure", "run", "run_seed", "scenario_toml", "soak_scenario"]
 
 
@@ -204,35 +206,15 @@ def scenario_toml(scenario: Any) -> str:
 # --------------------------------------------------------------------------- CLI
 
 
-def _positive_int(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return n
-
-
-def _probability(text: str) -> float:
-    try:
-        p = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability, got {text!r}") from None
-    if not 0.0 <= p <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
-    return p
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seeds", type=_positive_int, default=100, help="number of seeds")
+    parser.add_argument("--seeds", type=positive_int, default=100, help="number of seeds")
     parser.add_argument("--first", type=int, default=0, help="first seed (default 0)")
     parser.add_argument(
-        "--loss", type=_probability, default=0.3, help="maximum i.i.d. loss per copy"
+        "--loss", type=probability, default=0.3, help="maximum i.i.d. loss per copy"
     )
-    parser.add_argument("--vehicles", type=_positive_int, default=5, help="team size")
+    parser.add_argument("--vehicles", type=positive_int, default=5, help="team size")
     parser.add_argument("--template", default="verify", help="task template or kind to inject")
-    parser.add_argument("--jobs", type=_positive_int, default=2, help="worker processes")
+    parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
         "--save-failures", metavar="DIR", default=None, help="write failing scenarios as TOML"

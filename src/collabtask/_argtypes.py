@@ -1,0 +1,54 @@
+"""Command-line value parsers shared by the ``collabtask`` subcommands.
+
+Each turns one option's text into a value or raises
+``argparse.ArgumentTypeError`` with a message that says what was expected,
+so every command rejects a bad value the same way (one line, exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+__all__ = ["positive", "positive_int", "probability", "seed"]
+
+
+def seed(text: str) -> int:
+    """An integer seed (decimal, or 0x.. hexadecimal)."""
+    try:
+        return int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
+def positive(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
+def probability(text: str) -> float:
+    """A number in [0, 1]."""
+    try:
+        p = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability, got {text!r}") from None
+    if not 0.0 <= p <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
+    return p
