@@ -127,7 +127,9 @@ def test_zenoh_delivers_broadcasts_to_all_and_directed_messages_to_their_address
         await asyncio.wait_for(_collect(got["b"], 2), 5.0)
         await asyncio.wait_for(_collect(got["c"], 1), 5.0)
         await asyncio.sleep(0.2)
-        assert got["b"] == [b"all", b"to-b"]
+        # Zenoh orders samples per key expression, not across the broadcast and the
+        # directed key, and the protocol relies on no such order.
+        assert sorted(got["b"]) == [b"all", b"to-b"]
         assert got["c"] == [b"all"]  # the directed message is not routed to c
         for t in ts:
             await t.close()
