@@ -41,7 +41,14 @@ from hypothesis.stateful import (
 )
 
 from _harness import Net
-from collabtask.protocol import Node, NodeConfig, TaskAssigned, TaskCompleted, TaskRequest
+from collabtask.protocol import (
+    Node,
+    NodeConfig,
+    TaskAssigned,
+    TaskCompleted,
+    TaskReleased,
+    TaskRequest,
+)
 
 # Short peer timeouts keep the interesting recoveries (challenge, claim,
 # re-offer) inside a few dozen simulated seconds.
@@ -82,7 +89,8 @@ class Run:
     vehicle: str
     time: float
     assigned: float
-    """When this vehicle (this incarnation) was first assigned this task at this location."""
+    """Since when this vehicle (this incarnation) held, without a release, the assignment
+    of this task at this location that it performed."""
     incarnation: int
 
 
@@ -92,14 +100,15 @@ class TeamNet(Net):
     def __post_init__(self) -> None:
         super().__post_init__()
         self.assignment: dict[tuple[str, str], TaskAssigned] = {}
-        self.first_assigned: dict[tuple[str, str, tuple[float, float]], float] = {}
+        self.held_since: dict[tuple[str, str, tuple[float, float]], float] = {}
+        """(task, node@incarnation, location) -> start of the assignment it holds now."""
         self.runs: list[Run] = []
         self.every_node: list[Node] = []
         self.incarnation: dict[str, int] = {}
         self.ended: dict[tuple[str, int], float] = {}
         """(node, incarnation) -> when it was lost or replaced by a fresh restart."""
-        self.learned: dict[str, list[tuple[str, int]]] = defaultdict(list)
-        """task id -> (node, incarnation) of every node that learned it was performed."""
+        self.learned: dict[str, list[tuple[str, int, float]]] = defaultdict(list)
+        """task id -> (node, incarnation, when) of every node that learned it was performed."""
 
     def add(self, node: Node) -> Node:
         self.every_node.append(node)
@@ -120,9 +129,13 @@ class TeamNet(Net):
             if isinstance(ev, TaskAssigned):
                 self.assignment[(who, ev.task_id)] = ev
                 key = (ev.task_id, f"{who}@{self.incarnation[who]}", ev.task.location)
-                self.first_assigned.setdefault(key, t)
+                self.held_since.setdefault(key, t)
+            elif isinstance(ev, TaskReleased):
+                holder = f"{who}@{self.incarnation[who]}"
+                for key in [k for k in self.held_since if k[:2] == (ev.task_id, holder)]:
+                    del self.held_since[key]
             elif isinstance(ev, TaskCompleted):
-                self.learned[ev.task_id].append((who, self.incarnation[who]))
+                self.learned[ev.task_id].append((who, self.incarnation[who], t))
 
     def _execute(self, nid: str, task_id: str, t: float) -> None:
         done = len(self.executed)
@@ -130,8 +143,8 @@ class TeamNet(Net):
         if len(self.executed) > done:
             loc = self.assignment[(nid, task_id)].task.location
             inc = self.incarnation[nid]
-            first = self.first_assigned[(task_id, f"{nid}@{inc}", loc)]
-            self.runs.append(Run(task_id, loc, nid, t, first, inc))
+            since = self.held_since[(task_id, f"{nid}@{inc}", loc)]
+            self.runs.append(Run(task_id, loc, nid, t, since, inc))
 
 
 class TeamMachine(RuleBasedStateMachine):
@@ -254,15 +267,18 @@ class TeamMachine(RuleBasedStateMachine):
         Either a partition separated the two performers from before the later
         award until the earlier performance (Claim 2's caveat), or the earlier
         performer was lost or restarted with no memory before the later award
-        and no node that learned of its performance outlived it to say so (the
-        only witness is gone: a lost vehicle's work is redone).
+        and no node that had learned of its performance by then outlived it to
+        say so (the only witnesses are gone: a lost vehicle's work is redone).
+        Nodes that learn of the task only from the later performance are no
+        witnesses of the earlier one.
         """
         net = self.net
         end = net.ended.get((a.vehicle, a.incarnation), float("inf"))
         if end <= b.assigned and not any(
             (n, k) != (a.vehicle, a.incarnation)
+            and learned_at <= b.assigned
             and net.ended.get((n, k), float("inf")) > b.assigned
-            for n, k in net.learned[a.task]
+            for n, k, learned_at in net.learned[a.task]
         ):
             return True
         if a.vehicle == b.vehicle:
@@ -345,14 +361,15 @@ test_team_with_three_phase_missions_under_random_faults = ThreePhaseTeamMachine.
 # Strict: once the protocol is fixed these pass and the marks must go.
 
 
-def _replay(steps: str) -> None:
+def _replay(steps: str, *, n: int = 2, seed: int = 7498) -> ThreePhaseTeamMachine:
     machine = ThreePhaseTeamMachine()
-    machine.team(n=2, seed=7498)
+    machine.team(n=n, seed=seed)
     for line in steps.split(";"):
         name, _, arg = line.strip().partition(" ")
         kwargs = eval(f"dict({arg})")
         getattr(machine, name)(**kwargs)
     machine.teardown()
+    return machine
 
 
 _PREFIX = (
@@ -371,4 +388,135 @@ def test_replay_a_modify_during_a_round_is_performed_only_at_the_new_location() 
         _PREFIX + "; partition_starts mask=2; inject_three_phase where=(500.0, 2500.0);"
         "partition_heals; advance dt=0.5; join; retract i=3; advance dt=0.5; set_loss loss=0.0;"
         "inject_three_phase where=(500.0, 2500.0); modify i=0, where=(-1000.0, -500.0)"
+    )
+
+
+def test_replay_a_task_whose_every_witness_was_lost_is_performed_again() -> None:
+    # Found in CI: v4 assessed op#..2 at t=45 while a partition kept the news from op;
+    # v1, v2 and v4 (all who knew) were lost at t=82, the fresh team re-offered the
+    # task from op's record and v4 performed it again at t=150.  That is the
+    # unavoidable case (no witness left), and the machine's oracle once refused it
+    # because op and the fresh vehicles learned of the *second* performance.
+    machine = _replay(
+        "partition_starts mask=87; inject_three_phase where=(1500.0, 1000.0); advance dt=0.5;"
+        "restart_fresh i=45356; inject_three_phase where=(1500.0, 1000.0); advance dt=0.5;"
+        "lose i=3251280; advance dt=40.0; restart_fresh i=718;"
+        "inject_three_phase where=(500.0, 2500.0); partition_heals;"
+        "inject_three_phase where=(1500.0, 1000.0); restart_fresh i=19852; advance dt=0.5;"
+        "lose i=26; partition_starts mask=1; advance dt=0.5; partition_heals;"
+        "partition_starts mask=86; advance dt=40.0; lose i=2001; lose i=306; lose i=3478;"
+        "advance dt=5.0; partition_heals; advance dt=0.5; advance dt=0.5; advance dt=0.5",
+        n=4,
+        seed=14708,
+    )
+    twice = [r for r in machine.net.runs if r.task.endswith(".2/2")]
+    assert [(r.vehicle, r.incarnation) for r in twice] == [("v4", 0), ("v4", 1)]
+    assert machine.net.ended[("v4", 0)] < twice[1].assigned
+
+
+def test_replay_a_modification_known_only_to_the_lost_and_the_console_is_still_led() -> None:
+    # Found by the machine: op's Modify reached only v2 and v5, both lost before leading it;
+    # the team went on with the old version and op (acknowledged, silent) never said more.
+    # A version nobody is seen leading for t_peer is now claimed (a console repeats it).
+    _replay(
+        "partition_starts mask=82; inject_three_phase where=(1500.0, 1000.0); "
+        "inject_three_phase where=(-1000.0, -500.0); "
+        "inject_single template='act', where=(-2000.0, 2000.0); "
+        "modify i=66, where=(-2000.0, 2000.0); join; set_loss loss=0.3; lose i=103; "
+        "advance dt=2.0; set_loss loss=0.3; "
+        "inject_three_phase where=(-1000.0, -500.0); "
+        "lose i=4_320_865_268_987_581_693_952; join; set_loss loss=0.2; "
+        "advance dt=2.0; set_loss loss=0.1; partition_heals; "
+        "inject_three_phase where=(1500.0, 1000.0); partition_starts mask=65; "
+        "lose i=4324455; inject_single template='verify', where=(-1000.0, -500.0); "
+        "modify i=7038349, where=(-2000.0, 2000.0); partition_heals; advance dt=0.5; "
+        "partition_starts mask=1; partition_heals; partition_starts mask=1; "
+        "restart_fresh i=5198203; lose i=218; restart_fresh i=193; partition_heals; "
+        "inject_single template='act', where=(-2000.0, 2000.0); "
+        "partition_starts mask=51; restart_fresh i=16740; restart_fresh i=321; "
+        "lose i=43_496_012_077; lose i=1847",
+        n=4,
+        seed=270,
+    )
+
+
+def test_replay_a_completion_at_a_newer_versions_epoch_is_not_applied_to_ours() -> None:
+    # Found by the machine: a Complete for version 2's task 0 (carried over as done) marked
+    # version 1's different task 0 done at a node that had not heard of version 2, and
+    # version 3, asking for that task again, was never performed.
+    _replay(
+        "advance dt=0.5; restart_fresh i=212229; "
+        "inject_single template='survey', where=(-1000.0, -500.0); "
+        "restart_fresh i=4_611_686_018_427_387_903; advance dt=5.0; "
+        "inject_single template='verify', where=(-1000.0, -500.0); "
+        "inject_single template='goto', where=(500.0, 2500.0); "
+        "inject_three_phase where=(1500.0, 1000.0); join; "
+        "modify i=204, where=(-1000.0, -500.0); advance dt=2.0; restart_fresh i=16325; "
+        "inject_single template='assess', where=(-2000.0, 2000.0); advance dt=40.0; "
+        "modify i=102519221, where=(-1000.0, -500.0); "
+        "modify i=334, where=(1500.0, 1000.0); "
+        "inject_single template='verify', where=(-2000.0, 2000.0); retract i=875; "
+        "retract i=4300415; join; advance dt=2.0; "
+        "inject_single template='goto', where=(1500.0, 1000.0); retract i=65466897; "
+        "modify i=180, where=(-1000.0, -500.0); restart_fresh i=3640; advance dt=2.0; "
+        "inject_three_phase where=(-2000.0, 2000.0); advance dt=0.5; advance dt=15.0; "
+        "modify i=432, where=(-2000.0, 2000.0); "
+        "modify i=38419778, where=(-1000.0, -500.0); "
+        "modify i=4_545_314_123, where=(-2000.0, 2000.0); advance dt=40.0; "
+        "retract i=1222193; restart_fresh i=2; restart_fresh i=240; "
+        "restart_fresh i=101654; modify i=20236, where=(-1000.0, -500.0); "
+        "restart_fresh i=313375",
+        n=4,
+        seed=744,
+    )
+
+
+def test_replay_a_fresh_lead_at_an_old_epoch_learns_the_task_was_done() -> None:
+    # Found by the machine: op, cut off since its TaskOffer, acknowledged a fresh vehicle
+    # that solicited the task at epoch 0 although the team had performed it at epoch 1;
+    # the witnesses ignored the stale record.  They now answer it with theirs.
+    _replay(
+        "set_loss loss=0.3; inject_three_phase where=(500.0, 2500.0); "
+        "restart_fresh i=158999; advance dt=0.5; lose i=175456; restart_fresh i=1172; "
+        "advance dt=0.5; lose i=5140; "
+        "inject_single template='verify', where=(-1000.0, -500.0); "
+        "inject_single template='goto', where=(-1000.0, -500.0); "
+        "inject_single template='act', where=(-2000.0, 2000.0); "
+        "partition_starts mask=106; set_loss loss=0.0; "
+        "restart_fresh i=95_355_289_650_981; partition_heals; join; "
+        "inject_single template='act', where=(-2000.0, 2000.0); "
+        "inject_three_phase where=(-1000.0, -500.0); set_loss loss=0.2; "
+        "partition_starts mask=113; join; restart_fresh i=368; join; advance dt=0.5; "
+        "set_loss loss=0.0; lose i=17106910; inject_three_phase where=(500.0, 2500.0); "
+        "modify i=1935, where=(1500.0, 1000.0); modify i=3286, where=(1500.0, 1000.0); "
+        "inject_three_phase where=(1500.0, 1000.0); advance dt=40.0; join; "
+        "lose i=6557; restart_fresh i=62_902_501_811; lose i=814; "
+        "restart_fresh i=616675047; lose i=713844; set_loss loss=0.3; lose i=1322726",
+        n=2,
+        seed=2733,
+    )
+
+
+def test_replay_a_duplicate_across_a_partition_counts_from_the_award_acted_on() -> None:
+    # Found by the machine (an oracle bug): v5 released op#..6/1 at t=20, was awarded it
+    # again at t=71 while a partition cut it off from v4, and both performed it.  The
+    # oracle compared the partition with v5's first award, not the one it acted on.
+    _replay(
+        "inject_three_phase where=(-1000.0, -500.0); advance dt=15.0; "
+        "inject_single template='act', where=(-2000.0, 2000.0); join; "
+        "inject_three_phase where=(1500.0, 1000.0); restart_fresh i=3003980; "
+        "partition_starts mask=90; modify i=590, where=(1500.0, 1000.0); "
+        "partition_heals; restart_fresh i=5842182; "
+        "inject_three_phase where=(-1000.0, -500.0); "
+        "inject_single template='verify', where=(-1000.0, -500.0); set_loss loss=0.1; "
+        "inject_three_phase where=(-2000.0, 2000.0); retract i=65535; join; "
+        "inject_single template='act', where=(1500.0, 1000.0); restart_fresh i=743; "
+        "partition_starts mask=53; lose i=251166; "
+        "modify i=976, where=(-2000.0, 2000.0); "
+        "modify i=71266, where=(-1000.0, -500.0); partition_heals; advance dt=40.0; "
+        "partition_starts mask=97; retract i=1455; retract i=15735; "
+        "inject_single template='survey', where=(1500.0, 1000.0); advance dt=2.0; "
+        "advance dt=40.0",
+        n=4,
+        seed=6932,
     )

@@ -25,6 +25,11 @@ merged by a rule every node applies identically:
   node that hears both reports reaches the same verdict, broadcasts a
   challenge carrying it, and the loser releases the task.
 
+Newer knowledge answers older: a node hearing a record at an older group
+epoch, or of an older version of a modified request, answers with its own
+record or the Modify (one node, after a random moment), so a sender that was
+cut off or restarted without memory cannot award again what is already done.
+
 Roles (paper Figure 1; tables in ``_state.py``).  The *injector* broadcasts a
 TaskOffer until some vehicle claims the lead, then acknowledges that claim.
 The *lead* decomposes the request, solicits bids until ``reply_by``, solves the
@@ -242,6 +247,8 @@ class _Group:
     pending: WireRequest | None = None
     """A newer version of the request (a modification) not yet decomposed; ``request``
     stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
+    pending_heard: float = 0.0
+    """Last sign that someone leads ``pending`` (its claim, the injector's answer)."""
     history: dict[tuple[str, float, float, str], str] = field(default_factory=dict)
     """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
 
@@ -269,7 +276,8 @@ class _Group:
         )
 
     def done(self) -> bool:
-        return bool(self.slots) and all(s.done for s in self.slots)
+        """Every executable task of the newest known version is performed."""
+        return self.pending is None and bool(self.slots) and all(s.done for s in self.slots)
 
 
 @dataclass
@@ -452,7 +460,7 @@ class Node:
         inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.config.t_retry, ""
         if g is None:
             g = self._groups[group] = _Group(group, wreq, lead_heard=now)
-        self._learn_version(g, wreq)
+        self._learn_version(g, wreq, now)
         self._send(Modify(group, wreq))
         self._set_timer(("offer", group), now + inj.interval)
 
@@ -596,7 +604,7 @@ class Node:
         for g in self._groups.values():
             mine = tuple(i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.ASSIGNED)
             done = tuple(i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.EXECUTED)
-            groups.append(_SavedGroup(g.record(), mine, done))
+            groups.append(_SavedGroup(g.record(), mine, done, g.pending))
         injected = tuple(
             _SavedInjection(i.group, i.request, i.state.value, i.lead)
             for i in self._injected.values()
@@ -644,8 +652,13 @@ class Node:
             if inj.state == st.Injector.OFFERING.value:
                 self._set_timer(("offer", inj.group), now)
         for sg in snap.groups:
-            g = self._merge(sg.record, now)
-            if g is None or not g.slots:
+            g = self._merge(sg.record, now, answer=False)
+            if g is None:
+                continue
+            if sg.pending is not None and sg.pending.version > g.latest().version:
+                # Known modified, not yet led when we crashed: the monitor sees to it.
+                self._learn_version(g, sg.pending, now)
+            if not g.slots:
                 continue
             for i in sg.done:
                 if i < len(g.slots):
@@ -743,7 +756,7 @@ class Node:
                 st.ASSIGNEE,
                 s.mine,
                 reason
-                if reason in ("retracted", "superseded", "displaced", "failed")
+                if reason in ("retracted", "superseded", "displaced", "failed", "modified")
                 else "superseded",
             )
             self._cancel_timer(("status", g.id, idx))
@@ -759,6 +772,12 @@ class Node:
         deadlines = []
         if not g.slots:
             deadlines.append(g.lead_heard + self._default_t_peer() + self._monitor_offset)
+        elif g.pending is not None:
+            # Modified: the old version's tasks are superseded; watch for a lead of the new.
+            self._set_timer(
+                ("monitor", g.id), g.pending_heard + self._default_t_peer() + self._monitor_offset
+            )
+            return
         for i, s in enumerate(g.slots):
             if s.done or s.mine is st.Assignee.ASSIGNED:
                 continue
@@ -854,8 +873,26 @@ class Node:
             for t in rec.tasks:
                 task_from_wire(t)
 
-    def _merge(self, rec: GroupRecord, now: float) -> _Group | None:
-        """Merge a peer's record of a group into ours (see the module docstring)."""
+    def _merge(self, rec: GroupRecord, now: float, *, answer: bool = True) -> _Group | None:
+        """Merge a peer's record of a group into ours (see the module docstring).
+
+        Versions of the request spread with the records, both ways: a record of a
+        newer version than any we know teaches it to us (as its Modify would), and
+        a sender behind our newest version is told (``answer``: the Modify again).
+        """
+        g = self._merge_epochs(rec, now)
+        if g is None:
+            return None
+        latest = g.latest()
+        if rec.request.version > latest.version:
+            self._check_remote_request(rec.request, now)
+            self._learn_version(g, rec.request, now)
+            self._offer_claim(g, now)
+        elif rec.request.version < latest.version and answer:
+            self._answer_version(g, now)
+        return g
+
+    def _merge_epochs(self, rec: GroupRecord, now: float) -> _Group | None:
         if self._answer_tombstone(rec.group, now):
             return None
         self._validate(rec)
@@ -875,7 +912,7 @@ class Node:
             if g is not None:
                 g2.history = g.performed()
                 if g.latest().version > rec.request.version:
-                    g2.pending = g.latest()
+                    g2.pending, g2.pending_heard = g.latest(), g.pending_heard or now
             g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
             for ws in rec.slots:
                 s = g2.slots[ws.index]
@@ -901,7 +938,11 @@ class Node:
             self._schedule_monitor(g2)
             return g2
         if rec.epoch < g.epoch:
+            # The sender missed a re-offer or modification of the whole group (it was
+            # cut off, or restarted and was handed the task by an injector that was):
+            # tell it, or it may award again what the newer epoch already did.
             self.stats["stale.group_epoch"] += 1
+            self._answer_record(g, now)
             return g
         if rec.lead and not g.lead:
             g.lead = rec.lead
@@ -1020,22 +1061,76 @@ class Node:
             self._offer_claim(g, now)
             return
         if m.request.version <= g.latest().version:
+            if m.request.version == g.latest().version:
+                self._cancel_timer(("answer_version", g.id))  # someone else told them
             # Already known.  If this node leads the new version, repeat the claim.
             led = g.request.version == m.request.version and g.lead == self.id
             if led and self._claims.get((g.id, -1)) is None:
                 self._send(ClaimLead(m.group, g.epoch, -1, g.record()))
             return
-        self._learn_version(g, m.request)
+        self._learn_version(g, m.request, now)
         self._offer_claim(g, now)
 
-    def _learn_version(self, g: _Group, request: WireRequest) -> None:
-        """A modification: stop any round of the old version; keep it until the new one is led."""
+    def _learn_version(self, g: _Group, request: WireRequest, now: float) -> None:
+        """A modification: stop any round of the old version; keep it until the new one is led.
+
+        An assignee of the old version stops at once unless the new version asks
+        for the very same task (kind, place, role): a vehicle does not fly to a
+        target the operator has moved.  The same task is kept, and if performed
+        before the new version is led, counts for it.
+        """
         if g.slots:
-            g.pending = request
+            g.pending, g.pending_heard = request, now
+            mine = [i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.ASSIGNED]
+            if mine:
+                wanted = self._signatures(request, now)
+                for i in mine:
+                    if wanted is not None and _signature(g.tasks[i]) not in wanted:
+                        self._release(g, i, "modified")
         else:
             g.request = request
+            g.lead_heard = now
         g.lead = ""
         self._abandon_rounds(g.id, below=2**31)
+        self._schedule_monitor(g)
+
+    def _signatures(
+        self, request: WireRequest, now: float
+    ) -> set[tuple[str, float, float, str]] | None:
+        """The executable tasks a request decomposes into (None: it cannot be decomposed)."""
+        try:
+            dec = self.library.decompose(
+                request.template,
+                (request.x, request.y),
+                now=now,
+                grid=self.config.grid,
+                params=request.params,
+            )
+        except ValueError:
+            return None
+        return {_signature(task_to_wire(t)) for t in dec.tasks}
+
+    def _answer_version(self, g: _Group, now: float) -> None:
+        """Someone reports an older version of a modified task: repeat the Modify.
+
+        As with completion reports, one node answers: each waits a random moment
+        and stays silent if it hears the same Modify first.
+        """
+        key = ("answer_version", g.id)
+        if key not in self._timers:
+            delay = self.rng.uniform(0.05, self.config.t_claim_backoff + 0.05)
+            self._set_timer(key, now + delay)
+
+    def _on_timer_answer_version(self, now: float, group: str) -> None:
+        g = self._groups.get(group)
+        if g is None or group in self._tombstones:
+            return
+        last = self._answered.get((group, -2), -math.inf)
+        if now - last < self.config.t_retry:
+            return
+        self._answered[(group, -2)] = now
+        self.stats["answered.version"] += 1
+        self._send(Modify(group, g.latest()))
 
     def _offer_claim(self, g: _Group, now: float) -> None:
         latest = g.latest()
@@ -1056,11 +1151,16 @@ class Node:
             return
         g = self._groups.get(m.group)
         if m.record is not None:
-            g = self._merge(m.record, now)
+            # A claimer of a newer version than its record (it learnt a Modify) is not
+            # behind: do not answer its record with the Modify.
+            newer = g is not None and m.epoch >= g.latest().version << VERSION_SHIFT
+            g = self._merge(m.record, now, answer=not newer)
             if g is None:
                 return
         if g is None:
             raise RemoteProtocolError("unknown_group")
+        if g.pending is not None and m.index < 0 and m.epoch >= g.pending.version << VERSION_SHIFT:
+            g.pending_heard = now  # someone is taking the newer version on
         inj = self._injected.get(m.group)
         current = inj is not None and m.epoch >= inj.request.version << VERSION_SHIFT
         if m.index < 0 and inj is not None and current and inj.state is not st.Injector.RETRACTED:
@@ -1099,6 +1199,8 @@ class Node:
             return
         claim = self._claims.get((m.group, -1))
         g.lead_heard = now
+        if g.pending is not None:
+            g.pending_heard = now
         if claim is not None and claim.kind == "offer":
             self._drop_claim(claim)
             if m.lead == self.id:
@@ -1151,7 +1253,11 @@ class Node:
         key = (g.id, idx)
         if key in self._claims:
             return
-        epoch = (g.epoch if idx < 0 else g.slots[idx].epoch) + 1
+        if idx >= 0:
+            epoch = g.slots[idx].epoch + 1
+        else:
+            # A group re-offer leads the newest version known, in that version's epochs.
+            epoch = max(g.epoch + 1, g.latest().version << VERSION_SHIFT)
         claim = _Claim(g.id, idx, epoch, kind)
         self._claims[key] = claim
         self._send(ClaimLead(g.id, epoch, idx, g.record()))
@@ -1870,6 +1976,11 @@ class Node:
                 self._challenge(g, -1, now)
             self._schedule_monitor(g)
             return
+        if g.pending is not None:
+            if now - g.pending_heard >= self._default_t_peer() + self._monitor_offset - 1e-9:
+                self._pending_unled(g, now)
+            self._schedule_monitor(g)
+            return
         overdue = [
             i
             for i, s in enumerate(g.slots)
@@ -1887,6 +1998,22 @@ class Node:
                 for i in overdue:
                     self._challenge(g, i, now)
         self._schedule_monitor(g)
+
+    def _pending_unled(self, g: _Group, now: float) -> None:
+        """A modification nobody has led for t_peer (its claimer was lost, say).
+
+        A vehicle claims the group's re-offer at the new version; a console,
+        which cannot lead, repeats the Modify so that vehicles learn it.
+        """
+        assert g.pending is not None
+        g.pending_heard = now
+        self._events.append(
+            Alert("overdue", g.id, -1, f"version {g.pending.version} not led for t_peer")
+        )
+        if self.can_lead:
+            self._start_claim(g, -1, "reoffer", now)
+        else:
+            self._send(Modify(g.id, g.pending))
 
     def _challenge(self, g: _Group, idx: int, now: float, attempt: int = 1) -> None:
         if not self.can_lead:
@@ -1982,6 +2109,11 @@ class Node:
         g = self._groups.get(m.group)
         if g is None or m.group_epoch < g.epoch or m.index >= len(g.slots):
             return
+        if m.group_epoch >> VERSION_SHIFT != g.epoch >> VERSION_SHIFT:
+            # About another version's decomposition, which we have not learnt: its task
+            # m.index is not our task m.index.  That record reaches us by other means.
+            self.stats["stale.other_version"] += 1
+            return
         s = g.slots[m.index]
         self._cancel_timer(("answer_done", g.id, m.index))
         if s.done:
@@ -2076,6 +2208,8 @@ class _SavedGroup(msgspec.Struct, array_like=True, frozen=True):
     record: GroupRecord
     mine: tuple[int, ...]
     done: tuple[int, ...]
+    pending: WireRequest | None = None
+    """A newer version known but not yet led (journals written before it lack it)."""
 
 
 class _SavedInjection(msgspec.Struct, array_like=True, frozen=True):

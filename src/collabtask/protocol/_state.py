@@ -128,6 +128,7 @@ ASSIGNEE: dict[tuple[Assignee, str], Assignee] = {
     (Assignee.ASSIGNED, "superseded"): Assignee.RELEASED,
     (Assignee.ASSIGNED, "displaced"): Assignee.RELEASED,
     (Assignee.ASSIGNED, "failed"): Assignee.RELEASED,
+    (Assignee.ASSIGNED, "modified"): Assignee.RELEASED,
 }
 
 PEER: dict[tuple[Peer, str], Peer] = {
