@@ -107,8 +107,9 @@ class TeamNet(Net):
         self.incarnation: dict[str, int] = {}
         self.ended: dict[tuple[str, int], float] = {}
         """(node, incarnation) -> when it was lost or replaced by a fresh restart."""
-        self.learned: dict[str, list[tuple[str, int, float]]] = defaultdict(list)
-        """task id -> (node, incarnation, when) of every node that learned it was performed."""
+        self.learned: dict[tuple[str, str, float], list[tuple[str, int, float]]] = defaultdict(list)
+        """(task id, vehicle, performance time) -> (node, incarnation, when) of every node
+        that learned of that performance."""
 
     def add(self, node: Node) -> Node:
         self.every_node.append(node)
@@ -135,7 +136,8 @@ class TeamNet(Net):
                 for key in [k for k in self.held_since if k[:2] == (ev.task_id, holder)]:
                     del self.held_since[key]
             elif isinstance(ev, TaskCompleted):
-                self.learned[ev.task_id].append((who, self.incarnation[who], t))
+                performance = (ev.task_id, ev.vehicle, float(ev.time))
+                self.learned[performance].append((who, self.incarnation[who], t))
 
     def _execute(self, nid: str, task_id: str, t: float) -> None:
         done = len(self.executed)
@@ -278,7 +280,7 @@ class TeamMachine(RuleBasedStateMachine):
             (n, k) != (a.vehicle, a.incarnation)
             and learned_at <= b.assigned
             and net.ended.get((n, k), float("inf")) > b.assigned
-            for n, k, learned_at in net.learned[a.task]
+            for n, k, learned_at in net.learned[(a.task, a.vehicle, float(a.time))]
         ):
             return True
         if a.vehicle == b.vehicle:
