@@ -7,6 +7,8 @@ machines of ``test_stateful_team.py`` found the bugs these rules fix.
 
 from __future__ import annotations
 
+from typing import Any
+
 import msgspec
 
 from _harness import Net
@@ -14,6 +16,7 @@ from collabtask.protocol import (
     PROTOCOL_VERSION,
     Alert,
     Envelope,
+    LeadAcknowledged,
     NodeConfig,
     TaskAssigned,
     TaskReleased,
@@ -21,7 +24,7 @@ from collabtask.protocol import (
     encode,
 )
 from collabtask.protocol._node import VERSION_SHIFT
-from collabtask.protocol._wire import Complete, Solicitation, Status
+from collabtask.protocol._wire import Complete, Modify, Solicitation, Status
 from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 
 PAPER = paper_vehicles()
@@ -105,7 +108,18 @@ def test_a_modification_is_led_even_when_its_only_claimer_is_lost() -> None:
     )
 
 
-def test_a_sender_behind_a_modification_is_told_the_new_version() -> None:
+def _stale_report(net: Net, record: object, receivers: tuple[str, ...]) -> list[Any]:
+    """Deliver a status report carrying ``record`` from a node that missed everything since."""
+    data = encode(Envelope(PROTOCOL_VERSION, "ghost", 1, net.now, Status(record, -1, 0.0)))  # type: ignore[arg-type]
+    before = len(net.sent)
+    for nid in receivers:
+        net.nodes[nid].receive(data, net.now)
+        net._pump(nid)
+    net.run_until(net.now + 1.0)
+    return [s for s in net.sent[before:] if s.kind in ("Modify", "Status")]
+
+
+def test_a_sender_behind_a_led_modification_is_told_the_new_record() -> None:
     net = team()
     gid = net.inject("op", "verify", FAR)
     net.run_until(3)
@@ -114,17 +128,45 @@ def test_a_sender_behind_a_modification_is_told_the_new_version() -> None:
     net.call("op", lambda n, now: n.modify(gid, TaskRequest("verify", moved), now))
     net.run_until(10)
     assert {r.request.version for r in net.nodes["doug2"].known_groups()} == {1}
-    # A node that missed the modification reports the old version.
-    stale = Status(old, -1, 0.0)
-    data = encode(Envelope(PROTOCOL_VERSION, "ghost", 1, net.now, stale))
-    before = len(net.sent)
-    for nid in ("doug2", "doug3", "doug4", "op"):
-        net.nodes[nid].receive(data, net.now)
-        net._pump(nid)
-    net.run_until(net.now + 1.0)
-    answers = [s for s in net.sent[before:] if s.kind == "Modify"]
-    assert len(answers) == 1, [(s.sender, s.time) for s in answers]
+    answers = _stale_report(net, old, ("doug2", "doug3", "doug4", "op"))
+    # One answer, the newer record (its version and epoch); not a Modify as well.
+    assert [s.kind for s in answers] == ["Status"], [(s.sender, s.kind) for s in answers]
+    assert answers[0].body.record.request.version == 1
+    assert answers[0].body.record.epoch >= 1 << VERSION_SHIFT
+
+
+def test_a_sender_behind_a_modification_not_yet_led_is_told_the_modify() -> None:
+    # Nobody leads version 1 yet (its claims and solicitations are lost for a while).
+    net = team(drop=lambda kind, s, d, t: kind in ("ClaimLead", "Solicitation") and t > 3.0)
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(3)
+    old = net.nodes["op"].known_groups()[0]
+    moved = (FAR[0] - 1500.0, FAR[1] + 800.0)
+    net.call("op", lambda n, now: n.modify(gid, TaskRequest("verify", moved), now))
+    net.run_until(3.5)
+    answers = _stale_report(net, old, ("doug2", "doug3", "doug4"))
+    answers = [s for s in answers if s.sender != "op"]  # (op itself still offers version 1)
+    assert [s.kind for s in answers] == ["Modify"], [(s.sender, s.kind) for s in answers]
     assert answers[0].body.request.version == 1
+    net.drop = None
+    net.run_until(200)
+    assert net.executions() == {f"{gid}/0": 1}
+
+
+def test_an_injector_cut_off_before_any_claim_stops_offering_once_a_record_shows_it_led() -> None:
+    # The injector hears nothing from the team until t=20: no claim, no acknowledgement.
+    net = team(drop=lambda kind, s, d, t: d == "op" and t < 20.0)
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(60)
+    offers = [s.time for s in net.sent if s.kind == "TaskOffer"]
+    assert offers and max(offers) < 21.0  # it stopped at the first record it heard
+    assert any(
+        isinstance(ev, LeadAcknowledged) and ev.group == gid
+        for _, nid, ev in net.events
+        if nid == "op"
+    )
+    net.run_until(200)
+    assert net.executions() == {f"{gid}/0": 1}
 
 
 def test_a_record_at_an_older_group_epoch_is_answered_with_the_newer_record() -> None:
@@ -202,3 +244,71 @@ def test_a_snapshot_keeps_a_modification_not_yet_led() -> None:
     assert net.executions() == {f"{gid}/0": 1}
     last = [ev for _, _, ev in net.events if isinstance(ev, TaskAssigned)][-1]
     assert last.task.location == moved
+
+
+SIX = ((0.0, 0.0, 0.0), (3000.0, 500.0, 90.0), (-2500.0, 1500.0, 180.0), (1000.0, -3000.0, 270.0))
+"""Start poses of a four-vehicle team, a few km apart."""
+
+
+def _four(cut: set[str], seed: int) -> Net:
+    net = Net(seed=seed, delay=0.02, drop=lambda k, s, d, t: (s in cut) != (d in cut))
+    for i, (x, y, h) in enumerate(SIX, 1):
+        net.vehicle(f"v{i}", x, y, h, config=NodeConfig(t_peer=12.0))
+    net.console("op", config=NodeConfig(t_peer=12.0))
+    return net
+
+
+def test_a_vehicle_cut_off_during_a_modification_does_not_lead_it_again() -> None:
+    # Found in review: the cut-off old assignee, told the Modify before it heard the
+    # new record, opened its own claim, led the version again at the same epoch and
+    # the task changed hands.  Adopting the newer record now ends that claim.
+    for seed in range(4):
+        cut: set[str] = set()
+        net = _four(cut, seed)
+        gid = net.inject("op", "verify", (6000.0, 6000.0))
+        net.run_until(4.0)
+        stale = assignee(net, f"{gid}/0")
+        cut.add(stale)
+        t0 = net.now
+        moved = TaskRequest("verify", (-6000, -5000))
+        net.call("op", lambda n, now, g=gid, r=moved: n.modify(g, r, now))
+        net.run_until(t0 + 6.0)
+        (lead,) = {s.sender for s in net.sent if s.kind == "Solicitation" and s.time > t0}
+        holder = assignee(net, f"{gid}/0")
+        net.kill("op")
+        cut.clear()
+        newest = net.nodes[lead]._groups[gid].latest()
+        told = Modify(gid, newest)
+        net.nodes[stale].receive(
+            encode(Envelope(PROTOCOL_VERSION, "v9", 1, net.now, told)), net.now
+        )
+        net._pump(stale)
+        before = len(net.sent)
+        net.run_until(net.now + 200)
+        kinds = [s.kind for s in net.sent[before:]]
+        assert "Solicitation" not in kinds and "Award" not in kinds, (seed, kinds)
+        assert [(who, t) for _, who, t in net.executed] == [(holder, 55.0)], seed
+
+
+def test_a_console_cut_off_after_its_modify_learns_the_task_was_done() -> None:
+    # Found in review: the console's Modify went out, then it was cut off; the new
+    # version was led and performed and its lead lost.  The console kept repeating
+    # the Modify for ever.  Those who know the version now answer with its record.
+    cut: set[str] = set()
+    net = _four(cut, 0)
+    gid = net.inject("op", "verify", (6000.0, 6000.0))
+    net.run_until(4.0)
+    net.call("op", lambda n, now: n.modify(gid, TaskRequest("verify", (-1000, -500)), now))
+    net.run_until(net.now + 0.03)  # the Modify is out; nothing after it reaches op
+    cut.add("op")
+    net.run_until(60.0)
+    for lead in {s.sender for s in net.sent if s.kind == "Solicitation" and s.time > 4.0}:
+        net.kill(lead)
+    cut.clear()
+    before = len(net.sent)
+    net.run_until(660.0)
+    from_op = [s.kind for s in net.sent[before:] if s.sender == "op"]
+    assert from_op.count("Modify") <= 2, from_op
+    g = net.nodes["op"]._groups[gid]
+    assert g.pending is None and g.done()
+    assert len(net.executed) == 1

@@ -888,9 +888,30 @@ class Node:
             self._check_remote_request(rec.request, now)
             self._learn_version(g, rec.request, now)
             self._offer_claim(g, now)
-        elif rec.request.version < latest.version and answer:
+        elif rec.request.version < latest.version and answer and g.pending is not None:
+            # (Without a pending version our record is of the newer version, at a
+            # newer group epoch: the stale sender was answered with it above.)
             self._answer_version(g, now)
+        self._injector_learns(g)
         return g
+
+    def _injector_learns(self, g: _Group) -> None:
+        """An injector still offering stops once any record shows its version led.
+
+        Its acknowledgement answers a claim; but a lead may have claimed while the
+        injector was cut off and be lost since, and then only records tell it.
+        """
+        inj = self._injected.get(g.id)
+        if (
+            inj is not None
+            and inj.state is st.Injector.OFFERING
+            and g.request.version == inj.request.version
+            and (g.slots or g.lead)
+        ):
+            inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
+            inj.lead = g.lead
+            self._cancel_timer(("offer", g.id))
+            self._events.append(LeadAcknowledged(g.id, g.lead))
 
     def _merge_epochs(self, rec: GroupRecord, now: float) -> _Group | None:
         if self._answer_tombstone(rec.group, now):
@@ -905,6 +926,9 @@ class Node:
                         if new is None or new.assignee != self.id:
                             self._release(g, i, "superseded")
                 self._abandon_rounds(g.id, below=rec.epoch)
+            claim = self._claims.get((rec.group, -1))
+            if claim is not None and claim.epoch <= rec.epoch:
+                self._drop_claim(claim)  # someone already leads at (or past) our epoch
             old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
             g2 = _Group(
                 rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints
@@ -1063,6 +1087,10 @@ class Node:
         if m.request.version <= g.latest().version:
             if m.request.version == g.latest().version:
                 self._cancel_timer(("answer_version", g.id))  # someone else told them
+                if g.pending is None and g.slots and g.lead != self.id:
+                    # Already decomposed and led: the sender (a console whose Modify
+                    # went out before it was cut off) learns how far it got.
+                    self._answer_record(g, now)
             # Already known.  If this node leads the new version, repeat the claim.
             led = g.request.version == m.request.version and g.lead == self.id
             if led and self._claims.get((g.id, -1)) is None:
@@ -1868,6 +1896,11 @@ class Node:
             answer_key = (g.id, g.epoch, item.epoch, item.index)
             if answer_key in self._award_answers:
                 accept = self._award_answers[answer_key]
+            elif g.pending is not None and _signature(g.tasks[item.index]) not in (
+                self._signatures(g.pending, now) or ()
+            ):
+                # An award of the old version of a task since moved: not worth flying.
+                accept = self._award_answers[answer_key] = False
             else:
                 accept = self._accept(g, item, sender, now)
                 self._award_answers[answer_key] = accept
@@ -2045,8 +2078,8 @@ class Node:
 
     def _on_timer_challenge(self, now: float, group: str, idx: int, attempt: int) -> None:
         g = self._groups.get(group)
-        if g is None or group in self._tombstones or g.done():
-            return
+        if g is None or group in self._tombstones or g.done() or g.pending is not None:
+            return  # (modified meanwhile: the new version is led, not the old re-offered)
         if idx >= 0:
             s = g.slots[idx]
             if s.done or s.peer is not st.Peer.CHALLENGING:
