@@ -59,8 +59,9 @@ def _free_tcp_ports(n: int) -> list[int]:
 class LiveTeam:
     """Vehicle processes plus one console process, all stopped by :meth:`stop`."""
 
-    def __init__(self, tmp: Path, transport: str) -> None:
+    def __init__(self, tmp: Path, transport: str, *, telemetry: bool = True) -> None:
         self.tmp = tmp
+        self.telemetry = telemetry
         self.epoch = repr(time.time())
         self.procs: list[subprocess.Popen[bytes]] = []
         self.logs: list[Path] = []
@@ -90,6 +91,8 @@ class LiveTeam:
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
             argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--epoch", self.epoch]
             argv += [*self.vehicle_net, *FAST, "--seed", str(i)]
+            if not self.telemetry:
+                argv += ["--telemetry", "0"]
             if self.endpoints:
                 others = [e for j, e in enumerate(self.endpoints[:VEHICLES]) if j != i]
                 argv += ["--listen", self.endpoints[i], "--connect", ",".join(others)]
@@ -164,11 +167,11 @@ class LiveTeam:
 
 
 @pytest.fixture
-def live_team(tmp_path: Path) -> Iterator[Callable[[str], LiveTeam]]:
+def live_team(tmp_path: Path) -> Iterator[Callable[..., LiveTeam]]:
     teams: list[LiveTeam] = []
 
-    def make(transport: str) -> LiveTeam:
-        team = LiveTeam(tmp_path, transport)
+    def make(transport: str, telemetry: bool = True) -> LiveTeam:
+        team = LiveTeam(tmp_path, transport, telemetry=telemetry)
         teams.append(team)
         return team
 
@@ -210,27 +213,40 @@ def _mission_through_the_console(team: LiveTeam) -> None:
     assert len(set(assignees)) == 3 and set(assignees) <= {f"v{i}" for i in range(VEHICLES)}
     # The whole negotiation is on the timeline, directed bids and awards included.
     assert {"TaskOffer", "Solicitation", "Bid", "Award", "Status", "Complete"} <= seen, seen
-    # The assignees are drawn at the targets they performed (what their reports imply).
     drawn = {v["id"]: v for v in final["vehicles"]}
-    for p in parts:
-        v = drawn[p["assignee"]]
-        assert v["alive"] and v["modelled"]
-        assert [v["x"], v["y"]] in [list(pt) for pt in v["trail"]]
+    if team.telemetry:
+        # Every vehicle is drawn where its telemetry says: the static executor keeps
+        # each at its start pose, and telemetry is no timeline row.
+        poses = positions(VEHICLES, (0.0, 0.0), 1000.0)
+        assert sorted(drawn) == [f"v{i}" for i in range(VEHICLES)]
+        for i, (x, y, h) in enumerate(poses):
+            v = drawn[f"v{i}"]
+            assert v["kind"] == "ucav" and v["alive"] and not v["modelled"]
+            assert abs(v["x"] - x) <= 0.1 and abs(v["y"] - y) <= 0.1
+            assert abs((v["heading"] - h + 180) % 360 - 180) <= 0.1
+        assert "Telemetry" not in seen
+    else:
+        # No telemetry: the assignees are drawn at the targets they performed (what
+        # their reports imply).
+        for p in parts:
+            v = drawn[p["assignee"]]
+            assert v["alive"] and v["modelled"] and v["kind"] == "unknown"
+            assert [v["x"], v["y"]] in [list(pt) for pt in v["trail"]]
 
 
 @pytest.mark.slow
 def test_console_over_udp_sees_a_live_team_assign_and_complete_an_injected_task(
-    live_team: Callable[[str], LiveTeam],
+    live_team: Callable[..., LiveTeam],
 ) -> None:
     _mission_through_the_console(live_team("udp"))
 
 
 @pytest.mark.slow
 def test_console_over_zenoh_sees_a_live_team_assign_and_complete_an_injected_task(
-    live_team: Callable[[str], LiveTeam],
+    live_team: Callable[..., LiveTeam],
 ) -> None:
     pytest.importorskip("zenoh")
-    _mission_through_the_console(live_team("zenoh"))
+    _mission_through_the_console(live_team("zenoh", telemetry=False))
 
 
 def test_live_binding_refuses_commands_before_its_network_is_open() -> None:

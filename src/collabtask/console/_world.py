@@ -59,6 +59,7 @@ from collabtask.protocol import (
     TaskCompleted,
     TaskOffer,
     TaskReleased,
+    Telemetry,
     WireError,
     decode,
 )
@@ -216,6 +217,11 @@ class World:
             self.stats[f"undecodable.{exc.reason}"] += 1
             return
         body = env.body
+        if isinstance(body, Telemetry):
+            # Positions are drawn on the map (the binding's vehicles), not listed: a
+            # timeline of negotiation would drown in them.
+            self.stats["telemetry"] += 1
+            return
         kind = type(body).__name__
         group, indices, summary = self._describe(body, env.sender, tr.time)
         self._seq += 1

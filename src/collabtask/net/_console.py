@@ -29,18 +29,22 @@ datagram the console's socket delivers reaches :attr:`NodeRuntime.taps`
 Each datagram is recorded once, keyed by its envelope's sender, sequence
 number and send time.
 
-What the console cannot see.  A vehicle reports no position: its status
-report (paper Figure 1d) carries its group record and an ETA.  The console
-draws a vehicle only where the protocol implies it is: at the target of the
-last task it reported performed (a ``Complete``, or a slot marked done in a
-record), or, before that, at the target of its next commitment, with the
-awarded heading; its trail joins the targets it performed.  A vehicle that
-was never assigned anything is not drawn.  Silence does not tell a lost
-vehicle from an idle one, so a vehicle is shown lost only when a task it
-held, not performed, was re-awarded to another vehicle and it has said
-nothing since (the challenge and re-offer of Figure 1e).  Live time cannot
-be paused or sped up: :attr:`LiveBinding.controllable` is ``False`` and the
-page hides those controls.
+Where the vehicles are.  A vehicle whose node sends telemetry
+(``collabtask node --telemetry``, every 2 s by default) is drawn where it
+says it is, with its kind, heading, fuel and a trail of its recent fixes;
+it is shown lost when its telemetry stops for three of its own intervals
+(:data:`_STALE_PERIODS`).  The paper's status report carries no position (its
+group record and an ETA), so a vehicle that sends no telemetry is drawn
+only where the protocol implies it is: at the target of the last task it
+reported performed (a ``Complete``, or a slot marked done in a record), or,
+before that, at the target of its next commitment, with the awarded
+heading; its trail joins the targets it performed (``modelled``).  Such a
+vehicle that was never assigned anything is not drawn, and silence does not
+tell it lost from idle: it is shown lost only when a task it held, not
+performed, was re-awarded to another vehicle and it has said nothing since
+(the challenge and re-offer of Figure 1e).  Live time cannot be paused or
+sped up: :attr:`LiveBinding.controllable` is ``False`` and the page hides
+those controls.
 """
 
 from __future__ import annotations
@@ -63,6 +67,7 @@ from collabtask.protocol import (
     Node,
     NodeConfig,
     TaskRequest,
+    VehicleSeen,
 )
 from collabtask.protocol._wire import (
     Award,
@@ -102,7 +107,12 @@ _VEHICLE_MESSAGES = (Bid, AwardAck, Status, Complete, Solicitation, Award, BidAc
 """Message types only vehicles send (consoles never bid, lead, or perform)."""
 
 _UNKNOWN_KIND = "unknown"
-"""A live vehicle's kind: nothing on the wire says it."""
+"""A live vehicle's kind when it sends no telemetry: nothing else on the wire says it."""
+
+_TRAIL_FIXES = 300
+"""Telemetry fixes kept per vehicle for its trail (10 minutes at the default 2 s)."""
+_STALE_PERIODS = 3.0
+"""A vehicle whose telemetry stops for this many of its own intervals is shown lost."""
 
 
 class _RecordingTransport:
@@ -155,6 +165,16 @@ class _ListeningZenoh(ZenohTransport):
 
 
 @dataclass(slots=True)
+class _Fixes:
+    """A vehicle's telemetry: its latest fix and a trail of earlier ones."""
+
+    latest: VehicleSeen
+    interval: float = 2.0
+    """Time between its last two fixes (its telemetry period, as heard)."""
+    trail: list[tuple[float, float]] = field(default_factory=list)
+
+
+@dataclass(slots=True)
 class _Heard:
     """What the console knows of one vehicle beyond the group records."""
 
@@ -198,6 +218,7 @@ class LiveBinding:
         self._lost: dict[str, float] = {}
         """Vehicle -> mission time a task it held was re-awarded to another."""
         self._trails: dict[str, list[tuple[float, float, float]]] = {}
+        self._fixes: dict[str, _Fixes] = {}
 
     # ---- what the radio hears
 
@@ -227,7 +248,22 @@ class LiveBinding:
             heard.performed.setdefault(f"{body.group}/{body.index}", body.time)
 
     def _event(self, ev: Event) -> None:
+        if isinstance(ev, VehicleSeen):
+            self._seen_at(ev)
+            return  # positions go to the map, not to the event log
         self._events.append((self.node_id, ev))
+
+    def _seen_at(self, ev: VehicleSeen) -> None:
+        known = self._fixes.get(ev.vehicle)
+        if known is None:
+            known = self._fixes[ev.vehicle] = _Fixes(ev)
+        else:
+            if ev.time > known.latest.time:
+                known.interval = ev.time - known.latest.time
+            known.latest = ev
+        known.trail.append((round(ev.x, 1), round(ev.y, 1)))
+        del known.trail[:-_TRAIL_FIXES]
+        self._lost.pop(ev.vehicle, None)
 
     # ---- the clock (live time: no pause, no speed)
 
@@ -300,8 +336,34 @@ class LiveBinding:
         return traffic, events
 
     def vehicles(self) -> list[VehicleView]:
-        """Vehicles where their reports imply they are (module docstring)."""
+        """Vehicles where their telemetry says, or their reports imply, they are (module docstring)."""
         now = self.clock.now()
+        implied = {v.id: v for v in self._implied(now)}
+        views = []
+        for vid, f in sorted(self._fixes.items()):
+            ev = f.latest
+            stale = now - ev.time > _STALE_PERIODS * max(f.interval, 0.5)
+            task = implied[vid].task if vid in implied else ""
+            views.append(
+                VehicleView(
+                    id=vid,
+                    kind=ev.kind or _UNKNOWN_KIND,
+                    x=ev.x,
+                    y=ev.y,
+                    heading=ev.heading,
+                    fuel=ev.fuel,
+                    fuel_capacity=ev.capacity,
+                    alive=not stale and vid not in self._lost,
+                    trail=tuple(f.trail),
+                    task=task,
+                    modelled=False,
+                )
+            )
+        views.extend(v for vid, v in sorted(implied.items()) if vid not in self._fixes)
+        return views
+
+    def _implied(self, now: float) -> list[VehicleView]:
+        """Vehicles where the protocol implies they are (no telemetry needed)."""
         # (time, x, y, heading, done, task id) of every slot each vehicle holds.
         points: dict[str, list[tuple[float, float, float, float | None, bool, str]]] = {}
         for rec in self.node.known_groups():

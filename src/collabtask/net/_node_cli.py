@@ -40,6 +40,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         "assigned time; auto (default): flight when available for the kind",
     )
     p.add_argument("--journal", metavar="PATH", help="SQLite journal: resume duties after a crash")
+    p.add_argument(
+        "--telemetry",
+        default="2",
+        metavar="SECONDS",
+        help="broadcast position, heading, speed and fuel this often, for consoles "
+        "(default 2; 0 turns it off)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0)
     p.add_argument("-q", "--quiet", action="store_true")
     add_transport_args(p)
@@ -76,6 +83,30 @@ def _flight_executor(*, landed_only: bool) -> Any:
         except ImportError:
             return None
     return FlightExecutor
+
+
+def _fix_source(executor: Any, kind: str, at: tuple[float, float, float]) -> Any:
+    """Where the vehicle is now, as a :class:`collabtask.protocol.VehicleFix`.
+
+    A flying executor knows (its ``state`` and ``speed``); a static one never
+    moves from its start pose.
+    """
+    import math
+
+    from collabtask.protocol import VehicleFix
+
+    capacity = getattr(getattr(executor, "kind", None), "fuel_capacity", math.inf)
+    cap = capacity if math.isfinite(capacity) else None
+
+    def fix() -> VehicleFix:
+        state = getattr(executor, "state", None)
+        if state is None:
+            return VehicleFix(kind, at[0], at[1], at[2])
+        fuel = state.fuel if math.isfinite(state.fuel) else None
+        speed = float(getattr(executor, "speed", 0.0))
+        return VehicleFix(kind, state.x, state.y, state.heading, speed, fuel, cap)
+
+    return fix
 
 
 def _executor_factory(choice: str, kind: str, registered: Any) -> Any:
@@ -124,7 +155,10 @@ async def _main(args: argparse.Namespace) -> int:
         speed = parse_floats(args.speed, 1, "--speed", "SPEED")[0]
         if speed <= 0:
             raise UsageError(f"--speed: expected a number > 0, got {args.speed!r}")
-    config = node_config(args)
+    telemetry = parse_floats(args.telemetry, 1, "--telemetry", "SECONDS")[0]
+    if telemetry < 0:
+        raise UsageError(f"--telemetry: expected a number >= 0, got {args.telemetry!r}")
+    config = node_config(args, t_telemetry=telemetry or None)
     rng = node_rng(args)
     epoch = parse_epoch(args)
     transport = transport_from_args(args, node_id)
@@ -152,7 +186,15 @@ async def _main(args: argparse.Namespace) -> int:
         logging.getLogger("collabtask.net").warning(
             "%s: messages are NOT authenticated (no --identity/--roster)", node_id
         )
-    runtime = NodeRuntime(node, transport, clock, executor=executor, host=host, journal=journal)
+    runtime = NodeRuntime(
+        node,
+        transport,
+        clock,
+        executor=executor,
+        host=host,
+        journal=journal,
+        fix=_fix_source(executor, args.kind, (at[0], at[1], at[2])),
+    )
 
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()

@@ -45,6 +45,7 @@ from collabtask.protocol import (
     TaskAssigned,
     TaskCompleted,
     TaskReleased,
+    VehicleFix,
 )
 
 from ._journal import Journal, JournalError
@@ -131,6 +132,7 @@ class NodeRuntime:
         journal: Journal | None = None,
         snapshot_interval: float = 0.25,
         on_event: Callable[[Event], None] | None = None,
+        fix: Callable[[], VehicleFix] | None = None,
     ) -> None:
         self.node = node
         self.transport = transport
@@ -155,6 +157,9 @@ class NodeRuntime:
         self._last_snapshot: bytes | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._closed = False
+        self._fix = fix
+        """Where the vehicle is now, reported every ``t_telemetry`` (None: a console)."""
+        self._telemetry_handle: asyncio.TimerHandle | None = None
         self.received = 0
         self.sent = 0
 
@@ -178,13 +183,15 @@ class NodeRuntime:
                 )
         await self.transport.start(self._on_datagram)
         self.pump()
+        if self._fix is not None and self.node.config.t_telemetry is not None:
+            self._on_telemetry()
 
     async def close(self) -> None:
         """Stop: cancel timers, save a last snapshot, close the network and the journal."""
         if self._closed:
             return
         self._closed = True
-        for h in (self._timer, self._save_handle):
+        for h in (self._timer, self._save_handle, self._telemetry_handle):
             if h is not None:
                 h.cancel()
         self.host.stop()
@@ -214,6 +221,17 @@ class NodeRuntime:
             return
         self.node.handle_timer(self.clock.now())
         self.pump()
+
+    def _on_telemetry(self) -> None:
+        """Report the vehicle's fix (the node broadcasts it) and come back in t_telemetry."""
+        self._telemetry_handle = None
+        period = self.node.config.t_telemetry
+        if self._closed or self._fix is None or period is None:
+            return
+        self.node.report(self._fix(), self.clock.now())
+        self.pump()
+        loop = self._loop or asyncio.get_running_loop()
+        self._telemetry_handle = loop.call_later(period, self._on_telemetry)
 
     def perform(self, task_id: str, heading: float | None) -> None:
         """The vehicle crosses the target of ``task_id`` now (called by the executor)."""

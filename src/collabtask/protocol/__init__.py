@@ -17,6 +17,8 @@ from ._events import (
     TaskCompleted,
     TaskReleased,
     TaskRequest,
+    VehicleFix,
+    VehicleSeen,
 )
 from ._node import BROADCAST, Node, NodeConfig, Outgoing, RemoteProtocolError
 from ._security import (
@@ -49,6 +51,7 @@ from ._wire import (
     Solicitation,
     Status,
     TaskOffer,
+    Telemetry,
     WireError,
     decode,
     encode,
@@ -97,6 +100,9 @@ __all__ = [
     "TaskOffer",
     "TaskReleased",
     "TaskRequest",
+    "Telemetry",
+    "VehicleFix",
+    "VehicleSeen",
     "WireError",
     "decode",
     "encode",

@@ -23,6 +23,8 @@ __all__ = [
     "TaskCompleted",
     "TaskReleased",
     "TaskRequest",
+    "VehicleFix",
+    "VehicleSeen",
 ]
 
 
@@ -85,7 +87,23 @@ class Alert:
     detail: str = ""
 
 
-Event = TaskAssigned | TaskReleased | LeadAcknowledged | TaskCompleted | Alert
+@dataclass(frozen=True, slots=True)
+class VehicleSeen:
+    """A vehicle's telemetry arrived: where it was at mission time ``time`` (received)."""
+
+    vehicle: str
+    kind: str
+    x: float
+    y: float
+    heading: float
+    speed: float
+    fuel: float | None
+    capacity: float | None
+    tasks: int
+    time: float
+
+
+Event = TaskAssigned | TaskReleased | LeadAcknowledged | TaskCompleted | Alert | VehicleSeen
 
 
 # ---- reports (executor -> node)
@@ -111,4 +129,21 @@ class LinkRestored:
     """The link came back after an outage: retransmit the latest status reports (Claim 1)."""
 
 
-Report = Executing | ExecutionFailed | LinkRestored
+@dataclass(frozen=True, slots=True)
+class VehicleFix:
+    """Where this vehicle is now: broadcast as telemetry if the node has ``t_telemetry``.
+
+    The executor may report as often as it likes; the node sends at most one
+    telemetry message per ``t_telemetry``.
+    """
+
+    kind: str
+    x: float
+    y: float
+    heading: float
+    speed: float = 0.0
+    fuel: float | None = None
+    capacity: float | None = None
+
+
+Report = Executing | ExecutionFailed | LinkRestored | VehicleFix

@@ -89,6 +89,8 @@ from ._events import (
     TaskCompleted,
     TaskReleased,
     TaskRequest,
+    VehicleFix,
+    VehicleSeen,
 )
 from ._wire import (
     MAX_DATAGRAM,
@@ -110,6 +112,7 @@ from ._wire import (
     Solicitation,
     Status,
     TaskOffer,
+    Telemetry,
     WireConstraint,
     WireCost,
     WireError,
@@ -204,6 +207,9 @@ class NodeConfig:
     """Cost-function encoding for bids (``collabtask.costs.ENCODINGS``)."""
     can_lead: bool | None = None
     """Whether this node claims leads (default: only nodes with a bidder, i.e. vehicles)."""
+    t_telemetry: float | None = None
+    """Least interval between telemetry broadcasts of the executor's fixes (None: none;
+    consoles draw vehicles from them, no protocol decision uses them)."""
 
 
 # --------------------------------------------------------------------------
@@ -390,6 +396,7 @@ class Node:
         self._boot = self.rng.getrandbits(16)
         self._monitor_offset = self.rng.uniform(0.0, self.config.t_monitor_spread)
         self._resolicits: Counter[tuple[str, tuple[int, ...]]] = Counter()
+        self._telemetry_sent = -math.inf
         self._now = 0.0
 
     # ------------------------------------------------------------------
@@ -533,8 +540,11 @@ class Node:
             self.stats[f"recv.{type(env.body).__name__}"] += 1
 
     def report(self, event: Report, now: float) -> None:
-        """Input from the executor: performing a task, failing it, or the link is back."""
+        """Input from the executor: performing a task, failing it, the link is back, a fix."""
         self._now = now
+        if isinstance(event, VehicleFix):
+            self._telemetry(event, now)
+            return
         if isinstance(event, LinkRestored):
             for g in self._groups.values():
                 for i, s in enumerate(g.slots):
@@ -675,6 +685,31 @@ class Node:
                 self._send(Status(g.record(), i, sl.values.get("time", 0.0)))
                 self._schedule_status(g, i, now)
             self._schedule_monitor(g)
+
+    def _telemetry(self, fix: VehicleFix, now: float) -> None:
+        period = self.config.t_telemetry
+        if period is None or now - self._telemetry_sent < period - 1e-9:
+            return
+        numbers = [fix.x, fix.y, fix.heading, fix.speed]
+        numbers += [v for v in (fix.fuel, fix.capacity) if v is not None]
+        if not all(math.isfinite(v) for v in numbers):
+            raise ValueError(f"VehicleFix must be finite, got {fix}")
+        self._telemetry_sent = now
+        pending = sum(
+            1 for g in self._groups.values() for s in g.slots if s.mine is st.Assignee.ASSIGNED
+        )
+        self._send(
+            Telemetry(
+                fix.kind[:64],
+                compact(round(fix.x, 1)),
+                compact(round(fix.y, 1)),
+                compact(round(fix.heading % 360.0, 1)),
+                compact(round(max(fix.speed, 0.0), 2)),
+                None if fix.fuel is None else compact(round(max(fix.fuel, 0.0), 3)),
+                None if fix.capacity is None else compact(fix.capacity),
+                min(pending, 255),
+            )
+        )
 
     # ------------------------------------------------------------------
     # Introspection (consoles, tests)
@@ -2212,6 +2247,32 @@ class Node:
             self._send(Status(g.record(), -1, 0.0))
         else:
             self._send(Status(g.record(), idx, g.slots[idx].values.get("time", 0.0)))
+
+    def _on_Telemetry(self, m: Telemetry, sender: str, now: float) -> None:
+        numbers = [m.x, m.y, m.heading, m.speed]
+        numbers += [v for v in (m.fuel, m.capacity) if v is not None]
+        if not all(math.isfinite(v) for v in numbers):
+            raise RemoteProtocolError("bad_telemetry", "non-finite value")
+        if m.speed < 0 or (m.fuel is not None and m.fuel < 0):
+            raise RemoteProtocolError("bad_telemetry", "negative speed or fuel")
+        if m.capacity is not None and not m.capacity > 0:
+            raise RemoteProtocolError("bad_telemetry", "capacity must be > 0")
+        if sender == self.id:
+            return
+        self._events.append(
+            VehicleSeen(
+                sender,
+                m.kind,
+                float(m.x),
+                float(m.y),
+                float(m.heading) % 360.0,
+                float(m.speed),
+                None if m.fuel is None else float(m.fuel),
+                None if m.capacity is None else float(m.capacity),
+                m.tasks,
+                now,
+            )
+        )
 
     def _on_Retract(self, m: Retract, sender: str, now: float) -> None:
         if m.group in self._tombstones:

@@ -61,6 +61,7 @@ __all__ = [
     "Solicitation",
     "Status",
     "TaskOffer",
+    "Telemetry",
     "WireAxis",
     "WireConstraint",
     "WireCost",
@@ -344,6 +345,30 @@ class Modify(Struct, tag=13, array_like=True, frozen=True):
     request: WireRequest
 
 
+class Telemetry(Struct, tag=14, array_like=True, frozen=True):
+    """Vehicle -> all: where it is and what it has left (for consoles; not in the paper).
+
+    The paper's status report says nothing of position, so an operator console
+    could only guess where vehicles are.  A vehicle whose node has a
+    ``t_telemetry`` broadcasts its pose at most that often.  No protocol
+    decision depends on it: peers still judge liveness by status reports.
+    """
+
+    kind: Short
+    x: Num
+    y: Num
+    heading: Num
+    """Degrees, 0 = +x, counter-clockwise."""
+    speed: Num = 0
+    """Metres per second."""
+    fuel: Num | None = None
+    """Fuel or battery left, in its kind's unit (None: no fuel model)."""
+    capacity: Num | None = None
+    """Full tank, same unit (None: unknown)."""
+    tasks: Annotated[int, Meta(ge=0, le=255)] = 0
+    """Executable tasks it is assigned and has not yet performed."""
+
+
 Message = (
     TaskOffer
     | ClaimLead
@@ -358,6 +383,7 @@ Message = (
     | Complete
     | Retract
     | Modify
+    | Telemetry
 )
 
 

@@ -376,6 +376,13 @@ class FlightExecutor:
         return VehicleState(x, y, math.degrees(th) % 360.0, fuel, self.payload, time=now)
 
     @property
+    def speed(self) -> float:
+        """Its speed now (m/s): 0 while a vehicle that can stop is stopped."""
+        if self._switch is not None and self._host.now >= self._switch:
+            return self.vmin
+        return self._speed
+
+    @property
     def bid_state(self) -> VehicleState:
         """What its bidder reads: where it can start a new task at full speed, and when.
 
