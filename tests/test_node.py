@@ -399,3 +399,25 @@ def test_a_request_no_lead_could_decompose_is_refused_locally_and_from_the_netwo
     net.run_until(30)
     assert net.stat("drop.bad_request") == len(net.nodes)
     assert net.counts()["ClaimLead"] == 0
+
+
+def test_sending_alone_does_not_change_a_snapshot_and_a_restore_never_reuses_a_sequence() -> None:
+    from collabtask.protocol._node import SEQ_BLOCK
+
+    net = paper_team()
+    net.inject("op", "verify", (PAPER_TARGET[0] + 3000, PAPER_TARGET[1]))
+    net.run_until(3)
+    ((_, (vehicle, _)),) = assignments(net).items()
+    node = net.nodes[vehicle]
+    before = node.snapshot()
+    ((_, (_, values)),) = assignments(net).items()
+    net.run_until(values["time"] - 1)  # status reports go out; the duties stay the same
+    sent = [s.kind for s in net.sent if s.sender == vehicle and s.time > 3]
+    assert sent.count("Status") >= 3 and node.snapshot() == before
+    # A journal saves again once the sequence passes a block; a restore skips far past it.
+    node._seq = SEQ_BLOCK + 1
+    assert node.snapshot() != before
+    s = PAPER[vehicle]
+    reborn = net.vehicle(vehicle, s.x, s.y, s.heading)
+    reborn.restore(node.snapshot(), net.now)
+    assert reborn._seq > node._seq + 90_000

@@ -137,6 +137,12 @@ BROADCAST: None = None
 """``Outgoing.dest`` of a message for every node."""
 
 MAX_GROUP_TASKS = 16
+SEQ_BLOCK = 4096
+"""A snapshot records the sequence number rounded up to a multiple of this."""
+SEQ_SKIP = 100_000
+"""How far past the snapshot's sequence number a restored node resumes (replay
+protection: beyond anything its crashed self can have sent after saving; a
+journal saves within a block, so this leaves ~95,000 messages of slack)."""
 VERSION_SHIFT = 16
 """Version v of a request is led at group epochs >= v << VERSION_SHIFT."""
 MAX_VERSION = 2**31 >> VERSION_SHIFT
@@ -621,7 +627,9 @@ class Node:
         )
         snap = _Snapshot(
             self.id,
-            self._seq,
+            # Rounded up to a block, so that sending does not change the snapshot (a
+            # journal rewrites it only when duties change); restore skips far ahead.
+            -(-self._seq // SEQ_BLOCK) * SEQ_BLOCK,
             self._n_injected,
             self._boot,
             tuple(groups),
@@ -647,7 +655,7 @@ class Node:
             raise ValueError(f"snapshot is of node {snap.node!r}, not {self.id!r}")
         # Sequence numbers must keep increasing across the restart (replay protection):
         # skip ahead of anything the crashed incarnation may have sent after the snapshot.
-        self._seq = max(self._seq, snap.seq + 100_000)
+        self._seq = max(self._seq, snap.seq + SEQ_SKIP)
         self._n_injected = max(self._n_injected, snap.injected_count)
         self._boot = snap.boot
         self._tombstones |= set(snap.tombstones)
