@@ -72,6 +72,7 @@ class Team:
         extra: list[str] | None = None,
         auth: bool = False,
         radius: float = 1000.0,
+        routers: int = 0,
     ):
         self.tmp = tmp
         self.transport = transport
@@ -86,9 +87,11 @@ class Team:
             self.net += ["--port", str(random.randint(20000, 60000))]
             self.endpoints: list[str] = []
         else:
-            base = _free_tcp_base(size)
+            base = _free_tcp_base(max(size, routers))
             self.endpoints = [f"tcp/127.0.0.1:{base + i}" for i in range(size)]
             self.net = ["--transport", "zenoh", "--team", f"t{os.getpid()}x{base}"]
+        self.routers = self.endpoints[:routers]
+        """Router endpoints: members are clients of ``routers[i % len(routers)]``."""
         self.logs: list[Path] = []
         self.auth: dict[str, list[str]] = {}
         self.prefix: dict[str, list[str]] = {}
@@ -119,10 +122,31 @@ class Team:
         argv += ["--id", f"v{i}", "--kind", "ucav", *self._iface(f"v{i}")]
         argv += [f"--at={x},{y},{h}", "--journal", str(self.journal(i)), "--epoch", self.epoch]
         argv += [*self.net, *self.extra, "--seed", str(i), *self.auth.get(f"v{i}", [])]
-        if self.endpoints:
+        if self.routers:
+            argv += ["--zenoh-mode", "client", "--connect", self.routers[i % len(self.routers)]]
+        elif self.endpoints:
             others = [e for j, e in enumerate(self.endpoints) if j != i]
             argv += ["--listen", self.endpoints[i], "--connect", ",".join(others)]
         return argv
+
+    def start_routers(self) -> None:
+        """One ``collabtask router`` per router endpoint, each connected to the first."""
+        for k, ep in enumerate(self.routers):
+            argv = [sys.executable, "-m", "collabtask", "router", "--listen", ep]
+            if k:
+                argv += ["--connect", self.routers[0]]
+            log = self.tmp / f"router{k}.log"
+            self.logs.append(log)
+            with log.open("wb") as f:
+                self.procs[100 + k] = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
+        self.wait(
+            lambda: all(
+                "listening on" in (self.tmp / f"router{k}.log").read_text()
+                for k in range(len(self.routers))
+            ),
+            20.0,
+            "routers to start",
+        )
 
     def start(self, i: int) -> None:
         log = self.tmp / f"v{i}.{len(self.logs)}.log"
@@ -145,7 +169,9 @@ class Team:
         argv = [*self.prefix.get("op", []), sys.executable, "-m", "collabtask", "inject"]
         argv += ["three-phase", "--at=0,0", *self._iface("op")]
         argv += [*self.net, "--epoch", self.epoch, "--timeout", str(timeout), *extra]
-        if self.endpoints and client:
+        if self.routers:
+            argv += ["--zenoh-mode", "client", "--connect", self.routers[-1]]
+        elif self.endpoints and client:
             # Client mode: the console attaches to one vehicle, which routes for it.
             argv += ["--zenoh-mode", "client", "--connect", self.endpoints[0]]
         elif self.endpoints:
@@ -521,3 +547,27 @@ def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(tmp_path: Path) 
     assert "inject a task with:" in text and "collabtask inject three-phase" in text
     assert "v0: stopped" in text and "v1: stopped" in text
     assert sorted(p.name for p in tmp_path.glob("v*.db")) == ["v0.db", "v1.db"]
+
+
+@pytest.mark.slow
+def test_a_team_split_across_two_routed_networks_completes_the_mission(
+    team_factory: Callable[..., Team],
+) -> None:
+    # Two networks, each with its own router; the routers connect.  Every vehicle and
+    # the operator is a Zenoh client of its network's router (v0, v2, v4 of the first,
+    # v1, v3 and the operator of the second): no member talks to another directly.
+    pytest.importorskip("zenoh")
+    team = team_factory("zenoh", routers=2)
+    team.start_routers()
+    group = _mission(team)
+    team.wait(lambda: _complete(team, group), MISSION_TIMEOUT, "three executions")
+    done = team.executed()
+    assert set(done) == _parts(group) and all(len(v) == 1 for v in done.values())
+    # Members of both networks took part in the negotiation and the execution.
+    logs = {
+        i: "".join(p.read_text() for p in team.logs if p.name.startswith(f"v{i}."))
+        for i in range(5)
+    }
+    assert all("assigned" in logs[i] or "completed by" in logs[i] for i in range(5))
+    codes = team.stop()
+    assert all(c == 0 for c in codes.values()), codes

@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "node": ("collabtask.net._node_cli", "run one vehicle node on a real network"),
     "inject": ("collabtask.net._inject_cli", "inject a task into a live team and exit"),
     "team": ("collabtask.net._team_cli", "start a local team of vehicle processes"),
+    "router": ("collabtask.net._router_cli", "route a Zenoh team across networks"),
     "console": ("collabtask.console._cli", "serve the web operator console"),
     "keys": ("collabtask.protocol._keys_cli", "generate identity keys and rosters"),
 }

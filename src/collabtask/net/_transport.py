@@ -282,6 +282,30 @@ class ZenohConfig:
         )
 
 
+def zenoh_config(
+    mode: str, listen: Sequence[str], connect: Sequence[str], scout: str | None
+) -> Any:
+    """A ``zenoh.Config`` for a session in ``mode`` (``peer``, ``client`` or ``router``)."""
+    try:
+        import zenoh
+    except ModuleNotFoundError:
+        raise TransportError(
+            "zenoh: eclipse-zenoh is not installed (pip install 'collabtask[zenoh]')"
+        ) from None
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    if scout is None:
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    else:
+        conf.insert_json5("scouting/multicast/enabled", "true")
+        conf.insert_json5("scouting/multicast/interface", json.dumps(scout))
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return conf
+
+
 class ZenohTransport:
     """Publishes and subscribes on the team's key-expression namespace."""
 
@@ -299,25 +323,8 @@ class ZenohTransport:
         self.sent = 0
 
     def _zconfig(self) -> Any:
-        try:
-            import zenoh
-        except ModuleNotFoundError:
-            raise TransportError(
-                "zenoh: eclipse-zenoh is not installed (pip install 'collabtask[zenoh]')"
-            ) from None
         c = self.config
-        conf = zenoh.Config()
-        conf.insert_json5("mode", json.dumps(c.mode))
-        if c.scouting_interface is None:
-            conf.insert_json5("scouting/multicast/enabled", "false")
-        else:
-            conf.insert_json5("scouting/multicast/enabled", "true")
-            conf.insert_json5("scouting/multicast/interface", json.dumps(c.scouting_interface))
-        if c.listen:
-            conf.insert_json5("listen/endpoints", json.dumps(list(c.listen)))
-        if c.connect:
-            conf.insert_json5("connect/endpoints", json.dumps(list(c.connect)))
-        return conf
+        return zenoh_config(c.mode, c.listen, c.connect, c.scouting_interface)
 
     async def start(self, receiver: Receiver) -> None:
         loop = asyncio.get_running_loop()
