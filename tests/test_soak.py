@@ -50,9 +50,11 @@ def test_soak_json_summary(capsys: pytest.CaptureFixture[str]) -> None:
         "lost",
         "duplicated",
         "duplicated_unavoidable",
+        "given_back",
         "failures",
     }
     assert out["runs"] == 12 and out["injected"] >= 12
+    assert 0 <= out["given_back"] <= out["injected"] * 3
     assert code == (1 if out["failures"] else 0)
 
 
@@ -64,5 +66,31 @@ def test_soak_warns_it_runs_without_authentication(capsys: pytest.CaptureFixture
 def test_soak_bad_arguments_are_clean(capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["soak", "--seeds", "1", "--template", "nonsense"]) == 2
     assert "--template" in capsys.readouterr().err
+    assert cli.main(["soak", "--seeds", "1", "--kind", "zeppelin"]) == 2
+    assert "--kind: unknown vehicle kind 'zeppelin'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli.main(["soak", "--loss", "1.5"])
+
+
+def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # A team of UCAVs (600 m turns) on close targets: the executors give back what they
+    # cannot fly, and the soak says how often (the protocol re-offers it: nothing lost).
+    code = cli.main(
+        [
+            "soak",
+            "--seeds",
+            "6",
+            "--jobs",
+            "1",
+            "--json",
+            "--kind",
+            "ucav",
+            "--template",
+            "three-phase",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out["lost"] == 0 and code == 0
+    assert out["given_back"] <= out["injected"] // 10

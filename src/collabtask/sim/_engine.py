@@ -226,6 +226,8 @@ class Simulation:
         self.bytes: dict[str, int] = {}
         self.copies = CopyCounts()
         self.executions: list[Execution] = []
+        self.given_back = 0
+        """Assignments executors gave back (ExecutionFailed)."""
         self.arrivals: list[Arrival] = []
         self.events: list[LogEntry] = []
         self._node_stats: dict[str, int] = {}
@@ -532,6 +534,7 @@ class Simulation:
         node = slot.node
         assert node is not None
         slot.assigned.pop(task_id, None)
+        self.given_back += 1
         node.report(ExecutionFailed(task_id, reason), self.clock.now)
         self._log(slot.id, "execution failed", task_id, reason)
         self._pump(slot)
@@ -606,6 +609,7 @@ class Simulation:
             arrivals=self.arrivals,
             node_stats=dict(sorted(self._node_stats.items())),
             callbacks=self.clock.processed,
+            given_back=self.given_back,
             events=self.events,
         )
 

@@ -116,6 +116,9 @@ class Report(msgspec.Struct, kw_only=True):
     """Sum over every node instance of :attr:`collabtask.protocol.Node.stats`."""
     callbacks: int
     """Simulator events processed (deliveries, timers, actions)."""
+    given_back: int = 0
+    """Assignments an executor could not fly and gave back (``ExecutionFailed``; the
+    node re-offers them)."""
     events: list[LogEntry] = []
 
     @property

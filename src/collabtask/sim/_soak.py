@@ -46,6 +46,7 @@ class SeedResult(msgspec.Struct, kw_only=True):
     lost: int = 0
     duplicated: int = 0
     duplicated_unavoidable: int = 0
+    given_back: int = 0
     semantic_drops: int = 0
     error: str = ""
 
@@ -56,7 +57,12 @@ class SeedResult(msgspec.Struct, kw_only=True):
 
 
 def soak_scenario(
-    seed: int, *, loss: float = 0.3, vehicles: int = 5, template: str = "verify"
+    seed: int,
+    *,
+    loss: float = 0.3,
+    vehicles: int = 5,
+    template: str = "verify",
+    kind: str = "fixed-wing",
 ) -> Any:
     """The random scenario of ``seed`` (see the module docstring)."""
     from collabtask.sim import Injection, Retraction, Vehicle, random_fault_scenario
@@ -72,6 +78,7 @@ def soak_scenario(
         restart=rng.random() < 0.5,
         partition=rng.choice(("none", "none", "heals")),
         duration=400.0,
+        kind=kind,
     )
     team = list(scenario.vehicles)
     if rng.random() < 0.5:  # a late joiner (reinforcement): an extra vehicle, never a survivor
@@ -135,12 +142,14 @@ def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
     return count
 
 
-def run_seed(seed: int, loss: float, vehicles: int, template: str) -> SeedResult:
+def run_seed(
+    seed: int, loss: float, vehicles: int, template: str, kind: str = "fixed-wing"
+) -> SeedResult:
     """Run one seed; never raises (an exception is this seed's ``error``)."""
     from collabtask.sim import run as simulate
 
     try:
-        scenario = soak_scenario(seed, loss=loss, vehicles=vehicles, template=template)
+        scenario = soak_scenario(seed, loss=loss, vehicles=vehicles, template=template, kind=kind)
         report = simulate(scenario, seed, log_events=False)
         result = SeedResult(
             seed=seed,
@@ -148,6 +157,7 @@ def run_seed(seed: int, loss: float, vehicles: int, template: str) -> SeedResult
             completed=report.tasks.completed,
             lost=report.tasks.lost,
             duplicated=report.tasks.duplicated,
+            given_back=report.given_back,
             semantic_drops=report.node_stats.get("drop.semantic", 0),
         )
         if report.tasks.duplicated:  # the event log tells when each copy was assigned
@@ -159,7 +169,7 @@ def run_seed(seed: int, loss: float, vehicles: int, template: str) -> SeedResult
         return SeedResult(seed=seed, error=f"{type(exc).__name__}: {exc}")
 
 
-def _run_seed_args(args: tuple[int, float, int, str]) -> SeedResult:
+def _run_seed_args(args: tuple[int, float, int, str, str]) -> SeedResult:
     return run_seed(*args)
 
 
@@ -214,6 +224,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--vehicles", type=positive_int, default=5, help="team size")
     parser.add_argument("--template", default="verify", help="task template or kind to inject")
+    parser.add_argument(
+        "--kind", default="fixed-wing", help="vehicle kind of the team (default fixed-wing)"
+    )
     parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
@@ -223,7 +236,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _results(args: argparse.Namespace) -> Iterator[SeedResult]:
     work = [
-        (s, args.loss, args.vehicles, args.template)
+        (s, args.loss, args.vehicles, args.template, args.kind)
         for s in range(args.first, args.first + args.seeds)
     ]
     if args.jobs == 1:
@@ -253,6 +266,14 @@ def run(args: argparse.Namespace) -> int:
             f"collabtask soak: error: --template: unknown template or task kind {args.template!r}"
         )
         return 2
+    from collabtask.sim import known_kinds
+
+    if args.kind not in known_kinds():
+        err.print(
+            f"collabtask soak: error: --kind: unknown vehicle kind {args.kind!r} "
+            f"(known: {', '.join(sorted(known_kinds()))})"
+        )
+        return 2
     try:
         random_fault_scenario(0, vehicles=args.vehicles, template=args.template)
     except ValueError as exc:
@@ -275,7 +296,14 @@ def run(args: argparse.Namespace) -> int:
     ) as progress:
         bar = progress.add_task("soak", total=args.seeds, lost=0, fail=0)
         for r in _results(args):
-            for f in ("injected", "completed", "lost", "duplicated", "duplicated_unavoidable"):
+            for f in (
+                "injected",
+                "completed",
+                "lost",
+                "duplicated",
+                "duplicated_unavoidable",
+                "given_back",
+            ):
                 setattr(totals, f, getattr(totals, f) + getattr(r, f))
             if r.failed:
                 failures.append(r)
@@ -285,7 +313,11 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         for r in failures:
             sc = soak_scenario(
-                r.seed, loss=args.loss, vehicles=args.vehicles, template=args.template
+                r.seed,
+                loss=args.loss,
+                vehicles=args.vehicles,
+                template=args.template,
+                kind=args.kind,
             )
             (out / f"soak-{r.seed}.toml").write_text(scenario_toml(sc), encoding="utf-8")
     summary = {
@@ -295,6 +327,7 @@ def run(args: argparse.Namespace) -> int:
         "lost": totals.lost,
         "duplicated": totals.duplicated,
         "duplicated_unavoidable": totals.duplicated_unavoidable,
+        "given_back": totals.given_back,
         "failures": [r.seed for r in failures],
     }
     if args.json:
@@ -310,7 +343,7 @@ def _print_summary(
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"soak: {args.seeds} seeds, loss <= {args.loss}")
+    table = Table(title=f"soak: {args.seeds} seeds of {args.kind}, loss <= {args.loss}")
     table.add_column("measure")
     table.add_column("count", justify="right")
     for key in ("runs", "injected", "completed", "lost", "duplicated", "duplicated_unavoidable"):
@@ -318,6 +351,7 @@ def _print_summary(
     table.add_row(
         "avoidable duplicates", str(summary["duplicated"] - summary["duplicated_unavoidable"])
     )
+    table.add_row("given back by executors (re-offered)", str(summary["given_back"]))
     console = Console()
     console.print(table)
     for r in failures[:50]:
