@@ -108,3 +108,32 @@ def test_flight_executor_reports_execution_failed_for_an_impossible_time() -> No
     assert [f[0] for f in host.failed] == ["task"]
     assert host.performed == []
     assert ex.mode != "approach"
+
+
+def test_a_fixed_wing_does_not_bid_a_crossing_its_planner_cannot_fly() -> None:
+    # Found by the property test above: a UCAV 500 m short of the target, heading at
+    # it, bid crossing it on heading 180 at t=5 -- too far to arrive before, too close
+    # to lose the time without a whole 600 m-radius loop.  Its bid now leaves it out.
+    host = FakeHost()
+    ex = FlightExecutor(Vehicle(id="v", kind="ucav", at=(500.0, 0.0, 176.0)), host)
+    axes = (Axis("time", 0.0, 2.5, 38), Axis.heading(30.0))
+    task = ExecutableTask(
+        kind="verify", location=(0.0, 0.0), axes=axes, capabilities=frozenset({"sensor"})
+    )
+    assert ex.bidder is not None
+    estimate = ex.bidder._estimator.cost(task, now=0.0, commitments=())  # type: ignore[attr-defined]
+    bid = ex.bidder.cost(task, now=0.0, commitments=())
+    assert estimate is not None and bid is not None
+    point = {"time": 2, "heading": 6}  # t = 5 s, heading 180
+    assert math.isfinite(estimate.sample(point)) and not math.isfinite(bid.sample(point))
+    masked = np.isfinite(estimate.values) & ~np.isfinite(bid.values)
+    assert masked.any() and not (np.isfinite(bid.values) & ~np.isfinite(estimate.values)).any()
+    # Every crossing the bid keeps on heading 180 is flown on time.
+    for i in np.flatnonzero(np.isfinite(bid.values[:, 6]))[:3]:
+        h = FakeHost()
+        e = FlightExecutor(Vehicle(id="v", kind="ucav", at=(500.0, 0.0, 176.0)), h)
+        h.run_until(T_BID)
+        t = axes[0].value(int(i))
+        e.assigned("task", task, {"time": t, "heading": 180.0})
+        h.run_until(t + 30.0, stop=lambda h=h: bool(h.performed or h.failed))
+        assert not h.failed and abs(h.performed[0][1] - t) <= 0.5

@@ -50,14 +50,17 @@ Angles inside are radians (mathematical convention); the public API
 from __future__ import annotations
 
 import functools
+import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-from collabtask.costs import FloatArray
-from collabtask.tasks import Bidder, ExecutableTask
+from collabtask.costs import CostFunction, FloatArray
+from collabtask.tasks import Bidder, Commitment, ExecutableTask
 from collabtask.vehicles import VehicleKind, VehicleState, dubins_lengths, dubins_path
 from collabtask.vehicles._dubins import _words
 
@@ -93,6 +96,15 @@ _ARC_PHIS = np.linspace(0.0, 2.0 * math.pi, 73)[1:-1]
 _STRAIGHTS = 160
 # Straight-first distances sampled by the planner (0 .. the longest usable length).
 _LATE_OK = 0.3
+"""Time error (s) a plan may predict and still count as on time."""
+_DRIFT_OK = 1.0
+_CHAIN_WAIT = 5.0
+"""After a bid chained behind its pending tasks, how long a crossing skips the corridor
+egress (the award of that bid may still come)."""
+"""Time error (s) a re-plan during the approach flies rather than give the task back."""
+_REFINE_PAIRS = 8
+"""Neighbouring samples the planner bisects between when no sampled length fits."""
+_REFINE_STEPS = 14
 # A plan predicted this many seconds late or early is reported as a failure.
 _FREE_HEADINGS = np.radians(np.arange(0.0, 360.0, 10.0))
 _TWO_PI = 2.0 * math.pi
@@ -348,6 +360,8 @@ class FlightExecutor:
         self._switch: float | None = None
         """When an idle fixed wing slows to ``min_speed`` (end of its hold), if pending."""
         self._egress_end = -math.inf
+        self.chained_bid = -math.inf
+        """When it last bid from after its pending tasks (the bid assumes no egress)."""
         self._mode = "idle"
         self._job: _Job | None = None
         self._queue: list[_Job] = []
@@ -359,7 +373,13 @@ class FlightExecutor:
         self.failures: list[tuple[str, float, str]] = []
         """``(task_id, time, reason)`` of every assignment it gave back (ExecutionFailed)."""
         self._idle()
-        self._bidder = default_bidder(vehicle, lambda: host.now, state=lambda: self.bid_state)
+        estimator = default_bidder(vehicle, lambda: host.now, state=lambda: self.bid_state)
+        self._bidder = _FlyableBidder(estimator, self) if self.fixed_wing else estimator
+        self._family_cache: tuple[Any, tuple[FloatArray, list[tuple[str, float]]]] = (
+            None,
+            (np.zeros(0), []),
+        )
+        """The last path families :meth:`flyable` sampled (a group's tasks share a target)."""
 
     # -------------------------------------------------------------- VehicleExecutor
 
@@ -550,8 +570,11 @@ class FlightExecutor:
         if self._replan(now):
             self._control(now, self._gen)
 
-    def _replan(self, now: float) -> bool:
-        """Plan the current job from the current motion; ``False``: it failed instead."""
+    def _replan(self, now: float, *, tolerance: float = _LATE_OK) -> bool:
+        """Plan the current job from the current motion; ``False``: it failed instead.
+
+        ``tolerance``: the time error (s) it flies rather than give the job back.
+        """
         job = self._job
         assert job is not None
         start = self._plan.pose()
@@ -561,10 +584,10 @@ class FlightExecutor:
         else:
             plan = self._straight_plan(start, job)
             error = self._hover_error(plan, job, now)
-        if error > _LATE_OK:
+        if error > tolerance:
             self._fail(now, f"cannot cross on time: {error:.1f} s late")
             return False
-        if error < -_LATE_OK:
+        if error < -tolerance:
             self._fail(now, f"cannot lose enough time: {-error:.1f} s early")
             return False
         self._set_motion(plan, speed, True)
@@ -638,11 +661,227 @@ class FlightExecutor:
         """
         r = self.radius
         circle = _TWO_PI * r
+        lmin, lmax, lpref = self._lengths(span)
+        base, tags = self._candidates(start, goal, lmax)
+        kmin = np.maximum(np.ceil((lmin - base) / circle), 0.0)
+        kmax = np.floor((lmax - base) / circle)
+        fits = kmin <= kmax
+        k = np.clip(np.round((lpref - base) / circle), kmin, np.maximum(kmax, kmin))
+        length = base + k * circle
+        refined = None if fits.any() else self._refine(start, goal, base, tags, lmin, lmax, lpref)
+        if refined is not None:
+            # A length between two samples of one family fits: fly that one.
+            best = len(tags)
+            tags = [*tags, refined[:2]]
+            k = np.append(k, refined[2])
+            error = 0.0
+        elif fits.any():
+            score = np.where(fits, np.abs(length - lpref), np.inf)
+            best = int(np.argmin(score))
+            error = 0.0
+        else:
+            # Nothing fits: the least-wrong length (too short: early; too long: late).
+            short = base + np.maximum(kmin - 1.0, 0.0) * circle
+            early = np.where(short < lmin, (lmin - short) / max(self.vmin, 1e-9), np.inf)
+            late = (np.maximum(base + np.maximum(kmin, 0.0) * circle, base) - lmax) / self.vmax
+            late = np.where(late > 0, late, np.inf)
+            best = int(np.argmin(np.minimum(early, late)))
+            if early[best] < late[best]:
+                k[best] = max(kmin[best] - 1.0, 0.0)
+                error = -float(early[best])
+            else:
+                k[best] = kmin[best]
+                error = float(late[best])
+        family, amount = tags[best]
+        segs: list[Segment] = []
+        if k[best] > 0:
+            segs.append(Segment("L", float(k[best]) * circle, r))
+        if family == "C":
+            prefix, pose = _cut(self._plan, amount)
+        elif family == "S":
+            prefix = [Segment("S", amount)]
+            pose = _advance(start, prefix[0], amount)
+        else:
+            prefix = [Segment(family, amount, r)]
+            pose = _advance(start, prefix[0], amount)
+        return [*segs, *prefix, *_dubins_segments(pose, goal, r)], error
+
+    def _family_lengths(
+        self,
+        family: str,
+        amounts: FloatArray,
+        start: tuple[float, float, float],
+        goal: tuple[float, float, float],
+    ) -> FloatArray:
+        """Lengths (m) of members of one path family: prefix, then the shortest Dubins path."""
+        r = self.radius
+        x0, y0, th0 = start
+        if family == "C":
+            order = np.argsort(amounts)
+            xs, ys, ths = np.empty_like(amounts), np.empty_like(amounts), np.empty_like(amounts)
+            xs[order], ys[order], ths[order] = _poses_along(self._plan, amounts[order])
+        elif family == "S":
+            xs, ys = x0 + amounts * math.cos(th0), y0 + amounts * math.sin(th0)
+            ths = np.full_like(amounts, th0)
+        else:
+            sign = 1.0 if family == "L" else -1.0
+            dth = sign * amounts / r
+            xs = x0 + r * sign * (np.sin(th0 + dth) - math.sin(th0))
+            ys = y0 + r * sign * (math.cos(th0) - np.cos(th0 + dth))
+            ths = th0 + dth
+        return amounts + _dubins_many(xs, ys, ths, goal, r)
+
+    def _refine(
+        self,
+        start: tuple[float, float, float],
+        goal: tuple[float, float, float],
+        base: FloatArray,
+        tags: list[tuple[str, float]],
+        lmin: float,
+        lmax: float,
+        lpref: float,
+    ) -> tuple[str, float, float] | None:
+        """A family member between two samples whose length fits, by bisection; None if none.
+
+        Each family's length is continuous in its parameter between the jumps
+        of the Dubins length, so when the window of lengths that can be flown
+        in time lies between two neighbouring samples (modulo whole circles),
+        bisecting the parameter finds a member that fits -- unless a jump lies
+        between them.  All such pairs of a family are bisected at once.
+        Returns ``(family, amount, circles)``.
+        """
+        circle = _TWO_PI * self.radius
+        lo, hi = np.minimum(base[:-1], base[1:]), np.maximum(base[:-1], base[1:])
+        families = np.array([t[0] for t in tags])
+        amounts = np.array([t[1] for t in tags])
+        same = families[:-1] == families[1:]
+        # Whole circles k so that [lo, hi] + k * circle reaches into [lmin, lmax].
+        k = np.maximum(np.ceil((lmin - hi) / circle), 0.0)
+        bracket = np.flatnonzero(same & (lo + k * circle <= lmax) & (hi + k * circle >= lmin))
+        for family in dict.fromkeys(families[bracket]):
+            js = bracket[families[bracket] == family][:_REFINE_PAIRS]
+            kk = k[js]
+            target = min(max(lpref, lmin), lmax) - kk * circle
+            a, b = amounts[js].copy(), amounts[js + 1].copy()
+            fa = base[js] - target
+            for _ in range(_REFINE_STEPS):
+                m = 0.5 * (a + b)
+                length = self._family_lengths(str(family), m, start, goal)
+                ok = np.flatnonzero((lmin <= length + kk * circle) & (length + kk * circle <= lmax))
+                if len(ok):
+                    return str(family), float(m[ok[0]]), float(kk[ok[0]])
+                low = (length - target) * fa > 0
+                a, fa = np.where(low, m, a), np.where(low, length - target, fa)
+                b = np.where(low, b, m)
+        return None
+
+    def flyable(
+        self,
+        target: tuple[float, float],
+        times: FloatArray,
+        headings: FloatArray,
+        ask: npt.NDArray[np.bool_] | None = None,
+        after: tuple[tuple[float, float, float], float] | None = None,
+    ) -> npt.NDArray[np.bool_]:
+        """Which (time, heading) crossings of ``target`` its planner can fly, from the bid state.
+
+        A fixed wing cannot fly every length: from close range the shortest
+        path to a heading may be too long to fly slowly enough *and* too short
+        to stretch without a whole loop, so some times the Dubins estimate
+        calls feasible are not.  Only lengths under ``circle * vmin / (vmax -
+        vmin)`` can leave such gaps, and only times within one loop of the
+        earliest, so only those points are planned (as :meth:`_stretch` would
+        when the award comes, from where the bid assumes it starts); a time
+        before that start is not flyable.  ``ask`` (same shape as the result)
+        limits the planning to those points; the others are returned True.
+        ``after``: plan instead from a later start, ``(x, y, heading in
+        degrees)`` at a mission time, flying straight on at minimum speed --
+        where a vehicle is once it has crossed its last pending task and
+        dwelt there (the bid chained behind its pending tasks).
+        """
+        out = np.ones((len(times), len(headings)), dtype=bool)
+        circle = _TWO_PI * self.radius
+        gap_below = circle * self.vmin / max(self.vmax - self.vmin, 1e-9)
+        now = self._host.now
+        t0 = now + self.reaction
+        if self._mode == "egress":
+            t0 = max(t0, self._egress_end)
+        saved_plan, saved = self._plan, (self._plan.index, self._plan.progress, self._speed)
+        if after is None:
+            index, progress = self._cursor_at(t0)
+            speed = self.vmin if self._switch is not None and t0 > self._switch else self._speed
+            self._plan.index, self._plan.progress, self._speed = index, progress, speed
+        else:
+            (ax, ay, ah), t0 = after
+            self._plan = _Plan((ax, ay, math.radians(ah)), [Segment("S", 1e7)])
+            self._speed = self.vmin
+        try:
+            start = self._plan.pose()
+            shortest = dubins_lengths(start, target, np.radians(headings), self.radius)
+            spans = np.asarray(times, dtype=np.float64) - t0
+            for j, h in enumerate(headings):
+                if not shortest[j] < 1.2 * gap_below:
+                    continue
+                goal = (target[0], target[1], math.radians(float(h)))
+                horizon = (shortest[j] + 1.2 * circle) / self.vmax + 5.0
+                wanted = (spans > 0) & (spans <= horizon)
+                if ask is not None:
+                    wanted &= ask[:, j]
+                rows = np.flatnonzero(wanted)
+                out[spans <= 0, j] = False
+                if not len(rows):
+                    continue
+                # One sample of every family for all these times (the longest bounds
+                # the prefixes), then bisection where none of them fits.
+                # The planner accepts a crossing up to _LATE_OK early or late.
+                windows = np.array([self._lengths(float(spans[i])) for i in rows])
+                windows[:, 0] -= _LATE_OK * self.vmin
+                windows[:, 1] += _LATE_OK * self.vmax
+                # Prefixes up to what can be flown by the horizon: the same families
+                # for every task at this target (a group's tasks share it).
+                longest = self._lengths(horizon)[1] + _LATE_OK * self.vmax
+                key = (t0, goal)
+                if self._family_cache[0] != key:
+                    self._family_cache = (key, self._candidates(start, goal, longest))
+                base, tags = self._family_cache[1]
+                kmin = np.maximum(np.ceil((windows[:, :1] - base) / circle), 0.0)
+                kmax = np.floor((windows[:, 1:2] - base) / circle)
+                fits: npt.NDArray[np.bool_] = np.asarray((kmin <= kmax).any(axis=1))
+                if fits.all():
+                    continue
+                # Where none fits, only a window between two neighbours of one family
+                # can still be reached (by bisection); most gaps have none.
+                lo, hi = np.minimum(base[:-1], base[1:]), np.maximum(base[:-1], base[1:])
+                same = np.array([a[0] == b[0] for a, b in itertools.pairwise(tags)])
+                w = windows[~fits]
+                k = np.maximum(np.ceil((w[:, :1] - hi) / circle), 0.0)
+                reach = same & (lo + k * circle <= w[:, 1:2]) & (hi + k * circle >= w[:, :1])
+                pairs = np.asarray(reach.any(axis=1), dtype=bool)
+                for i, row, any_pair in zip(rows[~fits], w, pairs, strict=True):
+                    found = any_pair and self._refine(start, goal, base, tags, *map(float, row))
+                    out[i, j] = bool(found)
+        finally:
+            self._plan = saved_plan
+            self._plan.index, self._plan.progress, self._speed = saved
+        return out
+
+    def _lengths(self, span: float) -> tuple[float, float, float]:
+        """Shortest, longest and preferred path lengths (m) that can be flown in ``span`` s."""
         width = self.vmax - self.vmin
         lmax = self._reach(self.vmax, span) - 0.005 * width * span
         lmin = self._reach(self.vmin + 0.03 * width, span)
         cruise = min(max(self._speed, self.vmin + 0.25 * width), self.vmax - 0.25 * width)
-        lpref = self._reach(cruise, span)
+        return lmin, lmax, self._reach(cruise, span)
+
+    def _candidates(
+        self, start: tuple[float, float, float], goal: tuple[float, float, float], lmax: float
+    ) -> tuple[FloatArray, list[tuple[str, float]]]:
+        """Lengths (m) of the path families :meth:`_stretch` samples, before whole circles.
+
+        ``lmax``, the longest length that can be flown in time, bounds the
+        straight and committed-motion prefixes.
+        """
+        r = self.radius
         x0, y0, th0 = start
         xs: list[FloatArray] = []
         ys: list[FloatArray] = []
@@ -678,41 +917,7 @@ class FlightExecutor:
         base = np.concatenate(pre) + _dubins_many(
             np.concatenate(xs), np.concatenate(ys), np.concatenate(ths), goal, r
         )
-        kmin = np.maximum(np.ceil((lmin - base) / circle), 0.0)
-        kmax = np.floor((lmax - base) / circle)
-        fits = kmin <= kmax
-        k = np.clip(np.round((lpref - base) / circle), kmin, np.maximum(kmax, kmin))
-        length = base + k * circle
-        if fits.any():
-            score = np.where(fits, np.abs(length - lpref), np.inf)
-            best = int(np.argmin(score))
-            error = 0.0
-        else:
-            # Nothing fits: the least-wrong length (too short: early; too long: late).
-            short = base + np.maximum(kmin - 1.0, 0.0) * circle
-            early = np.where(short < lmin, (lmin - short) / max(self.vmin, 1e-9), np.inf)
-            late = (np.maximum(base + np.maximum(kmin, 0.0) * circle, base) - lmax) / self.vmax
-            late = np.where(late > 0, late, np.inf)
-            best = int(np.argmin(np.minimum(early, late)))
-            if early[best] < late[best]:
-                k[best] = max(kmin[best] - 1.0, 0.0)
-                error = -float(early[best])
-            else:
-                k[best] = kmin[best]
-                error = float(late[best])
-        family, amount = tags[best]
-        segs: list[Segment] = []
-        if k[best] > 0:
-            segs.append(Segment("L", float(k[best]) * circle, r))
-        if family == "C":
-            prefix, pose = _cut(self._plan, amount)
-        elif family == "S":
-            prefix = [Segment("S", amount)]
-            pose = _advance(start, prefix[0], amount)
-        else:
-            prefix = [Segment(family, amount, r)]
-            pose = _advance(start, prefix[0], amount)
-        return [*segs, *prefix, *_dubins_segments(pose, goal, r)], error
+        return base, tags
 
     def _straight_plan(self, start: tuple[float, float, float], job: _Job) -> _Plan:
         tx, ty = job.task.location
@@ -775,8 +980,9 @@ class FlightExecutor:
                     <= self._reach(self.vmax, left) + 0.1 * self.vmax
                 )
             ):
-                # Drifted out of what speed alone can fix: plan again from here.
-                if not self._replan(now):
+                # Drifted out of what speed alone can fix: plan again from here.  Late
+                # beats never: this close, a second or so off is flown, not given back.
+                if not self._replan(now, tolerance=_DRIFT_OK):
                     return
                 gen = self._gen
                 plan = self._plan
@@ -823,10 +1029,11 @@ class FlightExecutor:
             self.payload[item] = self.payload.get(item, 0.0) - amount
         self._job = None
         self._mode = "egress"
-        if self._queue:
+        if self._queue or self._host.now - self.chained_bid <= _CHAIN_WAIT:
             # The next task's bid started from here after this task's duration
             # (VehicleBidder chains commitments): a fixed wing flies on at min
-            # speed, a vehicle that can stop waits at the target.
+            # speed, a vehicle that can stop waits at the target.  So too when
+            # such a bid went out just now: its award may come during the egress.
             speed = self.vmin
             dwell = job.task.duration
             segs = [Segment("S", speed * dwell)] if self.fixed_wing else []
@@ -854,3 +1061,61 @@ class FlightExecutor:
 
 def _when(job: _Job) -> float:
     return job.time if job.time is not None else -math.inf
+
+
+class _FlyableBidder:
+    """The estimator's bids, less the crossings this vehicle's planner cannot fly.
+
+    Used for fixed wings (:meth:`FlightExecutor.flyable`); a bid behind
+    pending tasks is planned from after the last of them, where the estimator
+    starts it.  Everything else is the estimator's (preferences included).
+    """
+
+    def __init__(self, estimator: Bidder, executor: FlightExecutor) -> None:
+        self._estimator = estimator
+        self._executor = executor
+
+    def cost(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> CostFunction | None:
+        cf = self._estimator.cost(task, now=now, commitments=commitments)
+        ex = self._executor
+        after = None
+        if commitments:
+            ex.chained_bid = ex._host.now
+            # The estimator starts after the last pending task: so does the planner.
+            last = max(commitments, key=lambda c: c.values.get("time", math.inf))
+            when, heading = last.values.get("time"), last.values.get("heading")
+            if when is None or heading is None:
+                return cf
+            dwell = ex.vmin * last.task.duration
+            h = math.radians(heading)
+            x, y = last.task.location
+            pose = (x + dwell * math.cos(h), y + dwell * math.sin(h), float(heading))
+            after = (pose, when + last.task.duration)
+        names = None if cf is None else [a.name for a in cf.axes]
+        if cf is None or names != ["time", "heading"]:
+            return cf
+        time_axis, heading_axis = cf.axes
+        ok = ex.flyable(
+            task.location,
+            time_axis.values(),
+            heading_axis.values(),
+            np.isfinite(cf.values),
+            after=after,
+        )
+        if ok.all():
+            return cf
+        return CostFunction(cf.axes, np.where(ok, cf.values, np.inf))
+
+    def displaced(
+        self,
+        task: ExecutableTask,
+        values: Mapping[str, float],
+        *,
+        commitments: Sequence[Commitment],
+    ) -> list[str]:
+        return self._estimator.displaced(task, values, commitments=commitments)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._estimator, name)
