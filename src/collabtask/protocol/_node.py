@@ -397,7 +397,10 @@ class Node:
         self._bids: dict[tuple[str, int, int, str], _BidState] = {}
         self._award_answers: dict[tuple[str, int, int, int], bool] = {}
         self._answered: dict[tuple[str, int], float] = {}
-        self._sent_costs: dict[tuple[str, int, int], tuple[CostFunction, frozenset[str]]] = {}
+        self._sent_costs: dict[
+            tuple[str, int, int], tuple[CostFunction, frozenset[str], float]
+        ] = {}
+        """(group, group epoch, index) -> the cost function bid, the commitments then, when."""
         self._n_injected = 0
         self._boot = self.rng.getrandbits(16)
         self._monitor_offset = self.rng.uniform(0.0, self.config.t_monitor_spread)
@@ -1838,7 +1841,11 @@ class Node:
             cf = self.bidder.cost(task, now=now, commitments=commitments)
             if cf is None or not cf.feasible():
                 continue
-            self._sent_costs[(g.id, g.epoch, i)] = (cf, frozenset(c.task_id for c in commitments))
+            self._sent_costs[(g.id, g.epoch, i)] = (
+                cf,
+                frozenset(c.task_id for c in commitments),
+                now,
+            )
             costs.append(WireCost(i, self.config.encoding, encode_cost(cf, self.config.encoding)))
         if not costs:
             self.stats["bid.none"] += 1
@@ -1953,8 +1960,11 @@ class Node:
     def _accept(self, g: _Group, item: AwardItem, lead: str, now: float) -> bool:
         """Decide on our award: still feasible?  Then queue it (and displace what it bumps).
 
-        If nothing was added to our pending tasks since we bid, the bid we sent
-        still stands and is honoured; otherwise the cost is estimated afresh.
+        If nothing was added to our pending tasks since we bid, and the award
+        comes within ``2 * t_bid`` of the bid, the bid we sent still stands and
+        is honoured; otherwise the cost is estimated afresh (a vehicle that
+        cannot stop has flown on meanwhile: an award re-given from bids in hand
+        after a decline, or retransmitted over a lossy link, may come late).
         """
         epoch = item.epoch
         s = g.slots[item.index]
@@ -1963,7 +1973,7 @@ class Node:
         mine = frozenset(c.task_id for c in commitments)
         sent = self._sent_costs.get((g.id, g.epoch, item.index))
         cf: CostFunction | None
-        if sent is not None and sent[1] == mine:
+        if sent is not None and sent[1] == mine and now - sent[2] <= 2 * self.config.t_bid:
             cf = sent[0]
         elif self.bidder is not None:
             cf = self.bidder.cost(task, now=now, commitments=commitments)
