@@ -421,3 +421,53 @@ def test_sending_alone_does_not_change_a_snapshot_and_a_restore_never_reuses_a_s
     reborn = net.vehicle(vehicle, s.x, s.y, s.heading)
     reborn.restore(node.snapshot(), net.now)
     assert reborn._seq > node._seq + 90_000
+
+
+class _Counting:
+    """A bidder proxy that records when it is asked for a cost."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner = inner
+        self.asked: list[float] = []
+
+    def cost(self, task: object, *, now: float, commitments: object) -> object:
+        self.asked.append(now)
+        return self.inner.cost(task, now=now, commitments=commitments)  # type: ignore[attr-defined]
+
+    def displaced(self, task: object, values: object, *, commitments: object) -> object:
+        return self.inner.displaced(task, values, commitments=commitments)  # type: ignore[attr-defined]
+
+
+def _award_timing(award_delay: float) -> tuple[list[float], float]:
+    """When the winner's bidder was asked, and when the first award reached it.
+
+    Awards sent before ``award_delay`` are lost; seeds are tried until the
+    winner is not the lead (whose award to itself no link can lose).
+    """
+    for seed in range(40):
+        net = Net(seed=seed, drop=lambda kind, s, d, t: kind == "Award" and t < award_delay)
+        for vid, st in PAPER.items():
+            net.vehicle(vid, st.x, st.y, st.heading)
+        net.console("op")
+        for node in net.nodes.values():
+            if node.bidder is not None:
+                node.bidder = _Counting(node.bidder)  # type: ignore[assignment]
+        net.inject("op", "verify", (PAPER_TARGET[0] + 3000, PAPER_TARGET[1]))
+        net.run_until(60)
+        ((_, (winner, _)),) = assignments(net).items()
+        (lead,) = {s.sender for s in net.sent if s.kind == "Solicitation"}
+        if winner == lead:
+            continue
+        sent = min(s.time for s in net.sent if s.kind == "Award" and s.time >= award_delay)
+        return net.nodes[winner].bidder.asked, sent + net.delay  # type: ignore[union-attr]
+    raise AssertionError("every seed's winner led its own task")
+
+
+def test_an_award_long_after_the_bid_is_estimated_afresh() -> None:
+    asked, _ = _award_timing(0.0)
+    assert len(asked) == 1  # on time: the bid it sent stands
+    asked, arrived = _award_timing(2.9)  # the awards of the first tries are lost
+    assert arrived > asked[0] + 2 * NodeConfig().t_bid
+    # Asked again when the late award came (the static harness vehicle's estimate then
+    # puts the awarded time out of reach: it declines, and wins a new round later).
+    assert any(abs(t - arrived) < 1e-9 for t in asked[1:]), (asked, arrived)
