@@ -312,3 +312,37 @@ def test_a_console_cut_off_after_its_modify_learns_the_task_was_done() -> None:
     g = net.nodes["op"]._groups[gid]
     assert g.pending is None and g.done()
     assert len(net.executed) == 1
+
+
+def test_a_completion_every_copy_of_which_was_lost_is_asked_for_while_its_sender_lives() -> None:
+    # Found by the 10,000-seed soak (seed 2828): every copy of v3's Complete was lost,
+    # and v3 was lost 15 s later, before any peer's t_peer ran out; the task was done
+    # again.  A completion is due at the awarded time: peers now ask t_status after it.
+    cfg = NodeConfig(t_peer=20.0)
+    first: list[float] = []
+
+    def drop(kind: str, s: str, d: str, t: float) -> bool:
+        """Every copy of the first Complete sent is lost."""
+        if kind != "Complete":
+            return False
+        if not first:
+            first.append(t)
+        return t == first[0]
+
+    net = Net(drop=drop)
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
+    net.console("op", config=cfg)
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(3)
+    holder = assignee(net, f"{gid}/0")
+    ((_, _, ev),) = [
+        (t, n, e) for t, n, e in net.events if n == holder and isinstance(e, TaskAssigned)
+    ]
+    when = ev.values["time"]
+    net.run_until(when + 10.0)
+    net.kill(holder)  # lost before t_peer after its last status report
+    net.run_until(when + 200.0)
+    assert net.executions() == {f"{gid}/0": 1}
+    challenges = [s for s in net.sent if s.kind == "Challenge"]
+    assert challenges and min(s.time for s in challenges) <= when + 5.0 + 1.0 + 1e-6

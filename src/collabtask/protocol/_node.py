@@ -235,6 +235,8 @@ class _Slot:
     """Set while this node is (or was) the assignee at the current epoch."""
     accepted_at: float = 0.0
     status_k: int = 0
+    asked_for: float | None = None
+    """The awarded time whose missing completion report this node has asked for."""
 
     def wire(self, index: int) -> WireSlot:
         return WireSlot(
@@ -829,11 +831,36 @@ class Node:
                 continue
             if self._owns(g, i):
                 continue
-            deadlines.append(s.last_heard + self._t_peer(g, i) + self._monitor_offset)
+            deadlines.append(self._deadline(g, i))
         if deadlines:
             self._set_timer(("monitor", g.id), min(deadlines))
         else:
             self._cancel_timer(("monitor", g.id))
+
+    def _deadline(self, g: _Group, idx: int) -> float:
+        """When task ``idx``'s reports are overdue (Figure 1e), for this node."""
+        s = g.slots[idx]
+        due = s.last_heard + self._t_peer(g, idx) + self._monitor_offset
+        ask = self._completion_due(s)
+        return due if ask is None else min(due, ask)
+
+    def _completion_due(self, s: _Slot) -> float | None:
+        """When to ask for a completion report nobody heard, if it comes to that.
+
+        The report is due when the vehicle crosses the target at its awarded
+        time.  If nothing was heard of the task since that time, ``t_status``
+        later this node asks once (a challenge that claims nothing): the
+        performer, if still around, repeats its report.  So a report every
+        copy of which was lost is not left until the performer may be gone
+        (``t_peer`` after its last status report).  Only the asking is early:
+        an unanswered ask leads to a claim no sooner than ``t_peer`` allows,
+        so tasks that expect silence (a long ``t_peer``) keep it.  No message
+        in a loss-free run.
+        """
+        when = s.values.get("time") if s.assignee else None
+        if when is None or s.last_heard >= when or s.asked_for == when:
+            return None
+        return when + self.config.t_status + self._monitor_offset
 
     def _owns(self, g: _Group, idx: int) -> bool:
         """Whether this node is *doing* what the slot's record says it is responsible for.
@@ -2067,13 +2094,22 @@ class Node:
                 self._pending_unled(g, now)
             self._schedule_monitor(g)
             return
-        overdue = [
+        watched = [
             i
             for i, s in enumerate(g.slots)
-            if not s.done
-            and s.mine is not st.Assignee.ASSIGNED
-            and not self._owns(g, i)
-            and now - s.last_heard >= self._t_peer(g, i) + self._monitor_offset - 1e-9
+            if not s.done and s.mine is not st.Assignee.ASSIGNED and not self._owns(g, i)
+        ]
+        for i in watched:
+            s = g.slots[i]
+            ask = self._completion_due(s)
+            if ask is not None and now >= ask - 1e-9:
+                s.asked_for = s.values.get("time")
+                self.stats["asked.completion"] += 1
+                self._send(Challenge(g.record(), i, claim=False))
+        overdue = [
+            i
+            for i in watched
+            if now - g.slots[i].last_heard >= self._t_peer(g, i) + self._monitor_offset - 1e-9
         ]
         if overdue:
             pending = [i for i, s in enumerate(g.slots) if not s.done]
