@@ -94,3 +94,13 @@ def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(
     out = json.loads(capsys.readouterr().out)
     assert out["lost"] == 0 and code == 0
     assert out["given_back"] <= out["injected"] // 10
+
+
+def test_soak_seed_2828_a_completion_nobody_heard_is_not_redone() -> None:
+    # The 10,000-seed campaign at dffe567 failed this seed: every copy of a Complete
+    # was lost and its performer lost before any peer asked (docs/soak.md).
+    from collabtask.sim._soak import run_seed
+
+    result = run_seed(2828, 0.3, 5, "verify")
+    assert not result.failed, result
+    assert result.duplicated == 0 and result.lost == 0
