@@ -288,11 +288,27 @@ class TeamMachine(RuleBasedStateMachine):
         later_award = max(a.assigned, b.assigned)
         first_run = min(a.time, b.time)
         return any(
-            p.separates(a.vehicle, b.vehicle)
-            and p.start <= later_award
-            and p.end + GRACE > first_run
-            for p in self.partitions
+            start <= later_award and end + GRACE > first_run
+            for start, end in self._cut_off(a.vehicle, b.vehicle)
         )
+
+    def _cut_off(self, a: str, b: str) -> list[tuple[float, float]]:
+        """The spans during which partitions kept ``a`` and ``b`` apart.
+
+        Partitions that separate them are joined when the next starts within
+        ``GRACE`` of the previous one's end: two sides need a status report
+        to resynchronise, and in a shorter gap (the machine can heal and cut
+        at the same instant) none need have got through.
+        """
+        spans: list[tuple[float, float]] = []
+        for p in sorted(self.partitions, key=lambda p: p.start):
+            if not p.separates(a, b):
+                continue
+            if spans and p.start < spans[-1][1] + GRACE:
+                spans[-1] = (spans[-1][0], max(spans[-1][1], p.end))
+            else:
+                spans.append((p.start, p.end))
+        return spans
 
     def teardown(self) -> None:
         """Heal, stop the loss, bring the team back to four vehicles, and check nothing was lost."""
@@ -522,3 +538,26 @@ def test_replay_a_duplicate_across_a_partition_counts_from_the_award_acted_on() 
         n=4,
         seed=6932,
     )
+
+
+def test_replay_partitions_back_to_back_keep_two_sides_apart() -> None:
+    # Found by the single-task machine (an oracle bug): v2 was cut off from 5 s to 20 s
+    # and again from the same instant on, led and flew its own copy; the oracle took
+    # the two partitions apart and called the duplicate avoidable.
+    machine = _replay(
+        "inject_single template='assess', where=(500.0, 2500.0); advance dt=5.0; "
+        "inject_single template='assess', where=(-2000.0, 2000.0); "
+        "inject_single template='assess', where=(1500.0, 1000.0); "
+        "inject_single template='act', where=(1500.0, 1000.0); "
+        "partition_starts mask=36; advance dt=15.0; partition_heals; "
+        "partition_starts mask=99; "
+        "inject_single template='goto', where=(500.0, 2500.0); "
+        "inject_single template='act', where=(-1000.0, -500.0); "
+        "inject_single template='assess', where=(-1000.0, -500.0); partition_heals; "
+        "inject_single template='goto', where=(-2000.0, 2000.0); "
+        "partition_starts mask=107; advance dt=15.0; advance dt=40.0",
+        n=3,
+        seed=30,
+    )
+    runs = [r for r in machine.net.runs if r.task.endswith(".2/0")]
+    assert len(runs) == 2 and machine._cut_off(runs[0].vehicle, runs[1].vehicle)
