@@ -258,8 +258,10 @@ class LiveBinding:
         if known is None:
             known = self._fixes[ev.vehicle] = _Fixes(ev)
         else:
-            if ev.time > known.latest.time:
-                known.interval = ev.time - known.latest.time
+            gap = ev.time - known.latest.time
+            if gap >= 0.5 * known.interval:
+                # Its period as heard; a burst after a stall (or a duplicate) is not one.
+                known.interval = gap
             known.latest = ev
         known.trail.append((round(ev.x, 1), round(ev.y, 1)))
         del known.trail[:-_TRAIL_FIXES]

@@ -228,10 +228,13 @@ class NodeRuntime:
         period = self.node.config.t_telemetry
         if self._closed or self._fix is None or period is None:
             return
-        self.node.report(self._fix(), self.clock.now())
-        self.pump()
         loop = self._loop or asyncio.get_running_loop()
         self._telemetry_handle = loop.call_later(period, self._on_telemetry)
+        try:
+            self.node.report(self._fix(), self.clock.now())
+        except ValueError as exc:  # a bad fix from the executor: skip it, keep reporting
+            log.warning("%s: telemetry skipped: %s", self.node.id, exc)
+        self.pump()
 
     def perform(self, task_id: str, heading: float | None) -> None:
         """The vehicle crosses the target of ``task_id`` now (called by the executor)."""

@@ -235,8 +235,9 @@ class _Slot:
     """Set while this node is (or was) the assignee at the current epoch."""
     accepted_at: float = 0.0
     status_k: int = 0
-    asked_for: float | None = None
-    """The awarded time whose missing completion report this node has asked for."""
+    asked_for: tuple[int, float] | None = None
+    """(epoch, awarded time) whose missing completion report has been asked for, by
+    this node or by a peer it heard."""
 
     def wire(self, index: int) -> WireSlot:
         return WireSlot(
@@ -858,7 +859,7 @@ class Node:
         in a loss-free run.
         """
         when = s.values.get("time") if s.assignee else None
-        if when is None or s.last_heard >= when or s.asked_for == when:
+        if when is None or s.last_heard >= when or s.asked_for == (s.epoch, when):
             return None
         return when + self.config.t_status + self._monitor_offset
 
@@ -2103,7 +2104,7 @@ class Node:
             s = g.slots[i]
             ask = self._completion_due(s)
             if ask is not None and now >= ask - 1e-9:
-                s.asked_for = s.values.get("time")
+                s.asked_for = (s.epoch, s.values.get("time", 0.0))
                 self.stats["asked.completion"] += 1
                 self._send(Challenge(g.record(), i, claim=False))
         overdue = [
@@ -2196,6 +2197,11 @@ class Node:
             self._answer_record(g, now)
             self._schedule_monitor(g)
             return
+        if not m.claim and 0 <= m.index < len(g.slots):
+            # Someone asked for this task's completion report: no need to ask too.
+            asked = g.slots[m.index]
+            if "time" in asked.values:
+                asked.asked_for = (asked.epoch, asked.values["time"])
         targets = (
             range(len(g.slots)) if m.index < 0 else (m.index,) if m.index < len(g.slots) else ()
         )
