@@ -137,3 +137,78 @@ def test_a_fixed_wing_does_not_bid_a_crossing_its_planner_cannot_fly() -> None:
         e.assigned("task", task, {"time": t, "heading": 180.0})
         h.run_until(t + 30.0, stop=lambda h=h: bool(h.performed or h.failed))
         assert not h.failed and abs(h.performed[0][1] - t) <= 0.5
+
+
+def _ucav_holding_a_task() -> tuple[FakeHost, FlightExecutor, ExecutableTask, dict[str, float]]:
+    host = FakeHost()
+    ex = FlightExecutor(Vehicle(id="v", kind="ucav", at=(-8000.0, 0.0, 0.0)), host)
+    host.run_until(1.0)
+    axes = (Axis("time", 0.0, 5.0, 40), Axis.heading(45.0))
+    a = ExecutableTask(
+        kind="verify",
+        location=(0.0, 0.0),
+        axes=axes,
+        capabilities=frozenset({"sensor"}),
+        priority=1,
+        duration=30.0,
+    )
+    values = {"time": 150.0, "heading": 0.0}
+    ex.assigned("a", a, values)
+    host.run_until(2.0)
+    return host, ex, a, values
+
+
+def test_a_fixed_wing_still_bids_to_displace_a_lower_priority_task() -> None:
+    # Found in review: the planner's check started every bid after the pending tasks,
+    # so the option of dropping a lower-priority one to go now was masked away.
+    from collabtask.tasks import Commitment
+
+    host, ex, a, values = _ucav_holding_a_task()
+    axes = (Axis("time", 0.0, 5.0, 60), Axis.heading(45.0))
+    b = ExecutableTask(
+        kind="verify",
+        location=(1500.0, 800.0),
+        axes=axes,
+        capabilities=frozenset({"sensor"}),
+        priority=5,
+    )
+    pending = [Commitment("a", a, values)]
+    assert ex.bidder is not None
+    bid = ex.bidder.cost(b, now=host.now, commitments=pending)
+    assert bid is not None
+    point = {"time": 13, "heading": 0}  # t = 65 s: only by dropping task a
+    assert math.isfinite(bid.sample(point))
+    assert ex.bidder.displaced(b, {"time": 65.0, "heading": 0.0}, commitments=pending) == ["a"]
+
+
+def test_a_fixed_wing_bid_behind_a_long_task_starts_where_it_will_have_flown() -> None:
+    # Found in review: while performing a 20 s task a fixed wing flies on (at min
+    # speed, straight), but its bid for the next task started at the target: arrivals
+    # 8-10 s late.  The chained estimate now starts min_speed * duration further on.
+    from collabtask.tasks import Commitment
+    from collabtask.vehicles import VehicleBidder, VehicleState, vehicle_kind
+
+    kind = vehicle_kind("ucav")
+    a = ExecutableTask(
+        kind="verify",
+        location=(0.0, 0.0),
+        axes=(Axis("time", 0.0, 5.0, 40), Axis.heading(45.0)),
+        capabilities=frozenset({"sensor"}),
+        duration=20.0,
+    )
+    pending = [Commitment("a", a, {"time": 60.0, "heading": 0.0})]
+    state = VehicleState.full(kind, -6000.0, 0.0, 0.0)
+    bidder = VehicleBidder(kind, lambda: state)
+    headings = [0.0, 90.0, 180.0, 270.0]
+    target = (-2000.0, -500.0)
+    b = ExecutableTask(
+        kind="verify",
+        location=target,
+        axes=(Axis("time", 0.0, 5.0, 40), Axis.heading(90.0)),
+        capabilities=frozenset({"sensor"}),
+    )
+    chained = bidder.earliest_arrival(b, headings, now=0.0, commitments=pending)
+    run = kind.min_speed * a.duration  # 1,600 m east of the target at t = 80 s
+    after = VehicleBidder(kind, lambda: VehicleState.full(kind, run, 0.0, 0.0, time=80.0))
+    direct = after.earliest_arrival(b, headings, now=80.0)
+    assert np.allclose(chained, direct)

@@ -95,17 +95,16 @@ _ARC_PHIS = np.linspace(0.0, 2.0 * math.pi, 73)[1:-1]
 # Turn-away angles for path stretching (the arc families of the planner).
 _STRAIGHTS = 160
 # Straight-first distances sampled by the planner (0 .. the longest usable length).
+# A plan predicted more than this many seconds late or early is reported as a failure.
 _LATE_OK = 0.3
-"""Time error (s) a plan may predict and still count as on time."""
 _DRIFT_OK = 1.0
+"""Time error (s) a re-plan during the approach flies rather than give the task back."""
 _CHAIN_WAIT = 5.0
 """After a bid chained behind its pending tasks, how long a crossing skips the corridor
 egress (the award of that bid may still come)."""
-"""Time error (s) a re-plan during the approach flies rather than give the task back."""
 _REFINE_PAIRS = 8
 """Neighbouring samples the planner bisects between when no sampled length fits."""
 _REFINE_STEPS = 14
-# A plan predicted this many seconds late or early is reported as a failure.
 _FREE_HEADINGS = np.radians(np.arange(0.0, 360.0, 10.0))
 _TWO_PI = 2.0 * math.pi
 
@@ -375,9 +374,9 @@ class FlightExecutor:
         self._idle()
         estimator = default_bidder(vehicle, lambda: host.now, state=lambda: self.bid_state)
         self._bidder = _FlyableBidder(estimator, self) if self.fixed_wing else estimator
-        self._family_cache: tuple[Any, tuple[FloatArray, list[tuple[str, float]]]] = (
+        self._family_cache: tuple[Any, dict[Any, tuple[FloatArray, list[tuple[str, float]]]]] = (
             None,
-            (np.zeros(0), []),
+            {},
         )
         """The last path families :meth:`flyable` sampled (a group's tasks share a target)."""
 
@@ -833,17 +832,18 @@ class FlightExecutor:
                     continue
                 # One sample of every family for all these times (the longest bounds
                 # the prefixes), then bisection where none of them fits.
-                # The planner accepts a crossing up to _LATE_OK early or late.
+                # The planner's own windows: a point kept is one its plan fits exactly.
                 windows = np.array([self._lengths(float(spans[i])) for i in rows])
-                windows[:, 0] -= _LATE_OK * self.vmin
-                windows[:, 1] += _LATE_OK * self.vmax
                 # Prefixes up to what can be flown by the horizon: the same families
                 # for every task at this target (a group's tasks share it).
-                longest = self._lengths(horizon)[1] + _LATE_OK * self.vmax
-                key = (t0, goal)
-                if self._family_cache[0] != key:
-                    self._family_cache = (key, self._candidates(start, goal, longest))
-                base, tags = self._family_cache[1]
+                longest = self._lengths(horizon)[1]
+                key = (start, goal, longest)
+                if self._family_cache[0] != (t0, after):
+                    self._family_cache = ((t0, after), {})
+                cached = self._family_cache[1].get(key)
+                if cached is None:
+                    cached = self._family_cache[1][key] = self._candidates(start, goal, longest)
+                base, tags = cached
                 kmin = np.maximum(np.ceil((windows[:, :1] - base) / circle), 0.0)
                 kmax = np.floor((windows[:, 1:2] - base) / circle)
                 fits: npt.NDArray[np.bool_] = np.asarray((kmin <= kmax).any(axis=1))
@@ -1078,13 +1078,30 @@ class _FlyableBidder:
     def cost(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> CostFunction | None:
-        cf = self._estimator.cost(task, now=now, commitments=commitments)
+        if commitments:
+            self._executor.chained_bid = self._executor._host.now
+        options = getattr(self._estimator, "options", None)
+        if options is None:
+            cf = self._estimator.cost(task, now=now, commitments=commitments)
+            return None if cf is None else self._mask(task, cf, commitments)
+        # Each way of fitting the task in (after every pending task, or displacing the
+        # lower-priority ones) starts from a different place: mask each from its own.
+        best: CostFunction | None = None
+        for cf, displaced in options(task, now=now, commitments=commitments):
+            kept = [c for c in commitments if c.task_id not in displaced]
+            masked = self._mask(task, cf, kept)
+            best = masked if best is None else best.minimum(masked)
+        return best
+
+    def _mask(
+        self, task: ExecutableTask, cf: CostFunction, kept: Sequence[Commitment]
+    ) -> CostFunction:
+        """``cf`` less what the planner cannot fly, starting after the ``kept`` tasks."""
         ex = self._executor
         after = None
-        if commitments:
-            ex.chained_bid = ex._host.now
+        if kept:
             # The estimator starts after the last pending task: so does the planner.
-            last = max(commitments, key=lambda c: c.values.get("time", math.inf))
+            last = max(kept, key=lambda c: c.values.get("time", math.inf))
             when, heading = last.values.get("time"), last.values.get("heading")
             if when is None or heading is None:
                 return cf
@@ -1093,8 +1110,7 @@ class _FlyableBidder:
             x, y = last.task.location
             pose = (x + dwell * math.cos(h), y + dwell * math.sin(h), float(heading))
             after = (pose, when + last.task.duration)
-        names = None if cf is None else [a.name for a in cf.axes]
-        if cf is None or names != ["time", "heading"]:
+        if [a.name for a in cf.axes] != ["time", "heading"]:
             return cf
         time_axis, heading_axis = cf.axes
         ok = ex.flyable(

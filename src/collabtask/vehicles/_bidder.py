@@ -238,6 +238,18 @@ class VehicleBidder:
             best = cf if best is None else best.minimum(cf)
         return best
 
+    def options(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> list[tuple[CostFunction, list[str]]]:
+        """The ways to fit ``task`` in, each with the ids of the pending tasks it displaces.
+
+        After every pending task (no ids), and, when some pending tasks have a
+        lower priority, instead of those.  :meth:`cost` is their minimum.
+        """
+        if not self.can_perform(task):
+            return []
+        return self._options(task, now, commitments)
+
     def displaced(
         self,
         task: ExecutableTask,
@@ -310,7 +322,12 @@ class VehicleBidder:
             fuel -= float(np.ravel(f)[k]) + self._busy_fuel(c.task.duration)
             for item, amount in c.task.consumes.items():
                 payload[item] = payload.get(item, 0.0) - amount
-            pose = Pose(float(c.task.location[0]), float(c.task.location[1]), float(hs[k]))
+            x, y, h = float(c.task.location[0]), float(c.task.location[1]), float(hs[k])
+            if self._kind.min_speed > 0:
+                # It cannot stop: while performing, it flies on straight at min speed.
+                run = self._kind.min_speed * c.task.duration
+                x, y = x + run * math.cos(math.radians(h)), y + run * math.sin(math.radians(h))
+            pose = Pose(x, y, h)
             t = max(t, t_arr) + c.task.duration
         return _Ready(pose, t, fuel, payload)
 
