@@ -346,3 +346,33 @@ def test_a_completion_every_copy_of_which_was_lost_is_asked_for_while_its_sender
     assert net.executions() == {f"{gid}/0": 1}
     challenges = [s for s in net.sent if s.kind == "Challenge"]
     assert challenges and min(s.time for s in challenges) <= when + 5.0 + 1.0 + 1e-6
+
+
+def test_one_peer_asks_for_a_missing_completion_the_others_hear_it() -> None:
+    # From a review: with the performer gone, every peer asked (15 of 16 nodes).
+    cfg = NodeConfig(t_peer=20.0)
+    first: list[float] = []
+
+    def drop(kind: str, s: str, d: str, t: float) -> bool:
+        if kind != "Complete":
+            return False
+        if not first:
+            first.append(t)
+        return t == first[0]
+
+    net = Net(drop=drop)
+    for k in range(8):
+        net.vehicle(f"u{k}", 1000.0 * k - 3500.0, -3000.0, 90.0, config=cfg)
+    net.console("op", config=cfg)
+    gid = net.inject("op", "verify", (0.0, 2000.0))
+    net.run_until(3)
+    holder = assignee(net, f"{gid}/0")
+    ((_, _, ev),) = [
+        (t, n, e) for t, n, e in net.events if n == holder and isinstance(e, TaskAssigned)
+    ]
+    when = ev.values["time"]
+    net.run_until(when + 0.5)
+    net.kill(holder)  # gone before anyone can ask
+    net.run_until(when + 12.0)
+    asks = [s for s in net.sent if s.kind == "Challenge" and not s.body.claim and s.time > when]
+    assert 1 <= len(asks) <= 3, [(s.sender, round(s.time, 2)) for s in asks]
