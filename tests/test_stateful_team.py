@@ -267,7 +267,8 @@ class TeamMachine(RuleBasedStateMachine):
         """Whether the second performance could not have been prevented (``a`` is the earlier).
 
         Either a partition separated the two performers from before the later
-        award until the earlier performance (Claim 2's caveat), or the earlier
+        award until (within ``GRACE``, inclusive, of) the earlier performance
+        (Claim 2's caveat), or the earlier
         performer was lost or restarted with no memory before the later award
         and no node that had learned of its performance by then outlived it to
         say so (the only witnesses are gone: a lost vehicle's work is redone).
@@ -288,7 +289,7 @@ class TeamMachine(RuleBasedStateMachine):
         later_award = max(a.assigned, b.assigned)
         first_run = min(a.time, b.time)
         return any(
-            start <= later_award and end + GRACE > first_run
+            start <= later_award and end + GRACE >= first_run
             for start, end in self._cut_off(a.vehicle, b.vehicle)
         )
 
