@@ -7,6 +7,7 @@ machines of ``test_stateful_team.py`` found the bugs these rules fix.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import msgspec
@@ -314,22 +315,26 @@ def test_a_console_cut_off_after_its_modify_learns_the_task_was_done() -> None:
     assert len(net.executed) == 1
 
 
-def test_a_completion_every_copy_of_which_was_lost_is_asked_for_while_its_sender_lives() -> None:
-    # Found by the 10,000-seed soak (seed 2828): every copy of v3's Complete was lost,
-    # and v3 was lost 15 s later, before any peer's t_peer ran out; the task was done
-    # again.  A completion is due at the awarded time: peers now ask t_status after it.
-    cfg = NodeConfig(t_peer=20.0)
+def _first_complete_lost() -> Callable[[str, str, str, float], bool]:
+    """A drop rule: every copy of the first Complete sent is lost."""
     first: list[float] = []
 
     def drop(kind: str, s: str, d: str, t: float) -> bool:
-        """Every copy of the first Complete sent is lost."""
         if kind != "Complete":
             return False
         if not first:
             first.append(t)
         return t == first[0]
 
-    net = Net(drop=drop)
+    return drop
+
+
+def test_a_completion_every_copy_of_which_was_lost_is_asked_for_while_its_sender_lives() -> None:
+    # Found by the 10,000-seed soak (seed 2828): every copy of v3's Complete was lost,
+    # and v3 was lost 15 s later, before any peer's t_peer ran out; the task was done
+    # again.  A completion is due at the awarded time: peers now ask t_status after it.
+    cfg = NodeConfig(t_peer=20.0)
+    net = Net(drop=_first_complete_lost())
     for vid, s in PAPER.items():
         net.vehicle(vid, s.x, s.y, s.heading, config=cfg)
     net.console("op", config=cfg)
@@ -351,16 +356,7 @@ def test_a_completion_every_copy_of_which_was_lost_is_asked_for_while_its_sender
 def test_one_peer_asks_for_a_missing_completion_the_others_hear_it() -> None:
     # From a review: with the performer gone, every peer asked (15 of 16 nodes).
     cfg = NodeConfig(t_peer=20.0)
-    first: list[float] = []
-
-    def drop(kind: str, s: str, d: str, t: float) -> bool:
-        if kind != "Complete":
-            return False
-        if not first:
-            first.append(t)
-        return t == first[0]
-
-    net = Net(drop=drop)
+    net = Net(drop=_first_complete_lost())
     for k in range(8):
         net.vehicle(f"u{k}", 1000.0 * k - 3500.0, -3000.0, 90.0, config=cfg)
     net.console("op", config=cfg)

@@ -66,6 +66,7 @@ from collabtask.tasks import (
     Bidder,
     Commitment,
     Constraint,
+    Decomposition,
     DistinctVehicles,
     ExecutableTask,
     GridSpec,
@@ -1196,18 +1197,22 @@ class Node:
         self._abandon_rounds(g.id, below=2**31)
         self._schedule_monitor(g)
 
+    def _decompose(self, request: WireRequest, now: float) -> Decomposition:
+        """Decompose a request as a lead would (raises ``ValueError`` if it cannot)."""
+        return self.library.decompose(
+            request.template,
+            (request.x, request.y),
+            now=now,
+            grid=self.config.grid,
+            params=request.params,
+        )
+
     def _signatures(
         self, request: WireRequest, now: float
     ) -> set[tuple[str, float, float, str]] | None:
         """The executable tasks a request decomposes into (None: it cannot be decomposed)."""
         try:
-            dec = self.library.decompose(
-                request.template,
-                (request.x, request.y),
-                now=now,
-                grid=self.config.grid,
-                params=request.params,
-            )
+            dec = self._decompose(request, now)
         except ValueError:
             return None
         return {_signature(task_to_wire(t)) for t in dec.tasks}
@@ -1424,13 +1429,7 @@ class Node:
         request = g.latest()
         epoch = max(epoch, request.version << VERSION_SHIFT)
         try:
-            dec = self.library.decompose(
-                request.template,
-                (request.x, request.y),
-                now=now,
-                grid=self.config.grid,
-                params=request.params,
-            )
+            dec = self._decompose(request, now)
         except ValueError as exc:  # TaskLanguageError: unknown template, bad parameters
             self.stats["lead.decompose_failed"] += 1
             log.warning("%s: cannot decompose %s: %s", self.id, g.id, exc)

@@ -50,7 +50,6 @@ Angles inside are radians (mathematical convention); the public API
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -753,7 +752,7 @@ class FlightExecutor:
         lo, hi = np.minimum(base[:-1], base[1:]), np.maximum(base[:-1], base[1:])
         families = np.array([t[0] for t in tags])
         amounts = np.array([t[1] for t in tags])
-        same = families[:-1] == families[1:]
+        same = _same_family(tags)
         # Whole circles k so that [lo, hi] + k * circle reaches into [lmin, lmax].
         k = np.maximum(np.ceil((lmin - hi) / circle), 0.0)
         bracket = np.flatnonzero(same & (lo + k * circle <= lmax) & (hi + k * circle >= lmin))
@@ -852,7 +851,7 @@ class FlightExecutor:
                 # Where none fits, only a window between two neighbours of one family
                 # can still be reached (by bisection); most gaps have none.
                 lo, hi = np.minimum(base[:-1], base[1:]), np.maximum(base[:-1], base[1:])
-                same = np.array([a[0] == b[0] for a, b in itertools.pairwise(tags)])
+                same = _same_family(tags)
                 w = windows[~fits]
                 k = np.maximum(np.ceil((w[:, :1] - hi) / circle), 0.0)
                 reach = same & (lo + k * circle <= w[:, 1:2]) & (hi + k * circle >= w[:, :1])
@@ -1057,6 +1056,12 @@ class FlightExecutor:
             return
         self._sync(now)
         self._next()
+
+
+def _same_family(tags: list[tuple[str, float]]) -> npt.NDArray[np.bool_]:
+    """For each pair of neighbouring path samples: are both of one family?"""
+    families = np.array([t[0] for t in tags])
+    return np.asarray(families[:-1] == families[1:])
 
 
 def _when(job: _Job) -> float:
