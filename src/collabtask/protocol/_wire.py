@@ -66,6 +66,7 @@ __all__ = [
     "WireConstraint",
     "WireCost",
     "WireError",
+    "WireRelaxation",
     "WireRequest",
     "WireSlot",
     "WireTask",
@@ -168,6 +169,16 @@ class WireConstraint(Struct, array_like=True, frozen=True):
     hi: Num = 0
 
 
+class WireRelaxation(Struct, array_like=True, frozen=True):
+    """One coupling constraint an award breaks, because no assignment could keep it."""
+
+    constraint: Index
+    """Index into the record's ``constraints``."""
+    by: Num
+    """How far the award lies outside the constraint: seconds for a time offset or
+    window, degrees for a heading separation, 1 for a vehicle given two roles."""
+
+
 class WireSlot(Struct, array_like=True, frozen=True):
     """What the sender knows of one executable task's assignment."""
 
@@ -182,6 +193,9 @@ class WireSlot(Struct, array_like=True, frozen=True):
     """Reported complete."""
     lead: Short = ""
     """Lead of the current single-task re-offer, if any."""
+    relaxed: tuple[WireRelaxation, ...] = ()
+    """Coupling constraints this award was allowed to break, and by how much: set by a
+    lead that found no assignment honouring them (docs/protocol.md, re-offers)."""
 
 
 class GroupRecord(Struct, array_like=True, frozen=True):
