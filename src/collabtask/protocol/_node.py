@@ -74,6 +74,8 @@ from collabtask.tasks import (
     TaskLibrary,
     TimeOffset,
     TimeWindow,
+    breaches,
+    reoffer_constraints,
 )
 
 from . import _state as st
@@ -117,9 +119,11 @@ from ._wire import (
     WireConstraint,
     WireCost,
     WireError,
+    WireRelaxation,
     WireRequest,
     WireSlot,
     WireTask,
+    axes_from_wire,
     compact,
     compact_map,
     constraint_from_wire,
@@ -138,6 +142,8 @@ BROADCAST: None = None
 """``Outgoing.dest`` of a message for every node."""
 
 MAX_GROUP_TASKS = 16
+GATE_ASKS = 3
+"""Asks for a predecessor's missing completion report before giving a coupled part back."""
 SEQ_BLOCK = 4096
 """A snapshot records the sequence number rounded up to a multiple of this."""
 SEQ_SKIP = 100_000
@@ -239,11 +245,30 @@ class _Slot:
     asked_for: tuple[int, float] | None = None
     """(epoch, awarded time) whose missing completion report has been asked for, by
     this node or by a peer it heard."""
+    relaxed: tuple[WireRelaxation, ...] = ()
+    """Coupling constraints the award breaks because no assignment could keep them."""
+    heard_from: float = -math.inf
+    """When the assignee itself was last heard about this task (its status or completion)."""
+    asks: int = 0
+    first_ask: float = math.inf
+    """Asks for the completion report of this task by a successor's assignee (the gate)."""
 
     def wire(self, index: int) -> WireSlot:
         return WireSlot(
-            index, self.epoch, self.assignee, compact_map(self.values), self.done, self.lead
+            index,
+            self.epoch,
+            self.assignee,
+            compact_map(self.values),
+            self.done,
+            self.lead,
+            self.relaxed,
         )
+
+    def take(self, ws: WireSlot) -> None:
+        """Take the assignment a record gives this slot."""
+        self.epoch, self.assignee, self.values = ws.epoch, ws.assignee, dict(ws.values)
+        self.lead, self.relaxed = ws.lead, ws.relaxed
+        self.asks, self.first_ask = 0, math.inf
 
 
 @dataclass
@@ -267,6 +292,9 @@ class _Group:
     """Last sign that someone leads ``pending`` (its claim, the injector's answer)."""
     history: dict[tuple[str, float, float, str], str] = field(default_factory=dict)
     """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
+    plan: int = 0
+    planner: str = ""
+    """The plan the slots belong to and its author (``GroupRecord.plan``)."""
 
     def performed(self) -> dict[tuple[str, float, float, str], str]:
         """Every executable task of any version this node knows was performed, and by whom."""
@@ -289,6 +317,8 @@ class _Group:
             tasks=tuple(self.tasks),
             constraints=self.constraints,
             slots=tuple(s.wire(i) for i, s in enumerate(self.slots)),
+            plan=self.plan,
+            planner=self.planner,
         )
 
     def done(self) -> bool:
@@ -699,6 +729,7 @@ class Node:
                 self._events.append(TaskAssigned(f"{g.id}/{i}", task, dict(sl.values), sl.epoch))
                 self._send(Status(g.record(), i, sl.values.get("time", 0.0)))
                 self._schedule_status(g, i, now)
+                self._schedule_gate(g, i)
             self._schedule_monitor(g)
 
     def _telemetry(self, fix: VehicleFix, now: float) -> None:
@@ -1008,6 +1039,7 @@ class Node:
             g2 = _Group(
                 rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints
             )
+            g2.plan, g2.planner = rec.plan, rec.planner
             if g is not None:
                 g2.history = g.performed()
                 if g.latest().version > rec.request.version:
@@ -1015,13 +1047,8 @@ class Node:
             g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
             for ws in rec.slots:
                 s = g2.slots[ws.index]
-                s.epoch, s.assignee, s.values, s.done, s.lead = (
-                    ws.epoch,
-                    ws.assignee,
-                    dict(ws.values),
-                    ws.done,
-                    ws.lead,
-                )
+                s.take(ws)
+                s.done = ws.done
                 prev = old_mine.get(ws.index)
                 if (
                     prev is not None
@@ -1045,7 +1072,17 @@ class Node:
             return g
         if rec.lead and not g.lead:
             g.lead = rec.lead
-        for ws in rec.slots:
+        order = _plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
+        if order > 0:
+            self._adopt_plan(g, rec, now)
+        elif order < 0:
+            # A plan that lost (the sender was cut off while the group was re-planned, or
+            # two leads re-planned it at once): none of its assignments are taken, only
+            # what it knows was performed; the sender is told of the plan that won.
+            self.stats["stale.plan"] += 1
+            self._learn_performed(g, rec)
+            self._answer_record(g, now)
+        for ws in rec.slots if order == 0 else ():
             s = g.slots[ws.index]
             if s.done:
                 continue
@@ -1057,12 +1094,7 @@ class Node:
             if ws.epoch > s.epoch:
                 if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.id:
                     self._release(g, ws.index, "superseded")
-                s.epoch, s.assignee, s.values, s.lead = (
-                    ws.epoch,
-                    ws.assignee,
-                    dict(ws.values),
-                    ws.lead,
-                )
+                s.take(ws)
                 g.tasks[ws.index] = rec.tasks[ws.index]
                 s.last_heard = now
             elif ws.epoch == s.epoch:
@@ -1082,8 +1114,9 @@ class Node:
                         if s.mine is st.Assignee.ASSIGNED:
                             self._release(g, ws.index, "superseded")
                         s.assignee, s.values = ws.assignee, dict(ws.values)
+                        s.relaxed = ws.relaxed
                 elif ws.assignee and not s.assignee:
-                    s.assignee, s.values = ws.assignee, dict(ws.values)
+                    s.assignee, s.values, s.relaxed = ws.assignee, dict(ws.values), ws.relaxed
                     s.last_heard = now
                 if ws.lead and not s.lead:
                     s.lead = ws.lead
@@ -1099,6 +1132,59 @@ class Node:
                 self._answer_done(g, ws.index, now)
         self._schedule_monitor(g)
         return g
+
+    def _adopt_plan(self, g: _Group, rec: GroupRecord, now: float) -> None:
+        """Take a newer plan of the group whole: its assignments replace ours, slot by slot.
+
+        Whole plans, never a mixture (docs/protocol.md): each plan is made by one
+        lead around the assignments it held fixed, so keeping parts of two plans
+        breaks the coupling that either one kept.  What either side knows was
+        performed stays performed.  Rounds this node leads for the group belong
+        to the plan that lost and are abandoned; an assignment of ours the new
+        plan does not give us, with the same values, is released.
+        """
+        given = {ws.index: ws for ws in rec.slots}
+        discarded = False
+        for i, s in enumerate(g.slots):
+            ws = given.get(i, WireSlot(i, 0))
+            if s.done:
+                continue  # performed is performed, whatever the plan
+            same = ws.assignee == s.assignee and dict(ws.values) == s.values
+            if s.assignee and not same and ws.epoch <= s.epoch:
+                discarded = True  # our plan had this part differently, and no older
+            if s.mine is st.Assignee.ASSIGNED and not (same and ws.assignee == self.id):
+                self._release(g, i, "superseded")
+            s.take(ws)
+            s.done = ws.done
+            g.tasks[i] = rec.tasks[i]
+            s.last_heard = now
+        if discarded:
+            self.stats["plan.discarded"] += 1
+            self._events.append(
+                Alert(
+                    "duplicate",
+                    g.id,
+                    -1,
+                    f"two plans met: {rec.planner}'s plan {rec.plan} kept whole over "
+                    f"{g.planner or 'an unled'} plan {g.plan}",
+                )
+            )
+        g.plan, g.planner = rec.plan, rec.planner
+        self.stats["plan.adopted"] += 1
+        for r in list(self._rounds.values()):
+            if r.group == g.id and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
+                self._forget_round(r)
+
+    def _learn_performed(self, g: _Group, rec: GroupRecord) -> None:
+        """Take from a record of a plan that lost only which of its parts were performed."""
+        for ws in rec.slots:
+            s = g.slots[ws.index]
+            if ws.done and not s.done:
+                if s.mine is st.Assignee.ASSIGNED:
+                    self._release(g, ws.index, "superseded")
+                s.take(ws)
+                s.done = True
 
     def _carry_performed(self, g: _Group, now: float) -> None:
         """Mark done the tasks of a new version identical to ones already performed.
@@ -1416,11 +1502,22 @@ class Node:
                 self._release(g, idx, "superseded")
             s.peer = st.advance(st.PEER, s.peer, "claim_confirmed")
             s.epoch, s.assignee, s.values, s.lead = claim.epoch, "", {}, self.id
+            s.relaxed = ()
             s.last_heard = now
+            # A re-offer is a new plan of the group: the siblings it holds fixed and the
+            # part it re-awards, by this node (docs/protocol.md, whole plans).
+            g.plan, g.planner = g.plan + 1, self.id
             self._events.append(
                 Alert("reoffer", group, idx, f"{self.id} re-offers at epoch {s.epoch}")
             )
-            self._solicit(g, (idx,), s.epoch, now)
+            # Parts open in the plan this one supersedes (re-offered by a lead whose round
+            # now lapses) are planned with it: their coupling with this part goes through
+            # no fixed value, so only a joint round can keep it.
+            indices = tuple(
+                i for i, x in enumerate(g.slots) if i == idx or not (x.done or x.assignee)
+            )
+            epoch = s.epoch if indices == (idx,) else self._replan(g, indices, now)
+            self._solicit(g, indices, epoch, now)
 
     # ---- leading: Figure 1c -----------------------------------------
 
@@ -1442,6 +1539,7 @@ class Node:
                 self._release(g, i, "superseded")
         self._abandon_rounds(g.id, below=epoch + 1)
         g.epoch, g.lead, g.request, g.pending = epoch, self.id, request, None
+        g.plan, g.planner = 0, self.id
         g.history = performed
         g.tasks = [task_to_wire(t) for t in dec.tasks]
         g.constraints = tuple(constraint_to_wire(c) for c in dec.constraints)
@@ -1454,40 +1552,60 @@ class Node:
     def _solicit(
         self, g: _Group, indices: tuple[int, ...], epoch: int, now: float, *, relax: int = 0
     ) -> None:
-        fixed = self._fixed_siblings(g, indices)
+        """Open a round for ``indices`` (docs/protocol.md, re-offers that keep the coupling).
+
+        Assigned siblings stay fixed and each task's time axis is cut to the
+        window they leave it.  When a window is already empty or past, no bid
+        could help: the round takes in the siblings not yet flown, so the rest
+        of the mission moves later as a whole, as a lead planning it afresh
+        would; only when nothing is left to move is the coupling relaxed, and
+        then never so far as to invert the template's order.
+        """
+        while True:
+            fixed = self._fixed_siblings(g, indices)
+            windows = self._windows(g, indices, fixed, relax)
+            hopeless = [
+                i for i, (lo, hi, _) in windows.items() if self._reoffer_axes(g, i, lo, hi, now) is None
+            ]
+            if not hopeless:
+                break
+            step = self._escalate(g, indices, relax, now)
+            if step is None:
+                break
+            indices, relax = step
+            epoch = self._replan(g, indices, now)
         tasks: dict[int, ExecutableTask] = {}
-        relaxed = 0
         for i in indices:
             task = task_from_wire(g.tasks[i])
-            if fixed:
-                lo, hi = (-math.inf, math.inf) if relax else self._window(g, i, fixed)
-                axes = None if relax else self._reoffer_axes(task, lo, hi, now)
-                if axes is None:
-                    relaxed = max(relax, 1)
-                    axes = self._reoffer_axes(task, -math.inf, math.inf, now)
-                    assert axes is not None
-                task = _with_axes(task, axes)
-                g.tasks[i] = task_to_wire(task)
-            elif epoch > 0 or any(a.name == "time" and a.stop < now for a in task.axes):
-                axes = self._reoffer_axes(task, -math.inf, math.inf, now)
-                assert axes is not None
-                task = _with_axes(task, axes)
-                g.tasks[i] = task_to_wire(task)
+            lo, hi, _ = windows[i]
+            stale = any(a.name == "time" and a.stop < now for a in task.axes)
+            if fixed or epoch > 0 or stale:
+                axes = self._reoffer_axes(g, i, lo, hi, now)
+                if axes is not None:
+                    task = _with_axes(task, axes)
+                    g.tasks[i] = task_to_wire(task)
             tasks[i] = task
-        if relaxed:
-            why = {
-                0: "coupling window past",
-                1: "no vehicle can make the coupling window",
-                2: "no distinct vehicle can do it: every coupling dropped",
-            }[relax]
-            self._events.append(Alert("relaxed", g.id, indices[0], why))
         self._rid += 1
         r = _Round(self._rid, g.id, g.epoch, epoch, indices, tasks, now + self.config.t_bid)
-        r.relaxed = relaxed
+        r.relaxed = relax
         self._rounds[r.rid] = r
         for i in indices:
             self._round_of[(g.id, i)] = r.rid
             g.slots[i].last_heard = now
+        if hopeless:
+            # Even the relaxed windows are past: the order cannot be kept any more.
+            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            names = ", ".join(g.tasks[i].name or f"part {i + 1}" for i in hopeless)
+            self._events.append(
+                Alert(
+                    "infeasible",
+                    g.id,
+                    hopeless[0],
+                    f"{names}: the parts already flown leave no time in the template's order",
+                )
+            )
+            self._set_timer(("resolicit", r.rid), now + self._backoff(g.id, indices))
+            return
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
         self._send(sol)
         self._set_timer(("reply_by", r.rid), r.reply_by)
@@ -1502,44 +1620,95 @@ class Node:
             if i not in indices and (s.assignee or s.done) and s.values
         }
 
-    def _window(self, g: _Group, i: int, fixed: Mapping[int, _Slot]) -> tuple[float, float]:
-        lo, hi = -math.inf, math.inf
+    def _coupling(self, g: _Group) -> list[Constraint]:
         n = len(g.tasks)
-        for wc in g.constraints:
-            c = constraint_from_wire(wc, n)
-            if isinstance(c, TimeOffset):
-                if c.second == i and c.first in fixed and "time" in fixed[c.first].values:
-                    t = fixed[c.first].values["time"]
-                    lo, hi = max(lo, t + c.lo), min(hi, t + c.hi)
-                elif c.first == i and c.second in fixed and "time" in fixed[c.second].values:
-                    t = fixed[c.second].values["time"]
-                    lo, hi = max(lo, t - c.hi), min(hi, t - c.lo)
-            elif isinstance(c, TimeWindow) and c.task == i:
-                lo, hi = max(lo, c.lo), min(hi, c.hi)
-        return lo, hi
+        return [constraint_from_wire(wc, n) for wc in g.constraints]
+
+    def _windows(
+        self, g: _Group, indices: Sequence[int], fixed: Mapping[int, _Slot], relax: int
+    ) -> dict[int, tuple[float, float, tuple[tuple[float, float], ...]]]:
+        """Per task of a round: the time window and heading exclusions its fixed siblings leave.
+
+        One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_constraints`;
+        relaxed rounds keep only the bounds that order the tasks.
+        """
+        coupling = self._coupling(g)
+        assigned = {j: s.values for j, s in fixed.items()}
+        return {
+            i: reoffer_constraints(coupling, assigned, i, order_only=relax >= 1) for i in indices
+        }
+
+    def _escalate(
+        self, g: _Group, indices: tuple[int, ...], relax: int, now: float
+    ) -> tuple[tuple[int, ...], int] | None:
+        """The next rung of the re-offer ladder after a round that cannot succeed, if any.
+
+        First re-plan with the siblings not yet flown (nothing relaxed); then
+        relax the time offsets to their order; then also the heading separations
+        and distinct vehicles.  Nothing to hold fixed: nothing to relax.
+        """
+        if not self._fixed_siblings(g, indices):
+            return None
+        wider = self._replannable(g, indices, now)
+        if relax == 0 and wider != indices:
+            return wider, 0
+        if relax < 2:
+            return indices, relax + 1
+        return None
+
+    def _replannable(self, g: _Group, indices: tuple[int, ...], now: float) -> tuple[int, ...]:
+        """``indices`` and every sibling that can still be moved: not performed, not imminent."""
+        soon = now + self.config.t_bid + 2 * self.config.t_retry + 1.0
+        return tuple(
+            i
+            for i, s in enumerate(g.slots)
+            if i in indices
+            or (
+                not s.done
+                and (s.values.get("time", math.inf) > soon or self._presumed_lost(g, i))
+            )
+        )
+
+    def _replan(self, g: _Group, indices: tuple[int, ...], now: float) -> int:
+        """Take every task of ``indices`` back for one new round of this node's; its epoch."""
+        epoch = max(g.slots[i].epoch for i in indices) + 1
+        for i in indices:
+            s = g.slots[i]
+            if s.mine is st.Assignee.ASSIGNED:
+                self._release(g, i, "superseded")
+            s.epoch, s.lead, s.assignee, s.values, s.relaxed = epoch, self.id, "", {}, ()
+            s.last_heard = now
+            rid = self._round_of.get((g.id, i))
+            old = self._rounds.get(rid) if rid is not None else None
+            if old is not None and old.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                old.state = st.advance(st.LEAD, old.state, "superseded")
+                self._forget_round(old)
+        return epoch
 
     def _reoffer_axes(
-        self, task: ExecutableTask, lo: float, hi: float, now: float
+        self, g: _Group, i: int, lo: float, hi: float, now: float
     ) -> tuple[Axis, ...] | None:
+        """Task ``i``'s axes for a round from ``now``, its time cut to ``[lo, hi]``; None if past.
+
+        A narrow window is sampled finely (at least five samples); an open or
+        long one on the grid's lattice, at most the grid's horizon long, so that
+        every bid still fits the grid a datagram can carry.
+        """
         grid = self.config.grid
         start = max(now + grid.lead_time, lo)
+        if hi < start - 1e-9:
+            return None
         out = []
-        for a in task.axes:
+        for a in axes_from_wire(g.tasks[i].axes):
             if a.name != "time":
                 out.append(a)
-                continue
-            if math.isfinite(hi):
-                if hi < start - 1e-9:
-                    return None
-                span = hi - start
-                if span < 1e-9:
-                    out.append(Axis("time", start, 1.0, 1))
-                    continue
-                step = min(grid.time_step, span / 4)
-                out.append(Axis.time(start, hi, step))
+            elif hi - start < 1e-9:
+                out.append(Axis("time", start, 1.0, 1))
+            elif hi - start <= 4 * grid.time_step:
+                out.append(Axis.time(start, hi, min(grid.time_step, (hi - start) / 4)))
             else:
-                start = math.ceil(start / grid.time_step) * grid.time_step
-                out.append(Axis.time(start, start + grid.time_horizon, grid.time_step))
+                first = math.ceil(start / grid.time_step - 1e-9) * grid.time_step
+                out.append(Axis.time(first, min(hi, first + grid.time_horizon), grid.time_step))
         return tuple(out)
 
     def _on_timer_lead_status(self, now: float, rid: int) -> None:
@@ -1594,15 +1763,14 @@ class Node:
         sol = self._assign(g, r)
         if not sol.feasible:
             r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
-            self._events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
-            if r.relaxed < 2 and self._fixed_siblings(g, r.indices):
+            step = self._escalate(g, r.indices, r.relaxed, now)
+            if step is not None:
                 # Nobody can make the window the assigned siblings leave, and it is a
-                # few seconds wide: waiting to retry would only let it pass.  Take the
-                # earliest slot anyone can make instead -- late beats never (Claim 1) --
-                # still on a different vehicle and a separated heading; and if even
-                # that is impossible, on whatever vehicle can.
-                self._resolicit(g, r, now, relax=r.relaxed + 1)
+                # few seconds wide: waiting to retry would only let it pass.  Re-plan
+                # with the siblings not yet flown; failing that, relax (docs/protocol.md).
+                self._resolicit(g, r, now, indices=step[0], relax=step[1])
                 return
+            self._events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
             self._set_timer(("resolicit", rid), now + self._backoff(g.id, r.indices))
             return
         r.state = st.advance(st.LEAD, r.state, "reply_by_passed")
@@ -1612,11 +1780,12 @@ class Node:
         """Solve the round's assignment problem over the bids in hand.
 
         Tasks in ``hold`` keep their current award and constrain the others
-        exactly as already-assigned siblings do.
+        exactly as already-assigned siblings do.  A relaxed round (``_Round.relaxed``)
+        keeps the order its fixed siblings impose but not the offsets' far
+        bounds, and at the second level no longer keeps them off the fixed
+        siblings' headings and vehicles either.
         """
-        # A relaxed round drops the coupling with already-assigned siblings: their
-        # time offsets first, everything at the second level (see _Round.relaxed).
-        fixed = {} if r.relaxed >= 2 else self._fixed_siblings(g, r.indices)
+        fixed = self._fixed_siblings(g, r.indices)
         for i in hold or ():
             item = r.items[i]
             fixed[i] = _Slot(assignee=item.vehicle, values=dict(item.values))
@@ -1625,40 +1794,30 @@ class Node:
                 fixed[i] = g.slots[i]
         open_idx = [i for i in r.indices if i not in fixed]
         local = {gi: k for k, gi in enumerate(open_idx)}
-        n = len(g.tasks)
+        windows = self._windows(g, open_idx, fixed, r.relaxed)
         constraints: list[Constraint] = []
-        masks: dict[int, list[tuple[float, float]]] = {i: [] for i in open_idx}
         banned: dict[int, set[str]] = {i: set() for i in open_idx}
-        windows: dict[int, tuple[float, float]] = {}
-        for wc in g.constraints:
-            c = constraint_from_wire(wc, n)
+        for c in self._coupling(g):
             if isinstance(c, TimeOffset):
                 if c.first in local and c.second in local:
                     constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
             elif isinstance(c, HeadingSeparation):
-                a, b = c.first, c.second
-                if a in local and b in local:
-                    constraints.append(HeadingSeparation(local[a], local[b], c.min_deg))
-                elif a in local and b in fixed and "heading" in fixed[b].values:
-                    masks[a].append((fixed[b].values["heading"], c.min_deg))
-                elif b in local and a in fixed and "heading" in fixed[a].values:
-                    masks[b].append((fixed[a].values["heading"], c.min_deg))
+                if c.first in local and c.second in local:
+                    constraints.append(HeadingSeparation(local[c.first], local[c.second], c.min_deg))
             elif isinstance(c, DistinctVehicles):
                 inside = tuple(local[t] for t in c.tasks if t in local)
                 if len(inside) > 1:
                     constraints.append(DistinctVehicles(inside))
-                taken = {fixed[t].assignee for t in c.tasks if t in fixed and fixed[t].assignee}
-                for t in c.tasks:
-                    if t in local:
-                        banned[t] |= taken
-        if not r.relaxed:
-            for i in open_idx:
-                windows[i] = self._window(g, i, fixed)
-        for i, (lo, hi) in windows.items():
+                if r.relaxed < 2:
+                    taken = {fixed[t].assignee for t in c.tasks if t in fixed and fixed[t].assignee}
+                    for t in c.tasks:
+                        if t in local:
+                            banned[t] |= taken
+        for i, (lo, hi, _) in windows.items():
             if lo > hi + 1e-9:
-                # The fixed siblings leave no time at all for this task (their offsets
-                # contradict each other once re-offered): no assignment in this round.
-                why = f"task {i}: its assigned siblings leave an empty window {lo:g}..{hi:g}"
+                # The fixed siblings leave no time at all for this task: no assignment.
+                name = g.tasks[i].name or f"part {i + 1}"
+                why = f"{name}: the parts held fixed leave no time between {lo:g} and {hi:g} s"
                 return Solution(False, (), math.inf, why, self.config.solver)
             if math.isfinite(lo) or math.isfinite(hi):
                 constraints.append(TimeWindow(local[i], lo, hi))
@@ -1667,8 +1826,9 @@ class Node:
             for i, cf in r.bids[vehicle].items():
                 if i not in local or (vehicle, i) in r.excluded or vehicle in banned[i]:
                     continue
-                if masks[i]:
-                    cf = _mask_headings(cf, masks[i])
+                exclusions = windows[i][2] if r.relaxed < 2 else ()
+                if exclusions:
+                    cf = _mask_headings(cf, exclusions)
                 bids.append(AssignBid(vehicle, local[i], cf))
         sol = solve(
             Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=self.config.solver
@@ -1704,11 +1864,41 @@ class Node:
             s = g.slots[a.task]
             s.assignee, s.values, s.epoch = a.vehicle, dict(item.values), item.epoch
             s.last_heard = now
+        self._note_relaxations(g, r, [it.index for it in new_items])
         r.award_tries = 1
         award = Award(g.record(), r.epoch, tuple(new_items))
         self._send(award)
         self._on_Award(award, self.id, now)  # our own share of the award, if any
         self._set_timer(("award", r.rid), now + self.config.t_retry)
+
+    def _note_relaxations(self, g: _Group, r: _Round, awarded: Sequence[int]) -> None:
+        """Record on each new award which coupling constraints it breaks, and say so.
+
+        Only a relaxed round may break any; one that is not relaxed and still
+        does is a fault of this node's (counted and logged, and still recorded,
+        so that what is flown is never silently off the template).
+        """
+        coupling = self._coupling(g)
+        planned = {
+            i: s for i, s in enumerate(g.slots) if (s.assignee or s.done) and s.values
+        }
+        found = breaches(
+            coupling,
+            {i: s.values for i, s in planned.items()},
+            {i: s.assignee for i, s in planned.items()},
+        )
+        for i in awarded:
+            mine = [(k, by) for k, by in found if i in _constraint_tasks(coupling[k])]
+            g.slots[i].relaxed = tuple(WireRelaxation(k, compact(round(by, 3))) for k, by in mine)
+            if not mine:
+                continue
+            if not r.relaxed:
+                self.stats["plan.breach"] += 1
+                log.warning("%s: award of %s/%d breaks its coupling: %s", self.id, g.id, i, mine)
+            words = "; ".join(_describe_breach(g, coupling[k], by) for k, by in mine)
+            self._events.append(
+                Alert("relaxed", g.id, i, f"{words} (no vehicle could keep the coupling)")
+            )
 
     def _on_timer_award(self, now: float, rid: int) -> None:
         r = self._rounds.get(rid)
@@ -1789,18 +1979,32 @@ class Node:
             return
         self._resolicit(g, r, now)
 
-    def _resolicit(self, g: _Group, r: _Round, now: float, *, relax: int = 0) -> None:
-        """A new round (next epoch) for the tasks of a round that found no assignment."""
+    def _resolicit(
+        self,
+        g: _Group,
+        r: _Round,
+        now: float,
+        *,
+        indices: tuple[int, ...] | None = None,
+        relax: int = 0,
+    ) -> None:
+        """A new round (next epoch) for the tasks of a round that found no assignment.
+
+        ``indices`` widens it to siblings held fixed so far (a re-plan of the rest
+        of the mission); their assignees are released by the new round's record.
+        """
         r.state = st.advance(st.LEAD, r.state, "resolicit")
         self._forget_round(r)
         self._rounds.pop(r.rid, None)
-        todo = tuple(i for i in r.indices if i not in r.accepted and not g.slots[i].done)
+        base = r.indices if indices is None else indices
+        todo = tuple(
+            i
+            for i in base
+            if not g.slots[i].done and (i not in r.accepted or i not in r.indices)
+        )
         if not todo:
             return
-        epoch = max(g.slots[i].epoch for i in todo) + 1
-        for i in todo:
-            g.slots[i].epoch, g.slots[i].lead, g.slots[i].assignee = epoch, self.id, ""
-        self._solicit(g, todo, epoch, now, relax=relax)
+        self._solicit(g, todo, self._replan(g, todo, now), now, relax=relax)
 
     def _backoff(self, group: str, indices: tuple[int, ...]) -> float:
         n = self._resolicits[(group, indices)]
@@ -1823,8 +2027,8 @@ class Node:
         g = self._merge(m.record, now)
         if g is None:
             return
-        if m.record.epoch < g.epoch:
-            return
+        if m.record.epoch < g.epoch or (m.record.plan, m.record.planner) != (g.plan, g.planner):
+            return  # a round of a plan that lost: its lead was told
         for i in m.indices:
             if i >= len(g.slots):
                 raise RemoteProtocolError("bad_solicitation", f"index {i}")
@@ -1945,6 +2149,10 @@ class Node:
         g = self._merge(m.record, now) if sender != self.id else self._groups.get(m.record.group)
         if g is None or m.record.epoch < g.epoch:
             return
+        if (m.record.plan, m.record.planner) != (g.plan, g.planner):
+            # An award of a plan that lost to a newer one (the merge told its lead).
+            self.stats["stale.award"] += 1
+            return
         for item in m.items:
             if item.index >= len(g.slots):
                 raise RemoteProtocolError("bad_award", f"index {item.index}")
@@ -2028,6 +2236,7 @@ class Node:
         task_id = f"{g.id}/{item.index}"
         self._events.append(TaskAssigned(task_id, task, dict(item.values), epoch))
         self._schedule_status(g, item.index, now)
+        self._schedule_gate(g, item.index)
         # A higher-priority award displaces lower-priority pending tasks: re-offer them.
         for other in self.bidder.displaced(task, item.values, commitments=commitments):
             og, oi = self._split_task_id(other)
@@ -2057,6 +2266,96 @@ class Node:
         self._send(Status(g.record(), idx, s.values.get("time", 0.0)))
         self._schedule_status(g, idx, now)
 
+    # ---- assignee: the coupling gate ---------------------------------
+
+    def _coupled(self, g: _Group, idx: int) -> tuple[list[int], list[int]]:
+        """The parts tied to ``idx`` through time offsets (directly or through other parts),
+        split into those awarded an earlier time and the rest."""
+        links: dict[int, set[int]] = {}
+        for c in self._coupling(g):
+            if isinstance(c, TimeOffset) and c.first != c.second:
+                links.setdefault(c.first, set()).add(c.second)
+                links.setdefault(c.second, set()).add(c.first)
+        seen, todo = {idx}, [idx]
+        while todo:
+            for j in links.get(todo.pop(), ()):
+                if j not in seen:
+                    seen.add(j)
+                    todo.append(j)
+        mine = g.slots[idx].values.get("time", math.inf)
+        others = sorted(seen - {idx})
+        before = [j for j in others if g.slots[j].values.get("time", mine) < mine - 1e-9]
+        return before, [j for j in others if j not in before]
+
+    def _schedule_gate(self, g: _Group, idx: int) -> None:
+        """Before crossing, make sure the coupled parts did not fall away (docs/protocol.md).
+
+        Verify before act before assess: an assignee does not act on a target
+        whose verification nobody saw happen, nor verify one whose action will
+        not follow.  Of the parts tied to its own by time offsets, one due
+        earlier whose completion report has not come by its time, or one due
+        later not heard from for two status periods, is asked after, three times (a challenge that claims nothing: a performer still
+        around answers at once, and so does any peer that knows it done; no
+        message in a loss-free run).  Just before its own crossing the assignee
+        gives its part back if none of the asks was answered, or a predecessor
+        has no assignee, so that the rest of the mission is re-planned as a
+        whole instead of flown out of order or half.
+        """
+        mine = g.slots[idx].values.get("time")
+        before, after = self._coupled(g, idx)
+        if mine is None or not (before or after):
+            return
+        times = [t for j in before if (t := g.slots[j].values.get("time")) is not None]
+        last = max(times) if times else mine - GATE_ASKS - 2.0
+        gap = max(mine - last, 0.0)
+        for phase in range(GATE_ASKS + 1):
+            self._set_timer(("gate", g.id, idx, phase), last + gap * (phase + 1) / (GATE_ASKS + 2))
+
+    def _on_timer_gate(self, now: float, group: str, idx: int, phase: int) -> None:
+        g = self._groups.get(group)
+        if g is None or idx >= len(g.slots) or g.slots[idx].mine is not st.Assignee.ASSIGNED:
+            return
+        before, after = self._coupled(g, idx)
+        before = [j for j in before if not g.slots[j].done]
+        after = [j for j in after if not g.slots[j].done]
+        if phase < GATE_ASKS:
+            quiet = 2 * self.config.t_status + self.config.status_jitter
+            for j in before + after:
+                sj = g.slots[j]
+                due = sj.values.get("time")
+                if not sj.assignee or due is None or sj.heard_from >= sj.first_ask:
+                    continue
+                if (j in before and now >= due) or now - sj.last_heard > quiet:
+                    if j in before:
+                        sj.asked_for = (sj.epoch, due)
+                    sj.asks += 1
+                    sj.first_ask = min(sj.first_ask, now)
+                    self.stats["asked.coupled"] += 1
+                    self._send(Challenge(g.record(), j, claim=False))
+            return
+        fallen = [j for j in before if not g.slots[j].assignee]
+        fallen += [j for j in before + after if self._presumed_lost(g, j)]
+        if not fallen:
+            return
+        self.stats["gate.given_back"] += 1
+        names = ", ".join(g.tasks[j].name or f"part {j + 1}" for j in sorted(set(fallen)))
+        self._events.append(
+            Alert(
+                "given_back",
+                g.id,
+                idx,
+                f"{self.id} gives back {g.tasks[idx].name or idx}: no sign of {names} "
+                "(asked three times)",
+            )
+        )
+        self._release(g, idx, "failed")
+        self._start_claim(g, idx, "reoffer", now, settle=0.0)
+
+    def _presumed_lost(self, g: _Group, j: int) -> bool:
+        """Task ``j``'s assignee was asked after it in vain (the gate's asks)."""
+        s = g.slots[j]
+        return not s.done and s.asks >= GATE_ASKS and s.heard_from < s.first_ask
+
     def _on_Status(self, m: Status, sender: str, now: float) -> None:
         self._cancel_timer(("answer_record", m.record.group))  # someone else answered
         g = self._merge(m.record, now)
@@ -2076,6 +2375,8 @@ class Node:
                 return  # a stale assignee; the merge has already challenged it
             if sender == s.assignee or s.done:
                 self._heard(g, m.index, now)
+                if sender == s.assignee:
+                    s.heard_from = now
         self._schedule_monitor(g)
 
     # ---- peer monitoring: Figure 1e ---------------------------------
@@ -2243,6 +2544,7 @@ class Node:
             return
         s = g.slots[m.index]
         self._cancel_timer(("answer_done", g.id, m.index))
+        s.heard_from = now
         if s.done:
             return
         if s.mine is st.Assignee.ASSIGNED and m.vehicle != self.id:
@@ -2380,6 +2682,47 @@ class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
     groups: tuple[_SavedGroup, ...]
     tombstones: tuple[str, ...]
     injected: tuple[_SavedInjection, ...]
+
+
+def _plan_order(a: tuple[int, str], b: tuple[int, str]) -> int:
+    """1 if plan ``a`` (count, planner) supersedes ``b``, -1 if ``b`` supersedes ``a``, 0 if equal.
+
+    The higher count wins; at equal counts a plan beats no plan, and of two
+    planners the smaller id wins (as competing leads of one round do), so every
+    node that sees both reaches the same verdict.
+    """
+    if a == b:
+        return 0
+    if a[0] != b[0]:
+        return 1 if a[0] > b[0] else -1
+    if not a[1] or not b[1]:
+        return 1 if a[1] else -1
+    return 1 if a[1] < b[1] else -1
+
+
+def _constraint_tasks(c: Constraint) -> tuple[int, ...]:
+    if isinstance(c, TimeOffset | HeadingSeparation):
+        return (c.first, c.second)
+    if isinstance(c, DistinctVehicles):
+        return c.tasks
+    return (c.task,)
+
+
+def _describe_breach(g: _Group, c: Constraint, by: float) -> str:
+    """One breached coupling constraint in the operator's words (roles, seconds, degrees)."""
+
+    def role(i: int) -> str:
+        return g.tasks[i].name or f"part {i + 1}"
+
+    if isinstance(c, TimeOffset):
+        return (
+            f"{role(c.second)} {by:g} s outside {c.lo:g}..{c.hi:g} s after {role(c.first)}"
+        )
+    if isinstance(c, HeadingSeparation):
+        return f"{role(c.first)} and {role(c.second)} {by:g} deg closer than {c.min_deg:g} deg"
+    if isinstance(c, DistinctVehicles):
+        return f"one vehicle flies {int(by) + 1} of {', '.join(role(t) for t in c.tasks)}"
+    return f"{role(c.task)} {by:g} s outside its window {c.lo:g}..{c.hi:g} s"
 
 
 def _signature(task: WireTask) -> tuple[str, float, float, str]:

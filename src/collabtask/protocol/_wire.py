@@ -210,6 +210,12 @@ class GroupRecord(Struct, array_like=True, frozen=True):
     tasks: tuple[WireTask, ...]
     constraints: tuple[WireConstraint, ...] = ()
     slots: tuple[WireSlot, ...] = ()
+    plan: Epoch = 0
+    """Which plan the slots' assignments belong to, counted within the group epoch: every
+    lead that re-plans part of the group (a re-offer) raises it.  With ``planner`` it
+    orders whole plans, so that a record never mixes two (docs/protocol.md)."""
+    planner: Short = ""
+    """Who made that plan (empty: nobody has solicited the group yet)."""
 
 
 class WireCost(Struct, array_like=True, frozen=True):

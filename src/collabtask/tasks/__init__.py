@@ -19,7 +19,7 @@ from ._model import (
     TimeOffset,
     TimeWindow,
 )
-from ._reoffer import reoffer_constraints
+from ._reoffer import breaches, reoffer_constraints
 
 __all__ = [
     "AXIS_NAMES",
@@ -39,5 +39,6 @@ __all__ = [
     "Template",
     "TimeOffset",
     "TimeWindow",
+    "breaches",
     "reoffer_constraints",
 ]

@@ -7,22 +7,30 @@ re-offered task must still satisfy its couplings *with those fixed values*:
 the three-phase "act" must still come 4-6 s after the verify that is already
 flying, on a heading clear of the verifier's.  This module reduces the
 original coupling constraints to what they imply for the one task.
+
+When even that cannot be met, a lead may *relax* the coupling (docs/protocol.md,
+re-offers): ``order_only`` keeps only the bound of each time offset that
+preserves the template's order (the "act" still comes at least ``lo`` seconds
+after the verify, however late), and :func:`breaches` says, per constraint,
+by how much an award then lies outside it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
-from ._model import Constraint, HeadingSeparation, TimeOffset, TimeWindow
+from ._model import Constraint, DistinctVehicles, HeadingSeparation, TimeOffset, TimeWindow
 
-__all__ = ["reoffer_constraints"]
+__all__ = ["breaches", "reoffer_constraints"]
 
 
 def reoffer_constraints(
     constraints: Iterable[Constraint],
     assigned: Mapping[int, Mapping[str, float]],
     task: int,
+    *,
+    order_only: bool = False,
 ) -> tuple[float, float, tuple[tuple[float, float], ...]]:
     """The window and heading exclusions for re-offering ``task`` with its siblings fixed.
 
@@ -45,6 +53,11 @@ def reoffer_constraints(
     reflected: the caller knows which vehicles hold the siblings and must
     exclude them.  A sibling in ``assigned`` without a ``"time"`` (or
     ``"heading"``) value imposes no time (or heading) restriction.
+
+    With ``order_only``, a :class:`TimeOffset` with a fixed sibling keeps only
+    the bound that orders the two tasks (``lo`` after an earlier sibling,
+    ``lo`` before a later one) and drops the other: the window may then reach
+    as late (or as early) as need be, never across the sibling.
     """
     lo, hi = -math.inf, math.inf
     exclusions: list[tuple[float, float]] = []
@@ -54,11 +67,13 @@ def reoffer_constraints(
             if c.second == task and c.first != task and c.first in assigned:
                 t = assigned[c.first].get("time")
                 if t is not None:
-                    lo, hi = max(lo, t + c.lo), min(hi, t + c.hi)
+                    lo = max(lo, t + c.lo)
+                    hi = hi if order_only else min(hi, t + c.hi)
             elif c.first == task and c.second != task and c.second in assigned:
                 t = assigned[c.second].get("time")
                 if t is not None:
-                    lo, hi = max(lo, t - c.hi), min(hi, t - c.lo)
+                    lo = lo if order_only else max(lo, t - c.hi)
+                    hi = min(hi, t - c.lo)
         elif isinstance(c, TimeWindow):
             if c.task == task:
                 lo, hi = max(lo, c.lo), min(hi, c.hi)
@@ -69,3 +84,49 @@ def reoffer_constraints(
                 if h is not None:
                     exclusions.append((float(h), float(c.min_deg)))
     return float(lo), float(hi), tuple(exclusions)
+
+
+def breaches(
+    constraints: Sequence[Constraint],
+    values: Mapping[int, Mapping[str, float]],
+    vehicles: Mapping[int, str],
+) -> list[tuple[int, float]]:
+    """Every constraint a (partial) plan breaks, with by how much: ``(index, amount)``.
+
+    ``values`` maps task index to its constraint values, ``vehicles`` to its
+    vehicle; tasks in neither are not yet planned and break nothing.  Amounts
+    are seconds outside a time offset's or window's bounds, degrees short of a
+    heading separation, and the number of tasks beyond one a vehicle is given
+    among a :class:`DistinctVehicles` set.
+    """
+    out: list[tuple[int, float]] = []
+    for k, c in enumerate(constraints):
+        by = 0.0
+        if isinstance(c, TimeOffset):
+            t1, t2 = _value(values, c.first, "time"), _value(values, c.second, "time")
+            if t1 is not None and t2 is not None:
+                d = t2 - t1
+                by = max(c.lo - d, d - c.hi, 0.0)
+        elif isinstance(c, TimeWindow):
+            t = _value(values, c.task, "time")
+            if t is not None:
+                by = max(c.lo - t, t - c.hi, 0.0)
+        elif isinstance(c, HeadingSeparation):
+            h1, h2 = _value(values, c.first, "heading"), _value(values, c.second, "heading")
+            if h1 is not None and h2 is not None:
+                d = abs(h1 - h2) % 360.0
+                by = max(c.min_deg - min(d, 360.0 - d), 0.0)
+        elif isinstance(c, DistinctVehicles):
+            named = [vehicles[t] for t in c.tasks if vehicles.get(t)]
+            by = float(len(named) - len(set(named)))
+        if by > _EPS:
+            out.append((k, by))
+    return out
+
+
+_EPS = 1e-6
+
+
+def _value(values: Mapping[int, Mapping[str, float]], task: int, name: str) -> float | None:
+    v = values.get(task)
+    return None if v is None else v.get(name)
