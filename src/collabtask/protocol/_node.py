@@ -143,7 +143,9 @@ BROADCAST: None = None
 
 MAX_GROUP_TASKS = 16
 GATE_ASKS = 3
-"""Asks for a predecessor's missing completion report before giving a coupled part back."""
+"""Asks for a coupled part's missing report before giving one's own part back."""
+COMPLETION_ASKS = 3
+"""Asks for a completion report nobody heard, before waiting for t_peer."""
 SEQ_BLOCK = 4096
 """A snapshot records the sequence number rounded up to a multiple of this."""
 SEQ_SKIP = 100_000
@@ -243,6 +245,8 @@ class _Slot:
     accepted_at: float = 0.0
     status_k: int = 0
     asked_for: tuple[int, float] | None = None
+    completion_asks: int = 0
+    """How many asks for ``asked_for``'s completion report this node made or heard."""
     """(epoch, awarded time) whose missing completion report has been asked for, by
     this node or by a peer it heard."""
     relaxed: tuple[WireRelaxation, ...] = ()
@@ -882,8 +886,10 @@ class Node:
 
         The report is due when the vehicle crosses the target at its awarded
         time.  If nothing was heard of the task since that time, ``t_status``
-        later this node asks once (a challenge that claims nothing): the
-        performer, if still around, repeats its report.  So a report every
+        later this node asks (a challenge that claims nothing), up to
+        ``COMPLETION_ASKS`` times ``t_challenge`` apart, an ask it hears from a
+        peer counting as its own: the performer, if still around, repeats its
+        report.  So a report every
         copy of which was lost is not left until the performer may be gone
         (``t_peer`` after its last status report).  Only the asking is early:
         an unanswered ask leads to a claim no sooner than ``t_peer`` allows,
@@ -891,9 +897,12 @@ class Node:
         in a loss-free run.
         """
         when = s.values.get("time") if s.assignee else None
-        if when is None or s.last_heard >= when or s.asked_for == (s.epoch, when):
+        if when is None or s.last_heard >= when:
             return None
-        return when + self.config.t_status + self._monitor_offset
+        asked = s.completion_asks if s.asked_for == (s.epoch, when) else 0
+        if asked >= COMPLETION_ASKS:
+            return None
+        return when + self.config.t_status + self._monitor_offset + asked * self.config.t_challenge
 
     def _owns(self, g: _Group, idx: int) -> bool:
         """Whether this node is *doing* what the slot's record says it is responsible for.
@@ -1657,8 +1666,12 @@ class Node:
         return None
 
     def _replannable(self, g: _Group, indices: tuple[int, ...], now: float) -> tuple[int, ...]:
-        """``indices`` and every sibling that can still be moved: not performed, not imminent."""
-        soon = now + self.config.t_bid + 2 * self.config.t_retry + 1.0
+        """``indices`` and every sibling that can still be moved: not performed, not crossing now.
+
+        A sibling a few seconds from its crossing is moved too: flying it alone would
+        break the coupling for good, and its vehicle can still pass without acting.
+        """
+        soon = now + self.config.t_retry
         return tuple(
             i
             for i, s in enumerate(g.slots)
@@ -1965,6 +1978,11 @@ class Node:
             sol = self._assign(g, r, hold=set(r.accepted))
         if not sol.feasible:
             r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            if r.accepted and len(r.indices) > 1:
+                # The parts already accepted were planned with the one nobody can take
+                # now: flown alone they would break the coupling.  Re-plan them all.
+                self._resolicit(g, r, now, indices=r.indices, relax=r.relaxed)
+                return
             self._events.append(Alert("infeasible", g.id, index, sol.reason or ""))
             # Tell the peers the award is void, so nobody monitors the decliner.
             self._send(Status(g.record(), -1, 0.0))
@@ -1996,11 +2014,11 @@ class Node:
         r.state = st.advance(st.LEAD, r.state, "resolicit")
         self._forget_round(r)
         self._rounds.pop(r.rid, None)
-        base = r.indices if indices is None else indices
+        # A retry keeps the awards already accepted; a re-plan (``indices``) takes them back.
         todo = tuple(
             i
-            for i in base
-            if not g.slots[i].done and (i not in r.accepted or i not in r.indices)
+            for i in (r.indices if indices is None else indices)
+            if not g.slots[i].done and (indices is not None or i not in r.accepted)
         )
         if not todo:
             return
@@ -2327,7 +2345,7 @@ class Node:
                     continue
                 if (j in before and now >= due) or now - sj.last_heard > quiet:
                     if j in before:
-                        sj.asked_for = (sj.epoch, due)
+                        _note_ask(sj)
                     sj.asks += 1
                     sj.first_ask = min(sj.first_ask, now)
                     self.stats["asked.coupled"] += 1
@@ -2404,7 +2422,7 @@ class Node:
             s = g.slots[i]
             ask = self._completion_due(s)
             if ask is not None and now >= ask - 1e-9:
-                s.asked_for = (s.epoch, s.values.get("time", 0.0))
+                _note_ask(s)
                 self.stats["asked.completion"] += 1
                 self._send(Challenge(g.record(), i, claim=False))
         overdue = [
@@ -2501,7 +2519,7 @@ class Node:
             # Someone asked for this task's completion report: no need to ask too.
             asked = g.slots[m.index]
             if "time" in asked.values:
-                asked.asked_for = (asked.epoch, asked.values["time"])
+                _note_ask(asked)
         targets = (
             range(len(g.slots)) if m.index < 0 else (m.index,) if m.index < len(g.slots) else ()
         )
@@ -2682,6 +2700,14 @@ class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
     groups: tuple[_SavedGroup, ...]
     tombstones: tuple[str, ...]
     injected: tuple[_SavedInjection, ...]
+
+
+def _note_ask(s: _Slot) -> None:
+    """Count one ask (ours or a peer's) for the completion report of ``s``'s current award."""
+    key = (s.epoch, s.values.get("time", 0.0))
+    if s.asked_for != key:
+        s.asked_for, s.completion_asks = key, 0
+    s.completion_asks += 1
 
 
 def _plan_order(a: tuple[int, str], b: tuple[int, str]) -> int:
