@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
-from collabtask.tasks import DistinctVehicles, HeadingSeparation, TimeOffset, TimeWindow
+from collabtask.tasks import DistinctVehicles, HeadingSeparation, TimeOffset, coupling_violations
 
-from ._model import EPS, Assignment, BoolArray, Group, Problem, Solution, heading_distance
+from ._model import EPS, Assignment, BoolArray, Group, Problem, Solution
 
 __all__ = ["diagnose", "violations"]
 
@@ -22,9 +22,9 @@ def violations(problem: Problem, solution: Solution) -> list[str]:
     """Every way ``solution``'s assignments break ``problem``; empty when they satisfy it all.
 
     Checks that each task is assigned exactly once to a vehicle that bid for
-    it, at values inside the bid's grid, and every constraint: time windows,
-    time offsets (``lo <= t_second - t_first <= hi``), heading separations
-    (periodic distance) and distinct vehicles.  A solution without
+    it, at values inside the bid's grid, and every coupling constraint with
+    :func:`collabtask.tasks.coupling_violations` (time windows and offsets,
+    heading separations on the circle, distinct vehicles).  A solution without
     assignments has nothing to violate (an infeasible answer is judged by
     comparing against another solver, not here).
     """
@@ -57,35 +57,9 @@ def violations(problem: Problem, solution: Solution) -> list[str]:
         if not math.isfinite(a.cost):
             out.append(f"task {t}: infeasible cost at the chosen values")
 
-    def val(t: int, name: str) -> float | None:
-        a = by_task.get(t)
-        return None if a is None else a.values.get(name)
-
-    for c in problem.constraints:
-        if isinstance(c, TimeWindow):
-            x = val(c.task, "time")
-            if x is not None and not c.lo - EPS <= x <= c.hi + EPS:
-                out.append(f"{c}: task {c.task} at time {x}")
-        elif isinstance(c, TimeOffset):
-            x, y = val(c.first, "time"), val(c.second, "time")
-            if x is not None and y is not None and not c.lo - EPS <= y - x <= c.hi + EPS:
-                out.append(f"{c}: offset is {y - x:g} s")
-        elif isinstance(c, HeadingSeparation):
-            x, y = val(c.first, "heading"), val(c.second, "heading")
-            if x is not None and y is not None:
-                d = float(heading_distance(x, y))
-                if d < c.min_deg - EPS:
-                    out.append(f"{c}: headings {x:g} and {y:g} are {d:g} deg apart")
-        elif isinstance(c, DistinctVehicles):
-            seen: dict[str, int] = {}
-            for t in c.tasks:
-                got = by_task.get(t)
-                if got is None:
-                    continue
-                if got.vehicle in seen:
-                    out.append(f"{c}: {got.vehicle!r} assigned tasks {seen[got.vehicle]} and {t}")
-                else:
-                    seen[got.vehicle] = t
+    # The coupling itself is judged by the one rule the simulator also uses.
+    found = coupling_violations(problem.constraints, by_task, tolerance=EPS)
+    out += [f"{problem.constraints[v.constraint]}: {v.detail}" for v in found]
     return out
 
 

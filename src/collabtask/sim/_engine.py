@@ -42,7 +42,10 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any, Protocol, TypeVar
 
+import msgspec
+
 from collabtask.protocol import (
+    Alert,
     Executing,
     ExecutionFailed,
     LinkRestored,
@@ -56,6 +59,7 @@ from collabtask.protocol import (
 from collabtask.tasks import Bidder, TaskLibrary
 
 from ._clock import VirtualClock
+from ._coupling import judge_composite
 from ._executor import EXECUTORS, SIMPLE_KIND, ExecutorFactory, StaticExecutor, VehicleExecutor
 from ._flight import FlightExecutor
 from ._network import DROP_LOSS, NetworkModel
@@ -63,8 +67,10 @@ from ._report import (
     Arrival,
     CompositeRecord,
     CopyCounts,
+    CouplingCounts,
     Execution,
     LogEntry,
+    Relaxation,
     Report,
     TaskCounts,
 )
@@ -141,9 +147,20 @@ class _Slot:
         self.timer_at: float | None = None
         self.executor: VehicleExecutor | None = None
         self.host: _Host | None = None
-        self.assigned: dict[str, Mapping[str, float]] = {}
-        """Task id -> the values of its latest award to this incarnation."""
+        self.assigned: dict[str, _Award] = {}
+        """Task id -> its latest award to this incarnation."""
         self.spins = 0
+
+
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Award:
+    """What the engine keeps of the award a vehicle holds (for :class:`Arrival`)."""
+
+    values: Mapping[str, float]
+    at: float
+    epoch: int
+    lead: str
+    relaxed: tuple[Relaxation, ...]
 
 
 class _Host:
@@ -233,6 +250,9 @@ class Simulation:
         self._node_stats: dict[str, int] = {}
         self._composites: dict[str, CompositeRecord] = {}
         """Scenario label -> record (the composite id is in the record)."""
+        self._requests: dict[str, tuple[TaskRequest, float]] = {}
+        """Composite id -> its latest request and when it was made (the coupling to judge)."""
+        self._relaxed_alerts = 0
         self._by_id: dict[str, CompositeRecord] = {}
         self.vehicle_executors: list[tuple[str, int, VehicleExecutor]] = []
         """Every executor built: ``(vehicle id, incarnation, executor)`` (tracks, figures)."""
@@ -351,6 +371,7 @@ class Simulation:
         )
         self._composites[label] = record
         self._by_id[cid] = record
+        self._requests[cid] = (request, now)
         self._log(inj.operator, "inject", cid, f"{label}: {inj.template} at {inj.at}")
         self._pump(slot)
 
@@ -390,6 +411,7 @@ class Simulation:
         )
         slot.node.modify(record.id, request, self.clock.now)
         record.modified_at.append(self.clock.now)
+        self._requests[record.id] = (request, self.clock.now)
         record.template = template
         record.parts = [f"{record.id}/{i}" for i in range(self._size(template))]
         self._log(action.operator, "modify", record.id, action.task)
@@ -486,7 +508,8 @@ class Simulation:
 
     def _on_event(self, slot: _Slot, ev: object) -> None:
         if isinstance(ev, TaskAssigned):
-            slot.assigned[ev.task_id] = ev.values
+            lead, relaxed = _award_record(slot.node, ev.task_id, ev.epoch)
+            slot.assigned[ev.task_id] = _Award(ev.values, self.clock.now, ev.epoch, lead, relaxed)
             self._note_part(ev.task_id)
             self._log(slot.id, "assigned", ev.task_id, _values(ev.values))
             if slot.executor is not None:
@@ -496,7 +519,11 @@ class Simulation:
             self._log(slot.id, "released", ev.task_id, ev.reason)
             if slot.executor is not None:
                 slot.executor.released(ev.task_id, ev.reason)
-        elif self._log_events:
+        else:
+            if isinstance(ev, Alert) and ev.kind == "relaxed":
+                self._relaxed_alerts += 1
+            if not self._log_events:
+                return
             task = getattr(ev, "task_id", None) or getattr(ev, "group", "")
             self._log(slot.id, type(ev).__name__, str(task), _detail(ev))
 
@@ -512,7 +539,8 @@ class Simulation:
         self.executions.append(
             Execution(task=task_id, vehicle=slot.id, time=now, incarnation=slot.incarnation)
         )
-        values = slot.assigned.pop(task_id, None) or {}
+        award = slot.assigned.pop(task_id, None)
+        values = award.values if award is not None else {}
         self.arrivals.append(
             Arrival(
                 task=task_id,
@@ -521,6 +549,10 @@ class Simulation:
                 actual_time=now,
                 assigned_heading=values.get("heading"),
                 actual_heading=heading,
+                awarded_at=None if award is None else award.at,
+                epoch=None if award is None else award.epoch,
+                lead="" if award is None else award.lead,
+                relaxed=() if award is None else award.relaxed,
             )
         )
         self._note_part(task_id)
@@ -595,6 +627,7 @@ class Simulation:
             assert slot.node is not None
             for k, v in slot.node.stats.items():
                 self._node_stats[k] = self._node_stats.get(k, 0) + v
+        coupling = self._judge_coupling()
         return Report(
             scenario=self.scenario.name,
             seed=self.seed,
@@ -609,9 +642,70 @@ class Simulation:
             arrivals=self.arrivals,
             node_stats=dict(sorted(self._node_stats.items())),
             callbacks=self.clock.processed,
+            coupling=coupling,
             given_back=self.given_back,
             events=self.events,
         )
+
+    def _judge_coupling(self) -> CouplingCounts:
+        """Judge every composite's flown plan (``_coupling``), after the last word on relaxations."""
+        self._learn_relaxations()
+        counts = CouplingCounts(relaxed_alerts=self._relaxed_alerts)
+        grace = self.config.t_status
+        partitions = self.scenario.network.partitions
+        for record in self._composites.values():
+            request, at = self._requests[record.id]
+            try:
+                dec = self.library.decompose(
+                    request.template,
+                    request.location,
+                    now=at,
+                    grid=self.config.grid,
+                    params=request.params,
+                )
+            except ValueError:  # pragma: no cover - validated before injection
+                continue
+            names = [t.name for t in dec.tasks]
+            judge_composite(
+                record, dec.constraints, names, self.arrivals, partitions, grace, counts
+            )
+        return counts
+
+    def _learn_relaxations(self) -> None:
+        """Add what running nodes know at the end of the awards that were flown.
+
+        A lead may fill a slot's ``relaxed`` after the assignee took the award
+        (a record it gossips later); any node's record of the *same* award --
+        same task epoch, assignee and values -- counts.
+        """
+        wanted: dict[tuple[str, int], int] = {}
+        for k, a in enumerate(self.arrivals):
+            group, _, tail = a.task.rpartition("/")
+            if tail.isdigit():
+                wanted.setdefault((group, int(tail)), k)
+        if not wanted:
+            return
+        for slot in self._running:
+            known = getattr(slot.node, "known_groups", None)
+            if known is None:
+                continue
+            for rec in known():
+                for s in rec.slots:
+                    at = wanted.get((rec.group, s.index))
+                    if at is None or not s.relaxed:
+                        continue
+                    a = self.arrivals[at]
+                    if (
+                        s.epoch == a.epoch
+                        and s.assignee == a.vehicle
+                        and s.values.get("time") == a.assigned_time
+                        and s.values.get("heading") == a.assigned_heading
+                    ):
+                        extra = tuple(
+                            Relaxation(constraint=r.constraint, by=float(r.by)) for r in s.relaxed
+                        )
+                        merged = tuple(dict.fromkeys(a.relaxed + extra))
+                        self.arrivals[at] = msgspec.structs.replace(a, relaxed=merged)
 
     def _count_tasks(self) -> TaskCounts:
         counts = TaskCounts()
@@ -632,6 +726,25 @@ class Simulation:
                 if n == 0 and not retracted:
                     counts.lost += 1
         return counts
+
+
+def _award_record(node: object, task_id: str, epoch: int) -> tuple[str, tuple[Relaxation, ...]]:
+    """The lead and declared relaxations of ``node``'s record of the award it just took."""
+    known = getattr(node, "known_groups", None)
+    if known is None:
+        return "", ()
+    group, _, tail = task_id.rpartition("/")
+    for rec in known():
+        if rec.group != group:
+            continue
+        for s in rec.slots:
+            if str(s.index) == tail and s.epoch == epoch:
+                relaxed = tuple(
+                    Relaxation(constraint=r.constraint, by=float(r.by)) for r in s.relaxed
+                )
+                return s.lead or rec.lead, relaxed
+        return rec.lead, ()
+    return "", ()
 
 
 def _default_executor(vehicle: Vehicle) -> ExecutorFactory:

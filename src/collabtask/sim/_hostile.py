@@ -114,7 +114,7 @@ class HostileReport(Report, kw_only=True):
 def team_identities(scenario: Scenario, seed: int) -> dict[str, Identity]:
     """Deterministic identities for every vehicle, operator and keyed attacker."""
     ids = [v.id for v in scenario.vehicles] + [o.id for o in scenario.operators]
-    ids += [h.id for h in scenario.hostiles if h.type in ("flooder", "malformed")]
+    ids += [h.id for h in scenario.hostiles if h.type in ("flooder", "malformed") and h.member]
     return {i: Identity.from_seed(i, f"sim-team:{seed}") for i in ids}
 
 
@@ -251,7 +251,7 @@ class HostileSimulation(Simulation):
         # malformed
         base = rng.choice([d for _, d in self._captured[-256:]] or [b"\x95"])
         mutated = mutate(base, rng)
-        if self.auth and rng.random() < 0.5:
+        if self.auth and h.member and rng.random() < 0.5:
             return _resign(mutated, h.id, self._next_seq(index), now, self._identities[h.id])
         return mutated
 
@@ -305,6 +305,8 @@ def _validate_hostiles(scenario: Scenario, source: str) -> None:
             raise ScenarioError(f"{path}.impersonate: unknown member {h.impersonate!r}")
         if h.type == "spoofer" and not h.impersonate and not scenario.vehicles:
             raise ScenarioError(f"{path}.impersonate: needed when the scenario has no vehicle")
+        if not h.member and h.type != "malformed":
+            raise ScenarioError(f"{path}.member: only a malformed attacker can be an outsider")
         if h.end is not None and h.end < h.start:
             raise ScenarioError(f"{path}.end: before start ({h.end} < {h.start})")
 

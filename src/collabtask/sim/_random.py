@@ -17,6 +17,13 @@ which the paper's claims promise something:
   ``partition="lasts"`` keeps it through the end (a duplicate is then
   expected and must be *reported*, not hidden).
 
+The coupling campaign (``collabtask soak``, issue 11) asks for faults that
+*can* break a tight coupling yet leave the protocol a way to keep it:
+``ring`` puts every vehicle about as far from the targets as every other (a
+spare can stand in for a lost assignee), ``lose_after`` loses the first
+vehicle a few seconds after the injection (while its award is pending), and
+``heal_after`` heals the partition long before the crossings.
+
 The same seed always gives the same scenario; it also becomes the scenario's
 default run seed.
 """
@@ -56,6 +63,9 @@ def random_fault_scenario(
     kind: str = "fixed-wing",
     duration: float = 400.0,
     config: Mapping[str, float | int | bool | str] | None = None,
+    ring: tuple[float, float] | None = None,
+    lose_after: tuple[float, float] | None = None,
+    heal_after: tuple[float, float] | None = None,
 ) -> Scenario:
     """A random scenario for ``seed`` that keeps the paper's claim conditions.
 
@@ -65,6 +75,13 @@ def random_fault_scenario(
     the other vehicles.  Losses happen after the first injection, spaced
     ``t_sync`` + U(0, ``t_sync``) apart, and all before ``duration``; with
     ``restart`` each lost vehicle comes back (a fresh node) ``t_sync`` later.
+
+    ``ring=(lo, hi)`` places every vehicle U(lo, hi) metres from the origin
+    (default: anywhere in the disc of ``radius``, uniformly by area);
+    ``lose_after=(lo, hi)`` loses the first vehicle U(lo, hi) s after the first
+    injection (default U(0, ``t_sync``)); ``heal_after=(lo, hi)`` heals the
+    partition U(lo, hi) s after it starts (default ``heal_by`` after the last
+    injection).
     """
     if vehicles < 1:
         raise ValueError(f"vehicles must be >= 1, got {vehicles}")
@@ -77,7 +94,7 @@ def random_fault_scenario(
 
     team: list[Vehicle] = []
     for i in range(vehicles):
-        r = radius * math.sqrt(rng.uniform(0.05, 1.0))
+        r = rng.uniform(*ring) if ring else radius * math.sqrt(rng.uniform(0.05, 1.0))
         a = rng.uniform(0.0, 2 * math.pi)
         team.append(
             Vehicle(
@@ -111,7 +128,7 @@ def random_fault_scenario(
     mortal = ids[keep:]
     n_lost = rng.randint(0, len(mortal)) if lost is None else min(lost, len(mortal))
     faults: list[Fault] = []
-    t = first + rng.uniform(0.0, t_sync)
+    t = first + (rng.uniform(*lose_after) if lose_after else rng.uniform(0.0, t_sync))
     for victim in mortal[:n_lost]:
         if t >= duration:
             break
@@ -128,7 +145,12 @@ def random_fault_scenario(
         side_a = (*members[:cut], operator.id)
         side_b = tuple(members[cut:])
         start = round(first + rng.uniform(0.0, 2.0), 3)
-        end = round(last + heal_by, 3) if partition == "heals" else math.inf
+        if partition == "lasts":
+            end = math.inf
+        elif heal_after:
+            end = round(start + rng.uniform(*heal_after), 3)
+        else:
+            end = round(last + heal_by, 3)
         end = min(end, duration)
         if end > start:
             partitions = (Partition(start=start, end=end, groups=(side_a, side_b)),)

@@ -10,8 +10,11 @@ __all__ = [
     "Arrival",
     "CompositeRecord",
     "CopyCounts",
+    "CouplingCounts",
+    "CouplingViolation",
     "Execution",
     "LogEntry",
+    "Relaxation",
     "Report",
     "TaskCounts",
 ]
@@ -57,6 +60,15 @@ class Execution(msgspec.Struct, frozen=True, kw_only=True):
     """How many times this vehicle had been (re)started, from 1."""
 
 
+class Relaxation(msgspec.Struct, frozen=True, kw_only=True):
+    """A coupling constraint an award said it breaks (``WireSlot.relaxed`` on the wire)."""
+
+    constraint: int
+    """Index into the composite's constraints (its decomposition's, in order)."""
+    by: float
+    """How far outside, as the lead declared it (s, degrees, or 1 for distinct)."""
+
+
 class Arrival(msgspec.Struct, frozen=True, kw_only=True):
     """Timing of one execution against its award (the paper's Figure 7 timeline)."""
 
@@ -66,6 +78,49 @@ class Arrival(msgspec.Struct, frozen=True, kw_only=True):
     actual_time: float
     assigned_heading: float | None
     actual_heading: float | None
+    awarded_at: float | None = None
+    """When the vehicle took the award it flew (its ``TaskAssigned``)."""
+    epoch: int | None = None
+    """Task epoch of that award."""
+    lead: str = ""
+    """The lead of that award as the assignee knew it (the re-offer's lead, else the
+    group's); empty when the node cannot tell."""
+    relaxed: tuple[Relaxation, ...] = ()
+    """Coupling constraints that award declared it breaks: from the assignee's record at
+    the award and every running node's record of the same award at the end of the run."""
+
+
+class CouplingViolation(msgspec.Struct, frozen=True, kw_only=True):
+    """One coupling constraint a composite's flown plan breaks (docs/simulator.md)."""
+
+    constraint: int
+    """Index into the composite's constraints."""
+    parts: tuple[str, ...]
+    """The executable tasks that break it together."""
+    by: float
+    """How far outside: seconds, degrees, or 1 for one vehicle with two roles."""
+    detail: str
+    """E.g. ``"offset verify->act: 11 s (wanted 4..6)"``."""
+    unavoidable: str = ""
+    """``"relaxed"`` (an award declared it), ``"partition"`` (the awards were made
+    apart by a partition that lasted until the crossings), or ``""``: avoidable."""
+
+
+class CouplingCounts(msgspec.Struct, kw_only=True):
+    """Composites whose flown plan kept or broke their coupling (docs/simulator.md)."""
+
+    checked: int = 0
+    """Composites with coupling constraints and at least one part performed."""
+    violated: int = 0
+    """Composites whose flown plan (award values of each part's first execution)
+    breaks at least one coupling constraint."""
+    violated_unavoidable: int = 0
+    """Violated composites every violation of which is unavoidable."""
+    crossing_violated: int = 0
+    """Composites whose *actual* crossings break a constraint (includes the executors'
+    timing error; not a protocol measure)."""
+    relaxed_alerts: int = 0
+    """``Alert("relaxed")`` events the nodes raised (a lead relaxing a re-offer)."""
 
 
 class CompositeRecord(msgspec.Struct, kw_only=True):
@@ -84,6 +139,14 @@ class CompositeRecord(msgspec.Struct, kw_only=True):
     """Executable task id -> vehicles that executed it, in order."""
     retracted_at: float | None = None
     modified_at: list[float] = []
+    violated: bool = False
+    """Its flown plan breaks a coupling constraint (``violations`` is not empty)."""
+    violated_unavoidable: bool = False
+    """``violated``, and every violation is unavoidable."""
+    violations: list[CouplingViolation] = []
+    """What its flown plan breaks: award values of the first execution of each part."""
+    crossing_violations: list[CouplingViolation] = []
+    """What its actual crossings break (timing error included; never classified)."""
 
 
 class LogEntry(msgspec.Struct, frozen=True, array_like=True):
@@ -116,6 +179,8 @@ class Report(msgspec.Struct, kw_only=True):
     """Sum over every node instance of :attr:`collabtask.protocol.Node.stats`."""
     callbacks: int
     """Simulator events processed (deliveries, timers, actions)."""
+    coupling: CouplingCounts = msgspec.field(default_factory=CouplingCounts)
+    """Coupling kept or broken, over composites (totals of the records' ``violated``)."""
     given_back: int = 0
     """Assignments an executor could not fly and gave back (``ExecutionFailed``; the
     node re-offers them)."""

@@ -185,6 +185,9 @@ class Hostile(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
     """Transmissions per second (each a broadcast)."""
     impersonate: str = ""
     """The member a spoofer claims to be (default: the first vehicle)."""
+    member: bool = True
+    """``malformed`` only: false makes it an outsider without a roster key, whose
+    mutations are never re-signed (the soak's ``--hostile`` attacker)."""
 
 
 # --- end hostile peers and authentication ---

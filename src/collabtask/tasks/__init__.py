@@ -6,6 +6,7 @@ Section 6).  A task lead turns an injected task into executable tasks and
 coupling constraints with :meth:`TaskLibrary.decompose`.
 """
 
+from ._coupling import Placed, Placement, Violation, coupling_violations, heading_gap
 from ._errors import TaskLanguageError
 from ._library import AXIS_NAMES, PARAMS, Decomposition, GridSpec, Role, TaskLibrary, Template
 from ._model import (
@@ -32,6 +33,8 @@ __all__ = [
     "ExecutableTask",
     "GridSpec",
     "HeadingSeparation",
+    "Placed",
+    "Placement",
     "Role",
     "TaskKind",
     "TaskLanguageError",
@@ -39,5 +42,8 @@ __all__ = [
     "Template",
     "TimeOffset",
     "TimeWindow",
+    "Violation",
+    "coupling_violations",
+    "heading_gap",
     "reoffer_constraints",
 ]
