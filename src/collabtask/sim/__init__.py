@@ -21,7 +21,18 @@ from ._executor import (
 from ._flight import TICK, FlightExecutor, Segment, TrackPoint
 from ._network import NetworkModel
 from ._random import random_fault_scenario
-from ._report import Arrival, CompositeRecord, CopyCounts, Execution, LogEntry, Report, TaskCounts
+from ._report import (
+    Arrival,
+    CompositeRecord,
+    CopyCounts,
+    CouplingCounts,
+    CouplingViolation,
+    Execution,
+    LogEntry,
+    Relaxation,
+    Report,
+    TaskCounts,
+)
 from ._scenario import (
     Fault,
     Injection,
@@ -47,6 +58,8 @@ __all__ = [
     "ClockError",
     "CompositeRecord",
     "CopyCounts",
+    "CouplingCounts",
+    "CouplingViolation",
     "DistanceDelayBidder",
     "Execution",
     "ExecutorFactory",
@@ -62,6 +75,7 @@ __all__ = [
     "NodeLike",
     "Operator",
     "Partition",
+    "Relaxation",
     "Report",
     "Retraction",
     "Scenario",

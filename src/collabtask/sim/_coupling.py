@@ -105,7 +105,12 @@ def judge_composite(
             why = "partition"
         found.append(
             CouplingViolation(
-                constraint=v.constraint, parts=parts, by=v.by, detail=v.detail, unavoidable=why
+                constraint=v.constraint,
+                kind=v.kind,
+                parts=parts,
+                by=v.by,
+                detail=v.detail,
+                unavoidable=why,
             )
         )
     record.violations = found
@@ -116,6 +121,7 @@ def judge_composite(
     record.crossing_violations = [
         CouplingViolation(
             constraint=v.constraint,
+            kind=v.kind,
             parts=tuple(f"{record.id}/{t}" for t in v.tasks),
             by=v.by,
             detail=v.detail,

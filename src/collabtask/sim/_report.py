@@ -95,6 +95,8 @@ class CouplingViolation(msgspec.Struct, frozen=True, kw_only=True):
 
     constraint: int
     """Index into the composite's constraints."""
+    kind: str
+    """``offset``, ``window``, ``headings`` or ``distinct``."""
     parts: tuple[str, ...]
     """The executable tasks that break it together."""
     by: float

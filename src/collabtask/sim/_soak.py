@@ -1,22 +1,37 @@
-"""``collabtask soak``: many random fault schedules; counts lost and duplicated tasks.
+"""``collabtask soak``: many random fault schedules; counts lost, duplicated and decoupled tasks.
 
 Theory of operation
 -------------------
 Each seed becomes one random scenario (:func:`soak_scenario`): the team and
 network of :func:`~collabtask.sim.random_fault_scenario` (loss up to
 ``--loss``, delay, jitter, vehicles lost one at a time, maybe restarted, maybe
-a partition that heals) plus, drawn from the same seed, a late joiner and a
-retraction.  Every run is deterministic, so a failing seed is reproduced by
-``collabtask sim FILE --seed N`` on the scenario ``--save-failures`` writes.
+a partition) plus, drawn from the same seed, a late joiner and a
+retraction.  The faults are drawn to test the *coupling* of the default
+three-phase mission (issue 11): the team flies on a ring around the targets
+(45-65 s of flight out, so any spare can stand in for an assignee), the
+first vehicle is lost 8-25 s after the first injection (while awards are
+pending), and a partition heals 8-30 s after it starts (long before the
+crossings).  ``--hostile RATE`` adds attackers from outside the team: a
+spoofer (forged messages under a member's id) and a malformed outsider
+(mutated captured datagrams), splitting RATE datagrams/s between them, or
+``Nx``: N times the team's own transmissions (measured by a first, clean run
+of the same seed), so ``1x`` doubles the traffic on the radio.  The team is
+authenticated under ``--hostile`` unless ``--insecure``.  Every run is
+deterministic, so a failing seed is reproduced by ``collabtask sim FILE
+--seed N`` on the scenario ``--save-failures`` writes.
 
 A *duplicate* (an executable task performed more than once) is
 *unavoidable* -- the caveat of the paper's Claim 2 -- when a partition
 separated two of the vehicles that performed it from before the later of
 their assignments until (within ``t_status`` of) the earlier performance:
 the two sides could not hear each other in time to resolve the conflict.
-Every other duplicate, every lost task (injected, not retracted, never
-performed), every semantic drop (``drop.semantic``) and every exception is a
-*failure* of that seed.
+A composite is *violated* when the plan it flew breaks its coupling, and
+the violation *unavoidable* when an award declared it (``relaxed``) or a
+partition kept the awards' makers apart until the crossings (the rules of
+:mod:`collabtask.sim._coupling`, docs/simulator.md).  Every other
+duplicate, every avoidably violated composite, every lost task (injected,
+not retracted, never performed), every semantic drop (``drop.semantic``) and
+every exception is a *failure* of that seed.
 """
 
 from __future__ import annotations
@@ -28,13 +43,22 @@ import random
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import msgspec
 
 from collabtask._argtypes import positive_int, probability
 
-__all__ = ["SeedResult", "configure", "run", "run_seed", "scenario_toml", "soak_scenario"]
+__all__ = [
+    "HostileRate",
+    "SeedResult",
+    "configure",
+    "hostile_rate",
+    "run",
+    "run_seed",
+    "scenario_toml",
+    "soak_scenario",
+]
 
 
 class SeedResult(msgspec.Struct, kw_only=True):
@@ -48,25 +72,81 @@ class SeedResult(msgspec.Struct, kw_only=True):
     duplicated_unavoidable: int = 0
     given_back: int = 0
     semantic_drops: int = 0
+    violated: int = 0
+    """Composites whose flown plan breaks their coupling."""
+    violated_unavoidable: int = 0
+    crossing_violated: int = 0
+    """Composites whose actual crossings break it (executor timing error included)."""
+    relaxed_alerts: int = 0
+    violations: dict[str, int] = {}
+    """Avoidable violations by kind (``offset``, ``window``, ``headings``, ``distinct``)."""
+    hostile_rate: float = 0.0
+    """Datagrams/s the attackers were given (after resolving ``Nx``)."""
+    hostile_sent: int = 0
+    team_sent: int = 0
+    hostile_got_through: int = 0
     error: str = ""
 
     @property
     def failed(self) -> bool:
         avoidable = self.duplicated - self.duplicated_unavoidable
-        return bool(self.lost or avoidable or self.semantic_drops or self.error)
+        decoupled = self.violated - self.violated_unavoidable
+        return bool(self.lost or avoidable or decoupled or self.semantic_drops or self.error)
+
+
+class HostileRate(NamedTuple):
+    """``--hostile``: datagrams per second, or a multiple of the team's own traffic."""
+
+    value: float
+    relative: bool
+    text: str
+
+    def resolve(self, team_per_second: float) -> float:
+        """Datagrams/s for a team that transmits ``team_per_second``."""
+        return self.value * team_per_second if self.relative else self.value
+
+
+def hostile_rate(text: str) -> HostileRate:
+    """``5`` (datagrams/s) or ``1x`` (as many as the team sends: doubles the traffic)."""
+    raw = text.strip().lower()
+    relative = raw.endswith("x")
+    try:
+        v = float(raw[:-1] if relative else raw)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected datagrams/s (e.g. 5) or a multiple of the team's traffic (e.g. 1x), got {text!r}"
+        ) from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a rate > 0, got {text!r}")
+    return HostileRate(v, relative, text)
+
+
+# The ring the soak team flies on, in seconds of flight at the kind's top speed:
+# crossings come about a minute after injection, long after an early heal.
+_RING_SECONDS = (45.0, 65.0)
+_MAX_HOSTILE_RATE = 1000.0
 
 
 def soak_scenario(
     seed: int,
     *,
     loss: float = 0.3,
-    vehicles: int = 5,
-    template: str = "verify",
+    vehicles: int = 6,
+    template: str = "three-phase",
     kind: str = "fixed-wing",
+    hostile: float = 0.0,
+    auth: bool = False,
 ) -> Any:
-    """The random scenario of ``seed`` (see the module docstring)."""
+    """The random scenario of ``seed`` (see the module docstring).
+
+    ``hostile`` is the attackers' total rate in datagrams/s (0: none); ``auth``
+    authenticates the team (``[security] auth``).
+    """
     from collabtask.sim import Injection, Retraction, Vehicle, random_fault_scenario
 
+    from ._scenario import Hostile, Security
+
+    ring = _ring(kind)
     rng = random.Random(f"soak:{seed}")
     tasks = rng.randint(1, 3)
     scenario = random_fault_scenario(
@@ -79,10 +159,13 @@ def soak_scenario(
         partition=rng.choice(("none", "none", "heals")),
         duration=400.0,
         kind=kind,
+        ring=ring,
+        lose_after=(8.0, 25.0),
+        heal_after=(8.0, 30.0),
     )
     team = list(scenario.vehicles)
     if rng.random() < 0.5:  # a late joiner (reinforcement): an extra vehicle, never a survivor
-        r = rng.uniform(300.0, 2000.0)
+        r = rng.uniform(*ring) if ring else rng.uniform(300.0, 2000.0)
         a = rng.uniform(0.0, 2 * math.pi)
         team.append(
             Vehicle(
@@ -107,9 +190,35 @@ def soak_scenario(
                 task=victim.name,
             ),
         )
+    hostiles: tuple[Any, ...] = ()
+    if hostile > 0:
+        # Two outsiders share the rate: forged messages under a member's id, and
+        # mutations of captured datagrams that no team key signs.
+        each = round(min(hostile / 2, _MAX_HOSTILE_RATE), 4)
+        impersonated = rng.choice(team).id
+        hostiles = (
+            Hostile(type="spoofer", id="x1", rate=each, impersonate=impersonated),
+            Hostile(type="malformed", id="x2", rate=each, member=False),
+        )
     return msgspec.structs.replace(
-        scenario, name=f"soak-{seed}", vehicles=tuple(team), retractions=retractions
+        scenario,
+        name=f"soak-{seed}",
+        vehicles=tuple(team),
+        retractions=retractions,
+        hostiles=hostiles,
+        security=Security(auth=auth),
     )
+
+
+def _ring(kind: str) -> tuple[float, float] | None:
+    """The soak team's ring (metres) for vehicles of ``kind``; ``None`` for ``simple``."""
+    from collabtask.vehicles import vehicle_kind
+
+    try:
+        speed = vehicle_kind(kind).max_speed
+    except KeyError:
+        return None
+    return (round(_RING_SECONDS[0] * speed, 1), round(_RING_SECONDS[1] * speed, 1))
 
 
 def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
@@ -143,14 +252,39 @@ def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
 
 
 def run_seed(
-    seed: int, loss: float, vehicles: int, template: str, kind: str = "fixed-wing"
+    seed: int,
+    loss: float,
+    vehicles: int,
+    template: str,
+    kind: str = "fixed-wing",
+    hostile: HostileRate | None = None,
+    auth: bool = False,
 ) -> SeedResult:
     """Run one seed; never raises (an exception is this seed's ``error``)."""
     from collabtask.sim import run as simulate
 
     try:
-        scenario = soak_scenario(seed, loss=loss, vehicles=vehicles, template=template, kind=kind)
+        common: dict[str, Any] = {
+            "loss": loss,
+            "vehicles": vehicles,
+            "template": template,
+            "kind": kind,
+        }
+        rate = 0.0
+        if hostile is not None:
+            rate = hostile.value
+            if hostile.relative:  # the team's own traffic, from a clean run of this seed
+                clean = soak_scenario(seed, **common, auth=auth)
+                pilot = simulate(clean, seed, log_events=False)
+                rate = hostile.resolve(pilot.total_messages / clean.duration)
+        scenario = soak_scenario(seed, **common, hostile=rate, auth=auth)
         report = simulate(scenario, seed, log_events=False)
+        counted = list(getattr(report, "hostiles", ()))
+        kinds: dict[str, int] = {}
+        for record in report.composites:
+            for v in record.violations:
+                if not v.unavoidable:
+                    kinds[v.kind] = kinds.get(v.kind, 0) + 1
         result = SeedResult(
             seed=seed,
             injected=report.tasks.injected,
@@ -159,6 +293,15 @@ def run_seed(
             duplicated=report.tasks.duplicated,
             given_back=report.given_back,
             semantic_drops=report.node_stats.get("drop.semantic", 0),
+            violated=report.coupling.violated,
+            violated_unavoidable=report.coupling.violated_unavoidable,
+            crossing_violated=report.coupling.crossing_violated,
+            relaxed_alerts=report.coupling.relaxed_alerts,
+            violations=kinds,
+            hostile_rate=rate,
+            hostile_sent=sum(h.attempted for h in counted),
+            team_sent=report.total_messages,
+            hostile_got_through=sum(h.got_through for h in counted),
         )
         if report.tasks.duplicated:  # the event log tells when each copy was assigned
             detailed = simulate(scenario, seed, log_events=True)
@@ -169,7 +312,9 @@ def run_seed(
         return SeedResult(seed=seed, error=f"{type(exc).__name__}: {exc}")
 
 
-def _run_seed_args(args: tuple[int, float, int, str, str]) -> SeedResult:
+def _run_seed_args(
+    args: tuple[int, float, int, str, str, HostileRate | None, bool],
+) -> SeedResult:
     return run_seed(*args)
 
 
@@ -217,26 +362,58 @@ def scenario_toml(scenario: Any) -> str:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--seeds", type=positive_int, default=100, help="number of seeds")
+    parser.add_argument(
+        "--seeds", type=positive_int, default=100, help="number of seeds (default 100)"
+    )
     parser.add_argument("--first", type=int, default=0, help="first seed (default 0)")
     parser.add_argument(
-        "--loss", type=probability, default=0.3, help="maximum i.i.d. loss per copy"
+        "--loss", type=probability, default=0.3, help="maximum i.i.d. loss per copy (default 0.3)"
     )
-    parser.add_argument("--vehicles", type=positive_int, default=5, help="team size")
-    parser.add_argument("--template", default="verify", help="task template or kind to inject")
+    parser.add_argument(
+        "--vehicles",
+        type=positive_int,
+        default=6,
+        help="team size (default 6: three assignees of a three-phase mission and three spares)",
+    )
+    parser.add_argument(
+        "--template",
+        default="three-phase",
+        help="task template or kind to inject (default three-phase)",
+    )
     parser.add_argument(
         "--kind", default="fixed-wing", help="vehicle kind of the team (default fixed-wing)"
     )
-    parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes")
+    parser.add_argument(
+        "--hostile",
+        metavar="RATE",
+        type=hostile_rate,
+        default=None,
+        help="add outsiders sending forged and mutated traffic: RATE datagrams/s, or Nx for "
+        "N times the team's own traffic (1x doubles it); default: none",
+    )
+    parser.add_argument(
+        "--insecure",
+        action="store_true",
+        help="under --hostile, run the team without authentication "
+        "(default: authenticated under --hostile; never authenticated without it)",
+    )
+    parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default 2)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument(
-        "--save-failures", metavar="DIR", default=None, help="write failing scenarios as TOML"
+        "--save-failures",
+        metavar="DIR",
+        default=None,
+        help="write failing scenarios as TOML (default: not written)",
     )
+
+
+def _auth(args: argparse.Namespace) -> bool:
+    return args.hostile is not None and not args.insecure
 
 
 def _results(args: argparse.Namespace) -> Iterator[SeedResult]:
     work = [
-        (s, args.loss, args.vehicles, args.template, args.kind)
+        (s, args.loss, args.vehicles, args.template, args.kind, args.hostile, _auth(args))
         for s in range(args.first, args.first + args.seeds)
     ]
     if args.jobs == 1:
@@ -246,7 +423,26 @@ def _results(args: argparse.Namespace) -> Iterator[SeedResult]:
         yield from pool.map(_run_seed_args, work, chunksize=8)
 
 
+_SUMMED = (
+    "injected",
+    "completed",
+    "lost",
+    "duplicated",
+    "duplicated_unavoidable",
+    "violated",
+    "violated_unavoidable",
+    "crossing_violated",
+    "relaxed_alerts",
+    "given_back",
+    "hostile_sent",
+    "team_sent",
+    "hostile_got_through",
+)
+
+
 def run(args: argparse.Namespace) -> int:
+    import time
+
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -279,11 +475,18 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         err.print(f"collabtask soak: error: --vehicles: {exc}")
         return 2
-    err.print(
-        "[yellow]warning:[/] soak runs nodes WITHOUT authentication (authenticator=None): "
-        "it measures the protocol's fault tolerance, not its security"
-    )
+    if not _auth(args):
+        err.print(
+            "[yellow]warning:[/] soak runs nodes WITHOUT authentication (authenticator=None): "
+            + (
+                "the outsiders' forgeries can be believed (--insecure)"
+                if args.hostile is not None
+                else "it measures the protocol's fault tolerance, not its security"
+            )
+        )
+    wall0 = time.perf_counter()
     totals = SeedResult(seed=-1)
+    kinds: dict[str, int] = {}
     failures: list[SeedResult] = []
     with Progress(
         TextColumn("soak"),
@@ -296,18 +499,14 @@ def run(args: argparse.Namespace) -> int:
     ) as progress:
         bar = progress.add_task("soak", total=args.seeds, lost=0, fail=0)
         for r in _results(args):
-            for f in (
-                "injected",
-                "completed",
-                "lost",
-                "duplicated",
-                "duplicated_unavoidable",
-                "given_back",
-            ):
+            for f in _SUMMED:
                 setattr(totals, f, getattr(totals, f) + getattr(r, f))
+            for k, n in r.violations.items():
+                kinds[k] = kinds.get(k, 0) + n
             if r.failed:
                 failures.append(r)
             progress.update(bar, advance=1, lost=totals.lost, fail=len(failures))
+    seconds = time.perf_counter() - wall0
     if args.save_failures and failures:
         out = Path(args.save_failures)
         out.mkdir(parents=True, exist_ok=True)
@@ -318,17 +517,38 @@ def run(args: argparse.Namespace) -> int:
                 vehicles=args.vehicles,
                 template=args.template,
                 kind=args.kind,
+                hostile=r.hostile_rate,
+                auth=_auth(args),
             )
             (out / f"soak-{r.seed}.toml").write_text(scenario_toml(sc), encoding="utf-8")
+    hostile: dict[str, Any] | None = None
+    if args.hostile is not None:
+        sent = totals.hostile_sent + totals.team_sent
+        hostile = {
+            "rate": args.hostile.text,
+            "auth": _auth(args),
+            "sent": totals.hostile_sent,
+            "team_sent": totals.team_sent,
+            "share": round(totals.hostile_sent / sent, 4) if sent else 0.0,
+            "got_through": totals.hostile_got_through,
+        }
     summary = {
         "runs": args.seeds,
+        "template": args.template,
         "injected": totals.injected,
         "completed": totals.completed,
         "lost": totals.lost,
         "duplicated": totals.duplicated,
         "duplicated_unavoidable": totals.duplicated_unavoidable,
+        "violated": totals.violated,
+        "violated_unavoidable": totals.violated_unavoidable,
+        "violations": dict(sorted(kinds.items())),
+        "crossing_violated": totals.crossing_violated,
+        "relaxed_alerts": totals.relaxed_alerts,
         "given_back": totals.given_back,
+        "hostile": hostile,
         "failures": [r.seed for r in failures],
+        "seconds": round(seconds, 3),
     }
     if args.json:
         print(json.dumps(summary))
@@ -351,12 +571,26 @@ def _print_summary(
     table.add_row(
         "avoidable duplicates", str(summary["duplicated"] - summary["duplicated_unavoidable"])
     )
+    table.add_row("composites violated (flown plan)", str(summary["violated"]))
+    table.add_row("violated unavoidably", str(summary["violated_unavoidable"]))
+    table.add_row("avoidably violated", str(summary["violated"] - summary["violated_unavoidable"]))
+    for k, n in summary["violations"].items():
+        table.add_row(f"  avoidable {k} violations", str(n))
+    table.add_row("crossings violated (timing error included)", str(summary["crossing_violated"]))
     table.add_row("given back by executors (re-offered)", str(summary["given_back"]))
+    if summary["hostile"] is not None:
+        h = summary["hostile"]
+        table.add_row(
+            f"hostile share ({h['rate']}, {'auth' if h['auth'] else 'insecure'})",
+            f"{h['share']:.1%}",
+        )
+        table.add_row("hostile copies believed", str(h["got_through"]))
     console = Console()
     console.print(table)
     for r in failures[:50]:
         why = r.error or (
             f"lost {r.lost}, avoidable duplicates {r.duplicated - r.duplicated_unavoidable}, "
+            f"avoidably violated {r.violated - r.violated_unavoidable}, "
             f"semantic drops {r.semantic_drops}"
         )
         console.print(f"failure: seed {r.seed}: {why}")

@@ -58,7 +58,7 @@ class Violation:
     @property
     def kind(self) -> str:
         """The first word of ``detail``: ``offset``, ``window``, ``headings``, ``distinct``."""
-        return self.detail.split(" ", 1)[0]
+        return self.detail.split(" ", 1)[0].rstrip(":")
 
 
 def heading_gap(a: float, b: float) -> float:
