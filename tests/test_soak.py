@@ -9,7 +9,16 @@ import pytest
 
 from collabtask import cli
 from collabtask.sim import load_scenario, run
-from collabtask.sim._soak import run_seed, scenario_toml, soak_scenario
+from collabtask.sim._soak import (
+    HostileRate,
+    SeedResult,
+    hostile_rate,
+    run_seed,
+    scenario_toml,
+    soak_scenario,
+)
+
+DATA = Path(__file__).parent / "data"
 
 
 def test_soak_scenario_is_deterministic_and_varied() -> None:
@@ -31,31 +40,113 @@ def test_scenario_toml_round_trips(tmp_path: Path) -> None:
 
 def test_run_seed_matches_a_direct_run() -> None:
     result = run_seed(3, 0.3, 5, "verify")
-    report = run(soak_scenario(3), 3, log_events=False)
+    report = run(soak_scenario(3, vehicles=5, template="verify"), 3, log_events=False)
     assert (result.injected, result.lost, result.duplicated) == (
         report.tasks.injected,
         report.tasks.lost,
         report.tasks.duplicated,
     )
     assert not result.failed
+    # A bare task kind has no coupling to break.
+    assert report.coupling.checked == 0 and result.violated == 0
 
 
-def test_soak_json_summary(capsys: pytest.CaptureFixture[str]) -> None:
-    code = cli.main(["soak", "--seeds", "12", "--jobs", "1", "--json"])
+def test_run_seed_counts_the_coupling_of_the_default_template() -> None:
+    for seed in (0, 1):
+        result = run_seed(seed, 0.3, 6, "three-phase")
+        report = run(soak_scenario(seed), seed, log_events=False)
+        assert report.coupling.checked >= 1
+        assert (result.violated, result.violated_unavoidable, result.crossing_violated) == (
+            report.coupling.violated,
+            report.coupling.violated_unavoidable,
+            report.coupling.crossing_violated,
+        )
+        avoidable = [v.kind for c in report.composites for v in c.violations if not v.unavoidable]
+        assert sum(result.violations.values()) == len(avoidable)
+
+
+def test_an_avoidably_violated_composite_fails_its_seed() -> None:
+    assert SeedResult(seed=0, violated=1).failed
+    assert not SeedResult(seed=0, violated=2, violated_unavoidable=2).failed
+    assert SeedResult(seed=0, violated=2, violated_unavoidable=1).failed
+    assert not SeedResult(seed=0, crossing_violated=3).failed  # timing error is not a failure
+
+
+def test_soak_faults_are_the_ones_that_break_coupling() -> None:
+    import math
+
+    for seed in range(30):
+        scenario = soak_scenario(seed)
+        assert len(scenario.vehicles) >= 6
+        assert {i.template for i in scenario.injections} == {"three-phase"}
+        first = min(i.time for i in scenario.injections)
+        # Everyone on one ring, 45-65 s of flight out at 40 m/s: any spare can stand in.
+        for v in scenario.vehicles:
+            assert 1800.0 - 1e-6 <= math.hypot(v.at[0], v.at[1]) <= 2600.0 + 1e-6
+        losses = [f.time for f in scenario.faults if f.type == "lost"]
+        if losses:
+            assert 8.0 <= min(losses) - first <= 25.0 + 1e-3
+        for p in scenario.network.partitions:
+            assert 8.0 <= p.end - p.start <= 30.0 + 1e-3
+    assert sum(bool(soak_scenario(s).network.partitions) for s in range(30)) >= 5
+
+
+SUMMARY_KEYS = {
+    "runs",
+    "template",
+    "injected",
+    "completed",
+    "lost",
+    "duplicated",
+    "duplicated_unavoidable",
+    "violated",
+    "violated_unavoidable",
+    "violations",
+    "crossing_violated",
+    "relaxed_alerts",
+    "given_back",
+    "hostile",
+    "failures",
+    "seconds",
+}
+
+
+def test_soak_json_summary_of_an_uncoupled_task(capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli.main(
+        [
+            "soak",
+            "--seeds",
+            "12",
+            "--jobs",
+            "1",
+            "--json",
+            "--template",
+            "verify",
+            "--vehicles",
+            "5",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {
-        "runs",
-        "injected",
-        "completed",
-        "lost",
-        "duplicated",
-        "duplicated_unavoidable",
-        "given_back",
-        "failures",
-    }
-    assert out["runs"] == 12 and out["injected"] >= 12
+    assert set(out) == SUMMARY_KEYS
+    assert out["runs"] == 12 and out["injected"] >= 12 and out["template"] == "verify"
     assert 0 <= out["given_back"] <= out["injected"] * 3
-    assert code == (1 if out["failures"] else 0)
+    assert (out["violated"], out["violated_unavoidable"], out["violations"]) == (0, 0, {})
+    assert out["hostile"] is None
+    assert out["failures"] == [] and code == 0
+
+
+def test_soak_json_summary_counts_the_coupling(capsys: pytest.CaptureFixture[str]) -> None:
+    code = cli.main(["soak", "--seeds", "4", "--jobs", "1", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == SUMMARY_KEYS and out["template"] == "three-phase"
+    # The same seeds run one by one: the summary is their sum, failures exactly theirs.
+    results = [run_seed(s, 0.3, 6, "three-phase") for s in range(4)]
+    assert out["violated"] == sum(r.violated for r in results)
+    assert out["violated_unavoidable"] == sum(r.violated_unavoidable for r in results)
+    assert 0 <= out["violated_unavoidable"] <= out["violated"] <= out["injected"] // 3
+    expected = [r.seed for r in results if r.failed]
+    assert out["failures"] == expected
+    assert code == (1 if expected else 0)
 
 
 def test_soak_warns_it_runs_without_authentication(capsys: pytest.CaptureFixture[str]) -> None:
@@ -92,15 +183,88 @@ def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(
         ]
     )
     out = json.loads(capsys.readouterr().out)
-    assert out["lost"] == 0 and code == 0
+    assert out["lost"] == 0 and out["duplicated"] == out["duplicated_unavoidable"]
     assert out["given_back"] <= out["injected"] // 10
+    # Nothing fails but the coupling (issue 11: measured here, fixed in the protocol).
+    for seed in out["failures"]:
+        r = run_seed(seed, 0.3, 6, "three-phase", "ucav")
+        assert (r.lost, r.semantic_drops, r.error) == (0, 0, "")
+        assert r.violated > r.violated_unavoidable
+    assert code == (1 if out["failures"] else 0)
 
 
 def test_soak_seed_2828_a_completion_nobody_heard_is_not_redone() -> None:
     # The 10,000-seed campaign at dffe567 failed this seed: every copy of a Complete
-    # was lost and its performer lost before any peer asked (docs/soak.md).
-    from collabtask.sim._soak import run_seed
+    # was lost and its performer lost before any peer asked (docs/soak.md).  The soak
+    # draws other faults since issue 11, so the scenario is kept as it was drawn.
+    report = run(load_scenario(DATA / "soak-2828.toml"), 2828, log_events=False)
+    assert (report.tasks.injected, report.tasks.retracted) == (2, 1)
+    assert report.tasks.duplicated == 0 and report.tasks.lost == 0
+    assert report.node_stats.get("drop.semantic", 0) == 0
 
-    result = run_seed(2828, 0.3, 5, "verify")
-    assert not result.failed, result
-    assert result.duplicated == 0 and result.lost == 0
+
+def test_hostile_rate_is_per_second_or_a_multiple_of_the_team() -> None:
+    assert hostile_rate("5") == HostileRate(5.0, False, "5")
+    assert hostile_rate("1x") == HostileRate(1.0, True, "1x")
+    assert hostile_rate("1x").resolve(7.5) == 7.5  # 1x: as much again as the team sends
+    assert hostile_rate("2.5").resolve(7.5) == 2.5
+    for bad in ("x", "0", "-1x", "fast", "nanx"):
+        with pytest.raises(Exception, match="expected"):
+            hostile_rate(bad)
+
+
+def test_soak_hostile_scenario_has_outsiders_and_auth() -> None:
+    scenario = soak_scenario(4, hostile=10.0, auth=True)
+    assert scenario.security.auth
+    assert [(h.type, h.rate, h.member) for h in scenario.hostiles] == [
+        ("spoofer", 5.0, True),
+        ("malformed", 5.0, False),
+    ]
+    team = {v.id for v in scenario.vehicles}
+    assert scenario.hostiles[0].impersonate in team
+    assert not {h.id for h in scenario.hostiles} & team
+    # The same seed without attackers is the same team and the same faults.
+    clean = soak_scenario(4)
+    assert (clean.vehicles, clean.faults, clean.network) == (
+        scenario.vehicles,
+        scenario.faults,
+        scenario.network,
+    )
+
+
+def test_soak_hostile_doubles_the_traffic(capsys: pytest.CaptureFixture[str]) -> None:
+    cli.main(["soak", "--seeds", "2", "--jobs", "1", "--json", "--hostile", "1x"])
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert "WITHOUT authentication" not in captured.err
+    h = out["hostile"]
+    assert set(h) == {"rate", "auth", "sent", "team_sent", "share", "got_through"}
+    assert h["rate"] == "1x" and h["auth"] is True
+    assert 0.4 <= h["share"] <= 0.6  # as many datagrams as the team's own
+    assert h["share"] == round(h["sent"] / (h["sent"] + h["team_sent"]), 4)
+    assert out["lost"] == 0
+
+
+def test_soak_hostile_insecure_team(capsys: pytest.CaptureFixture[str]) -> None:
+    cli.main(["soak", "--seeds", "1", "--jobs", "1", "--json", "--hostile", "4", "--insecure"])
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert "WITHOUT authentication" in captured.err
+    assert out["hostile"]["auth"] is False and out["hostile"]["rate"] == "4"
+    assert out["hostile"]["sent"] > 0
+
+
+def test_soak_help_shows_the_defaults(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        cli.main(["soak", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for default in (
+        "(default three-phase)",
+        "(default 6",
+        "(default 0.3)",
+        "(default 100)",
+        "(default 2)",
+        "1x doubles it",
+        "--insecure",
+    ):
+        assert default in text, default
