@@ -36,6 +36,10 @@ def test_scenario_toml_round_trips(tmp_path: Path) -> None:
         path = tmp_path / f"s{seed}.toml"
         path.write_text(scenario_toml(scenario))
         assert load_scenario(path) == scenario
+    hostile = soak_scenario(7, hostile=3.0, auth=True)
+    path = tmp_path / "hostile.toml"
+    path.write_text(scenario_toml(hostile))
+    assert load_scenario(path) == hostile
 
 
 def test_run_seed_matches_a_direct_run() -> None:
@@ -161,6 +165,9 @@ def test_soak_bad_arguments_are_clean(capsys: pytest.CaptureFixture[str]) -> Non
     assert "--kind: unknown vehicle kind 'zeppelin'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli.main(["soak", "--loss", "1.5"])
+    with pytest.raises(SystemExit):
+        cli.main(["soak", "--hostile", "fast"])
+    assert "--hostile: expected datagrams/s" in capsys.readouterr().err
 
 
 def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(
