@@ -259,3 +259,11 @@ def test_a_relaxation_the_nodes_declare_is_read_from_their_records() -> None:
         ("offset", "relaxed"),
     ]
     assert report.coupling.violated == 1 and report.coupling.violated_unavoidable == 1
+
+
+def test_sim_tables_name_the_broken_constraint(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", str(DATA / "late-act.toml")]) == 0
+    text = capsys.readouterr().out
+    assert "coupling broken: strike: offset verify->act: " in text
+    assert main(["sim", str(EXAMPLES / "three-phase.toml")]) == 0
+    assert "coupling kept in 1 composite(s)" in capsys.readouterr().out

@@ -125,6 +125,13 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
         console.print("[red]lost:[/red] " + ", ".join(f"{part} ({label})" for label, part in lost))
     else:
         console.print("[green]no task lost[/green]")
+    coupling = summary["coupling"]
+    broken = [(rec["label"], v) for rec in summary["composites"] for v in rec["violations"]]
+    for label, v in broken:
+        why = f" (unavoidable: {v['unavoidable']})" if v["unavoidable"] else ""
+        console.print(f"[red]coupling broken:[/red] {label}: {v['detail']}{why}")
+    if coupling["checked"] and not broken:
+        console.print(f"[green]coupling kept[/green] in {coupling['checked']} composite(s)")
     if summary["node_stats"]:
         console.print(
             "node stats: " + ", ".join(f"{k} {v}" for k, v in summary["node_stats"].items())
