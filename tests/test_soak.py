@@ -275,3 +275,27 @@ def test_soak_help_shows_the_defaults(capsys: pytest.CaptureFixture[str]) -> Non
         "--insecure",
     ):
         assert default in text, default
+
+
+def test_a_duplicate_across_a_lasting_partition_is_unavoidable() -> None:
+    from types import SimpleNamespace
+
+    from collabtask.sim import Execution, LogEntry, Network, Partition
+    from collabtask.sim._soak import _unavoidable
+
+    def scenario(end: float) -> SimpleNamespace:
+        split = Partition(start=5.0, end=end, groups=(("v1", "op1"), ("v2",)))
+        return SimpleNamespace(network=Network(partitions=(split,)))
+
+    report = SimpleNamespace(
+        events=[
+            LogEntry(2.0, "v1", "assigned", "op1#1/0", ""),
+            LogEntry(20.0, "v2", "assigned", "op1#1/0", ""),
+        ],
+        executions=[
+            Execution(task="op1#1/0", vehicle="v1", time=60.0, incarnation=1),
+            Execution(task="op1#1/0", vehicle="v2", time=61.0, incarnation=1),
+        ],
+    )
+    assert _unavoidable(scenario(58.0), report, 5.0) == 1  # healed within t_status
+    assert _unavoidable(scenario(50.0), report, 5.0) == 0  # 10 s to resolve it

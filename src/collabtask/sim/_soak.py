@@ -49,6 +49,8 @@ import msgspec
 
 from collabtask._argtypes import positive_int, probability
 
+from ._coupling import separated
+
 __all__ = [
     "HostileRate",
     "SeedResult",
@@ -242,8 +244,7 @@ def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
                 later_assign = max(assigned.get((task, a), ta), assigned.get((task, b), tb))
                 first_run = min(ta, tb)
                 for p in scenario.network.partitions:
-                    sides = {n: k for k, g in enumerate(p.groups) for n in g}
-                    if sides.get(a, -1) == sides.get(b, -1):
+                    if not separated(p, a, b):
                         continue
                     if p.start <= later_assign and p.end + grace > first_run:
                         ok = True
