@@ -30,7 +30,11 @@ Nothing reads the wall clock except the ``wall_time`` measurement.
 
 Ground truth: an execution is recorded when the executor performs a task
 (:meth:`ExecutorHost.perform`).  The report counts completed, duplicated
-and lost executable tasks from those records, never from what nodes claim.
+and lost executable tasks from those records, never from what nodes claim,
+and judges every composite's flown plan -- the award each first execution
+flew -- against its coupling (:mod:`._coupling`).  Nodes are read only for
+what they *declared* of an award (its lead, and the constraints it says it
+relaxed), never to decide whether the coupling held.
 """
 
 from __future__ import annotations
