@@ -28,7 +28,7 @@ from collabtask.sim._scenario import (
     Scenario,
     Vehicle,
 )
-from collabtask.tasks import TaskLibrary, breaches
+from collabtask.tasks import Placement, TaskLibrary, coupling_violations
 
 CONFIG = {"t_status": 2.0, "t_peer": 6.0}
 
@@ -42,7 +42,11 @@ def _ring(rng: random.Random, ids: list[str], radius: float = 3000.0) -> list[Ve
             Vehicle(
                 id=vid,
                 kind="fixed-wing",
-                at=(round(r * math.cos(a), 1), round(r * math.sin(a), 1), float(rng.randrange(360))),
+                at=(
+                    round(r * math.cos(a), 1),
+                    round(r * math.sin(a), 1),
+                    float(rng.randrange(360)),
+                ),
             )
         )
     return team
@@ -74,9 +78,8 @@ def _coupling_breaches(report: Report) -> list[tuple[int, float]]:
     dec = TaskLibrary.default().decompose("three-phase", (0.0, 0.0), now=0.0)
     flown = _flown(report)
     assert len(flown) == 3, f"parts flown: {flown}"
-    values = {i: {"time": t, "heading": h} for i, (_, t, h) in enumerate(flown)}
-    vehicles = {i: v for i, (v, _, _) in enumerate(flown)}
-    return breaches(dec.constraints, values, vehicles)
+    plan = {i: Placement(v, {"time": t, "heading": h}) for i, (v, t, h) in enumerate(flown)}
+    return [(x.constraint, x.by) for x in coupling_violations(dec.constraints, plan)]
 
 
 def _relaxed(report: Report) -> list[str]:
@@ -175,7 +178,9 @@ def test_a_lost_part_no_spare_can_make_moves_the_rest_of_the_mission_later_as_a_
     first = run(base, 1, log_events=False)
     original = _flown(first)
     verifier = original[0][0]
-    scenario = msgspec.structs.replace(base, faults=(Fault(type="lost", vehicle=verifier, time=20.0),))
+    scenario = msgspec.structs.replace(
+        base, faults=(Fault(type="lost", vehicle=verifier, time=20.0),)
+    )
     report = run(scenario, 1)
     _whole(report)
     flown = _flown(report)

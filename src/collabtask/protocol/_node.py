@@ -71,10 +71,11 @@ from collabtask.tasks import (
     ExecutableTask,
     GridSpec,
     HeadingSeparation,
+    Placement,
     TaskLibrary,
     TimeOffset,
     TimeWindow,
-    breaches,
+    coupling_violations,
     reoffer_constraints,
 )
 
@@ -1574,7 +1575,9 @@ class Node:
             fixed = self._fixed_siblings(g, indices)
             windows = self._windows(g, indices, fixed, relax)
             hopeless = [
-                i for i, (lo, hi, _) in windows.items() if self._reoffer_axes(g, i, lo, hi, now) is None
+                i
+                for i, (lo, hi, _) in windows.items()
+                if self._reoffer_axes(g, i, lo, hi, now) is None
             ]
             if not hopeless:
                 break
@@ -1676,10 +1679,7 @@ class Node:
             i
             for i, s in enumerate(g.slots)
             if i in indices
-            or (
-                not s.done
-                and (s.values.get("time", math.inf) > soon or self._presumed_lost(g, i))
-            )
+            or (not s.done and (s.values.get("time", math.inf) > soon or self._presumed_lost(g, i)))
         )
 
     def _replan(self, g: _Group, indices: tuple[int, ...], now: float) -> int:
@@ -1816,7 +1816,9 @@ class Node:
                     constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
             elif isinstance(c, HeadingSeparation):
                 if c.first in local and c.second in local:
-                    constraints.append(HeadingSeparation(local[c.first], local[c.second], c.min_deg))
+                    constraints.append(
+                        HeadingSeparation(local[c.first], local[c.second], c.min_deg)
+                    )
             elif isinstance(c, DistinctVehicles):
                 inside = tuple(local[t] for t in c.tasks if t in local)
                 if len(inside) > 1:
@@ -1891,24 +1893,29 @@ class Node:
         does is a fault of this node's (counted and logged, and still recorded,
         so that what is flown is never silently off the template).
         """
-        coupling = self._coupling(g)
-        planned = {
-            i: s for i, s in enumerate(g.slots) if (s.assignee or s.done) and s.values
-        }
-        found = breaches(
-            coupling,
-            {i: s.values for i, s in planned.items()},
-            {i: s.assignee for i, s in planned.items()},
+        found = coupling_violations(
+            self._coupling(g),
+            {
+                i: Placement(s.assignee, s.values)
+                for i, s in enumerate(g.slots)
+                if (s.assignee or s.done) and s.values
+            },
+            names=[t.name for t in g.tasks],
         )
         for i in awarded:
-            mine = [(k, by) for k, by in found if i in _constraint_tasks(coupling[k])]
-            g.slots[i].relaxed = tuple(WireRelaxation(k, compact(round(by, 3))) for k, by in mine)
+            mine = [v for v in found if i in v.tasks]
+            by: dict[int, float] = {}
+            for v in mine:
+                by[v.constraint] = by.get(v.constraint, 0.0) + v.by
+            g.slots[i].relaxed = tuple(
+                WireRelaxation(k, compact(round(x, 3))) for k, x in sorted(by.items())
+            )
             if not mine:
                 continue
             if not r.relaxed:
                 self.stats["plan.breach"] += 1
                 log.warning("%s: award of %s/%d breaks its coupling: %s", self.id, g.id, i, mine)
-            words = "; ".join(_describe_breach(g, coupling[k], by) for k, by in mine)
+            words = "; ".join(v.detail for v in mine)
             self._events.append(
                 Alert("relaxed", g.id, i, f"{words} (no vehicle could keep the coupling)")
             )
@@ -2724,31 +2731,6 @@ def _plan_order(a: tuple[int, str], b: tuple[int, str]) -> int:
     if not a[1] or not b[1]:
         return 1 if a[1] else -1
     return 1 if a[1] < b[1] else -1
-
-
-def _constraint_tasks(c: Constraint) -> tuple[int, ...]:
-    if isinstance(c, TimeOffset | HeadingSeparation):
-        return (c.first, c.second)
-    if isinstance(c, DistinctVehicles):
-        return c.tasks
-    return (c.task,)
-
-
-def _describe_breach(g: _Group, c: Constraint, by: float) -> str:
-    """One breached coupling constraint in the operator's words (roles, seconds, degrees)."""
-
-    def role(i: int) -> str:
-        return g.tasks[i].name or f"part {i + 1}"
-
-    if isinstance(c, TimeOffset):
-        return (
-            f"{role(c.second)} {by:g} s outside {c.lo:g}..{c.hi:g} s after {role(c.first)}"
-        )
-    if isinstance(c, HeadingSeparation):
-        return f"{role(c.first)} and {role(c.second)} {by:g} deg closer than {c.min_deg:g} deg"
-    if isinstance(c, DistinctVehicles):
-        return f"one vehicle flies {int(by) + 1} of {', '.join(role(t) for t in c.tasks)}"
-    return f"{role(c.task)} {by:g} s outside its window {c.lo:g}..{c.hi:g} s"
 
 
 def _signature(task: WireTask) -> tuple[str, float, float, str]:

@@ -11,18 +11,18 @@ original coupling constraints to what they imply for the one task.
 When even that cannot be met, a lead may *relax* the coupling (docs/protocol.md,
 re-offers): ``order_only`` keeps only the bound of each time offset that
 preserves the template's order (the "act" still comes at least ``lo`` seconds
-after the verify, however late), and :func:`breaches` says, per constraint,
-by how much an award then lies outside it.
+after the verify, however late); by how much an award then lies outside the
+constraint is :func:`~collabtask.tasks.coupling_violations`'s to say.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 
-from ._model import Constraint, DistinctVehicles, HeadingSeparation, TimeOffset, TimeWindow
+from ._model import Constraint, HeadingSeparation, TimeOffset, TimeWindow
 
-__all__ = ["breaches", "reoffer_constraints"]
+__all__ = ["reoffer_constraints"]
 
 
 def reoffer_constraints(
@@ -84,49 +84,3 @@ def reoffer_constraints(
                 if h is not None:
                     exclusions.append((float(h), float(c.min_deg)))
     return float(lo), float(hi), tuple(exclusions)
-
-
-def breaches(
-    constraints: Sequence[Constraint],
-    values: Mapping[int, Mapping[str, float]],
-    vehicles: Mapping[int, str],
-) -> list[tuple[int, float]]:
-    """Every constraint a (partial) plan breaks, with by how much: ``(index, amount)``.
-
-    ``values`` maps task index to its constraint values, ``vehicles`` to its
-    vehicle; tasks in neither are not yet planned and break nothing.  Amounts
-    are seconds outside a time offset's or window's bounds, degrees short of a
-    heading separation, and the number of tasks beyond one a vehicle is given
-    among a :class:`DistinctVehicles` set.
-    """
-    out: list[tuple[int, float]] = []
-    for k, c in enumerate(constraints):
-        by = 0.0
-        if isinstance(c, TimeOffset):
-            t1, t2 = _value(values, c.first, "time"), _value(values, c.second, "time")
-            if t1 is not None and t2 is not None:
-                d = t2 - t1
-                by = max(c.lo - d, d - c.hi, 0.0)
-        elif isinstance(c, TimeWindow):
-            t = _value(values, c.task, "time")
-            if t is not None:
-                by = max(c.lo - t, t - c.hi, 0.0)
-        elif isinstance(c, HeadingSeparation):
-            h1, h2 = _value(values, c.first, "heading"), _value(values, c.second, "heading")
-            if h1 is not None and h2 is not None:
-                d = abs(h1 - h2) % 360.0
-                by = max(c.min_deg - min(d, 360.0 - d), 0.0)
-        elif isinstance(c, DistinctVehicles):
-            named = [vehicles[t] for t in c.tasks if vehicles.get(t)]
-            by = float(len(named) - len(set(named)))
-        if by > _EPS:
-            out.append((k, by))
-    return out
-
-
-_EPS = 1e-6
-
-
-def _value(values: Mapping[int, Mapping[str, float]], task: int, name: str) -> float | None:
-    v = values.get(task)
-    return None if v is None else v.get(name)
