@@ -59,9 +59,22 @@ def _free_tcp_ports(n: int) -> list[int]:
 class LiveTeam:
     """Vehicle processes plus one console process, all stopped by :meth:`stop`."""
 
-    def __init__(self, tmp: Path, transport: str, *, telemetry: bool = True) -> None:
+    def __init__(
+        self, tmp: Path, transport: str, *, telemetry: bool = True, auth: bool = False
+    ) -> None:
         self.tmp = tmp
         self.telemetry = telemetry
+        self.auth: dict[str, list[str]] = {}
+        """Per member: ``--identity``/``--roster`` options (empty: ``--insecure``)."""
+        if auth:
+            from collabtask.net._team_cli import make_keys
+
+            members = [*(f"v{i}" for i in range(VEHICLES)), "console"]
+            roster = make_keys(tmp / "keys", members, "live")
+            self.auth = {
+                m: ["--identity", str(tmp / "keys" / f"{m}.key"), "--roster", str(roster)]
+                for m in members
+            }
         self.epoch = repr(time.time())
         self.procs: list[subprocess.Popen[bytes]] = []
         self.logs: list[Path] = []
@@ -91,6 +104,7 @@ class LiveTeam:
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
             argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--epoch", self.epoch]
             argv += [*self.vehicle_net, *FAST, "--seed", str(i)]
+            argv += self.auth.get(f"v{i}", ["--insecure"])
             if not self.telemetry:
                 argv += ["--telemetry", "0"]
             if self.endpoints:
@@ -99,6 +113,7 @@ class LiveTeam:
             self._spawn(f"v{i}", argv)
         argv = [sys.executable, "-m", "collabtask", "console", *self.console_net]
         argv += ["--port", str(self.web_port), "--epoch", self.epoch, "--id", "console"]
+        argv += self.auth.get("console", ["--insecure"])
         if self.endpoints:
             argv += ["--listen", self.endpoints[VEHICLES]]
             argv += ["--connect", ",".join(self.endpoints[:VEHICLES])]
@@ -170,8 +185,8 @@ class LiveTeam:
 def live_team(tmp_path: Path) -> Iterator[Callable[..., LiveTeam]]:
     teams: list[LiveTeam] = []
 
-    def make(transport: str, telemetry: bool = True) -> LiveTeam:
-        team = LiveTeam(tmp_path, transport, telemetry=telemetry)
+    def make(transport: str, telemetry: bool = True, auth: bool = False) -> LiveTeam:
+        team = LiveTeam(tmp_path, transport, telemetry=telemetry, auth=auth)
         teams.append(team)
         return team
 
@@ -238,7 +253,8 @@ def _mission_through_the_console(team: LiveTeam) -> None:
 def test_console_over_udp_sees_a_live_team_assign_and_complete_an_injected_task(
     live_team: Callable[..., LiveTeam],
 ) -> None:
-    _mission_through_the_console(live_team("udp"))
+    # Authenticated, as the commands are by default: the console signs and checks too.
+    _mission_through_the_console(live_team("udp", auth=True))
 
 
 @pytest.mark.slow

@@ -216,7 +216,7 @@ def test_a_node_whose_journal_snapshot_is_corrupt_refuses_to_start(
     j.save_snapshot(b"\x93garbage")
     j.close()
     port = str(random.randint(20000, 60000))
-    argv = ["node", "--id", "me", "--at", "0,0,0", "--port", port]
+    argv = ["node", "--id", "me", "--at", "0,0,0", "--port", port, "--insecure"]
     assert main([*argv, "--journal", str(tmp_path / "me.db")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("collabtask node: error: ")

@@ -121,7 +121,7 @@ class Team:
         argv = [*self.prefix.get(f"v{i}", []), sys.executable, "-m", "collabtask", "node"]
         argv += ["--id", f"v{i}", "--kind", "ucav", *self._iface(f"v{i}")]
         argv += [f"--at={x},{y},{h}", "--journal", str(self.journal(i)), "--epoch", self.epoch]
-        argv += [*self.net, *self.extra, "--seed", str(i), *self.auth.get(f"v{i}", [])]
+        argv += [*self.net, *self.extra, "--seed", str(i), *self.auth.get(f"v{i}", ["--insecure"])]
         if self.routers:
             argv += ["--zenoh-mode", "client", "--connect", self.routers[i % len(self.routers)]]
         elif self.endpoints:
@@ -169,6 +169,8 @@ class Team:
         argv = [*self.prefix.get("op", []), sys.executable, "-m", "collabtask", "inject"]
         argv += ["three-phase", "--at=0,0", *self._iface("op")]
         argv += [*self.net, "--epoch", self.epoch, "--timeout", str(timeout), *extra]
+        if "--identity" not in extra:
+            argv.append("--insecure")
         if self.routers:
             argv += ["--zenoh-mode", "client", "--connect", self.routers[-1]]
         elif self.endpoints and client:
@@ -334,7 +336,8 @@ def test_a_killed_and_restarted_node_resumes_from_its_journal(
 
 def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
     port = str(random.randint(20000, 60000))
-    code = main(["inject", "three-phase", "--at=0,0", "--port", port, "--timeout", "0.5"])
+    argv = ["inject", "three-phase", "--at=0,0", "--port", port, "--timeout", "0.5", "--insecure"]
+    code = main(argv)
     assert code == 1
     err = capsys.readouterr().err
     assert "not acknowledged: no vehicle claimed it within 0.5 s" in err
@@ -364,6 +367,10 @@ def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture
             ["inject", "verify", "--at", "1,2", "--identity", "/nonexistent.key", "--roster", "r"],
             "/nonexistent.key",
         ),
+        (
+            ["node", "--id", "a", "--at", "1,2,3", "--insecure", "--roster", "r"],
+            "--insecure contradicts --identity/--roster",
+        ),
     ],
 )
 def test_bad_values_give_one_error_line_and_exit_2(
@@ -376,6 +383,56 @@ def test_bad_values_give_one_error_line_and_exit_2(
     assert err.startswith(f"collabtask {argv[0]}: error: ")
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["node", "--id", "v1", "--at", "1,2,3"],
+        ["inject", "three-phase", "--at", "1,2"],
+        ["console", "--transport", "udp"],
+        ["console", "--transport", "zenoh"],
+    ],
+)
+def test_real_network_commands_without_keys_or_insecure_exit_2_saying_how_to_get_keys(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"collabtask {argv[0]}: error: messages are authenticated by default")
+    assert "--identity ID.key --roster roster.toml" in err
+    assert "collabtask keys gen --id " in err and "collabtask keys roster" in err
+    assert err.endswith("or --insecure to run without authentication")
+
+
+def test_insecure_prints_one_warning_line_before_anything_else(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    port = str(random.randint(20000, 60000))
+    argv = ["inject", "three-phase", "--at=0,0", "--port", port, "--timeout", "0", "--insecure"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert (
+        err[0] == "collabtask inject: warning: --insecure: messages are neither signed nor checked"
+    )
+    assert sum("warning" in line for line in err) == 1
+
+
+def test_inject_takes_its_node_id_from_its_identity_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    keys = tmp_path / "keys"
+    assert main(["keys", "gen", "--id", "op7", "--out", str(keys)]) == 0
+    roster = str(tmp_path / "roster.toml")
+    assert main(["keys", "roster", "--team", "t", str(keys / "op7.pub"), "--out", roster]) == 0
+    capsys.readouterr()
+    port = str(random.randint(20000, 60000))
+    argv = ["inject", "three-phase", "--at=0,0", "--port", port, "--timeout", "0"]
+    assert main([*argv, "--identity", str(keys / "op7.key"), "--roster", roster]) == 1
+    err = capsys.readouterr().err
+    assert "error: task op7#" in err and "not acknowledged" in err
+    assert "warning" not in err
+
+
 def test_a_journal_of_another_node_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -383,7 +440,7 @@ def test_a_journal_of_another_node_is_refused(
 
     Journal.open(tmp_path / "j.db", "other").close()
     argv = ["node", "--id", "me", "--at", "1,2,3", "--journal", str(tmp_path / "j.db")]
-    assert main(argv) == 2
+    assert main([*argv, "--insecure"]) == 2
     assert "journal of node 'other', not 'me'" in capsys.readouterr().err
 
 
@@ -426,9 +483,12 @@ def test_an_authenticated_team_ignores_an_unsigned_inject_and_awards_a_signed_on
 ) -> None:
     team = team_factory("udp", auth=True)
     team.start_all()
-    unsigned = team.inject(timeout=2.0)
+    unsigned = team.inject(timeout=3.0)
     assert unsigned.returncode == 1
     assert "no vehicle claimed it" in unsigned.stderr
+    # It heard the team's signed telemetry, so it names authentication as the cause.
+    assert "the team authenticates (signed datagrams from v" in unsigned.stderr
+    assert "pass --identity and --roster instead of --insecure" in unsigned.stderr
     signed = team.inject("--id", "op", *team.auth["op"])
     assert signed.returncode == 0, signed.stderr
     group = signed.stdout.strip()
@@ -437,6 +497,23 @@ def test_an_authenticated_team_ignores_an_unsigned_inject_and_awards_a_signed_on
     team.wait(lambda: all(team.assignee(p) is not None for p in parts), 20.0, "three awards")
     assert len({team.assignee(p) for p in parts}) == 3
     assert "NOT authenticated" not in team.tail()
+    assert team.stop() == dict.fromkeys(range(5), 0)
+    # Every vehicle refused the unsigned offer of a stranger (checked in that order), and
+    # says so in its exit counters.
+    exits = [_stats(p.read_text())[-1] for p in team.logs]
+    assert all(s.get("reject.unknown_signer", 0) >= 1 for s in exits), exits
+    assert all(s["recv.TaskOffer"] >= 1 and s["sent.Telemetry"] >= 1 for s in exits), exits
+
+
+def _stats(log: str) -> list[dict[str, int]]:
+    """Every ``<id>: stats k=v ...`` line of a node's log, parsed."""
+    out = []
+    for line in log.splitlines():
+        _, sep, rest = line.partition(": stats ")
+        if sep:
+            pairs = [item.split("=") for item in rest.split() if item != "(none)"]
+            out.append({k: int(v) for k, v in pairs})
+    return out
 
 
 def _sh(*argv: str) -> None:
@@ -524,10 +601,14 @@ def test_the_mission_completes_across_network_namespaces_with_packet_loss(
     assert dropped > 0  # the loss was real
 
 
-def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(tmp_path: Path) -> None:
+@pytest.mark.parametrize("insecure", [False, True])
+def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(
+    tmp_path: Path, insecure: bool
+) -> None:
     port = str(random.randint(20000, 60000))
     argv = [sys.executable, "-m", "collabtask", "team", "--size", "2", "--port", port]
     argv += ["--journal-dir", str(tmp_path), "--executor", "static"]
+    argv += ["--insecure"] if insecure else []
     log = tmp_path / "team.log"
     with log.open("wb") as f:
         proc = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
@@ -547,6 +628,97 @@ def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(tmp_path: Path) 
     assert "inject a task with:" in text and "collabtask inject three-phase" in text
     assert "v0: stopped" in text and "v1: stopped" in text
     assert sorted(p.name for p in tmp_path.glob("v*.db")) == ["v0.db", "v1.db"]
+    if insecure:
+        # Today's behaviour: no keys, every vehicle warns once, the commands say --insecure.
+        assert not (tmp_path / "keys").exists()
+        assert text.count("warning: --insecure: messages are neither signed nor checked") == 3
+        assert _printed(text, "inject a task with:")[-1] == "--insecure"
+        assert text.count(", insecure") == 2
+    else:
+        keys = sorted(p.name for p in (tmp_path / "keys").iterdir())
+        assert keys == ["console.key", "op.key", "roster.toml", "v0.key", "v1.key"]
+        assert "warning" not in text
+        assert text.count(", authenticated") == 2
+        inject = _printed(text, "inject a task with:")
+        assert inject[-4:] == [
+            "--identity", str(tmp_path / "keys" / "op.key"),
+            "--roster", str(tmp_path / "keys" / "roster.toml"),
+        ]  # fmt: skip
+        console = _printed(text, "watch it with:")
+        assert console[:4] == ["collabtask", "console", "--transport", "udp"]
+        assert console[-3] == str(tmp_path / "keys" / "console.key")
+
+
+def _printed(log: str, heading: str) -> list[str]:
+    """The command line ``collabtask team`` printed under ``heading``, split into words."""
+    import shlex
+
+    lines = log.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.endswith(heading))
+    return shlex.split(lines[at + 1])
+
+
+def _run_printed(words: list[str], *extra: str) -> subprocess.CompletedProcess[str]:
+    assert words[0] == "collabtask"
+    argv = [sys.executable, "-m", *words, *extra]
+    return subprocess.run(argv, capture_output=True, text=True, timeout=60)
+
+
+@pytest.mark.slow
+def test_a_team_authenticates_by_default_and_flies_the_mission_injected_as_it_printed(
+    tmp_path: Path,
+) -> None:
+    port = str(random.randint(20000, 60000))
+    group = f"239.255.{random.randint(1, 254)}.5"
+    argv = [sys.executable, "-m", "collabtask", "team", "--size", "4", "--port", port]
+    argv += ["--group", group, "--radius", "1000", "--journal-dir", str(tmp_path), *FAST]
+    log = tmp_path / "team.log"
+    with log.open("wb") as f:
+        proc = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while log.read_text().count("mission t=") < 4:
+            assert time.monotonic() < deadline, log.read_text()
+            assert proc.poll() is None, log.read_text()
+            time.sleep(0.1)
+        inject = _printed(log.read_text(), "inject a task with:")
+        # The same task unsigned, under a member's id: the vehicles refuse it, and
+        # inject says why.
+        cut = inject.index("--identity")
+        unsigned = _run_printed(inject[:cut], "--insecure", "--id", "op", "--timeout", "3")
+        assert unsigned.returncode == 1, unsigned.stderr
+        assert "the team authenticates" in unsigned.stderr
+        signed = _run_printed(inject, "--timeout", "15")
+        assert signed.returncode == 0, signed.stderr
+        group_id = signed.stdout.strip()
+        assert group_id.startswith("op#")
+
+        def executed() -> set[str]:
+            done: set[str] = set()
+            for db in tmp_path.glob("v*.db"):
+                con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=2.0)
+                try:
+                    done |= {str(r[0]) for r in con.execute("SELECT task_id FROM executed")}
+                except sqlite3.OperationalError:
+                    pass
+                finally:
+                    con.close()
+            return done
+
+        deadline = time.monotonic() + MISSION_TIMEOUT
+        while not _parts(group_id) <= executed():
+            assert time.monotonic() < deadline, log.read_text()[-4000:]
+            time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:  # pragma: no cover - diagnosed above
+            proc.kill()
+            proc.wait()
+    exits = _stats(log.read_text())
+    assert len(exits) == 4, log.read_text()[-4000:]
+    assert all(s.get("reject.unsigned", 0) >= 1 for s in exits), exits
+    assert sum(s.get("recv.Award", 0) for s in exits) >= 3, exits
 
 
 @pytest.mark.slow

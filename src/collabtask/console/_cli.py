@@ -3,7 +3,8 @@
 ``collabtask console --scenario examples/three-phase.toml`` runs the scenario
 in real time (pause and speed from the page) and serves the console on
 http://127.0.0.1:8765/.  ``--transport udp|zenoh`` binds to a live team
-instead.  The console listens on loopback unless ``--host`` says otherwise:
+instead, authenticated like ``collabtask node`` (``--identity``/``--roster``,
+or an explicit ``--insecure``).  The console listens on loopback unless ``--host`` says otherwise:
 it accepts task injections from anyone who can reach it.
 """
 
@@ -11,8 +12,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from collabtask._argtypes import seed
+
+if TYPE_CHECKING:
+    from collabtask.protocol import Authenticator
 
 __all__ = ["DEFAULT_PORT", "configure", "run"]
 
@@ -53,7 +58,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
     )
-    parser.add_argument("--id", default="console", help="the console's node id (default console)")
+    parser.add_argument(
+        "--id", help="the console's node id (default: the --identity file's, else console)"
+    )
     parser.add_argument("--seed", type=seed, default=None, help="simulation seed")
     parser.add_argument(
         "--speed", type=_speed, default=1.0, help="mission seconds per wall second (default 1)"
@@ -83,6 +90,13 @@ def _configure_live(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--scout", metavar="IFACE", help="zenoh multicast scouting interface")
     g.add_argument("--epoch", help="the team's epoch, a UNIX time (default: now)")
+    g.add_argument("--identity", metavar="PATH", help="the console's identity key file (ID.key)")
+    g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
+    g.add_argument(
+        "--insecure",
+        action="store_true",
+        help="live team without authentication: send unsigned, accept anything",
+    )
 
 
 def _live_options(args: argparse.Namespace) -> dict[str, object]:
@@ -100,11 +114,40 @@ def _live_options(args: argparse.Namespace) -> dict[str, object]:
     }
 
 
+def _live_identity(args: argparse.Namespace, prog: str) -> tuple[str, Authenticator | None]:
+    """The console's node id and authenticator for a live team (secure by default).
+
+    Raises ``ValueError`` (``collabtask.net.UsageError``) with one line that
+    says how to get keys or to pass ``--insecure``.
+    """
+    from collabtask.net import authenticate, identity_id
+
+    from ._binding import DEFAULT_CONSOLE_ID
+
+    console_id: str = args.id or DEFAULT_CONSOLE_ID
+    if args.id is None and args.identity is not None and not args.insecure:
+        console_id = identity_id(args.identity)
+    auth = authenticate(
+        console_id,
+        identity=args.identity,
+        roster=args.roster,
+        insecure=args.insecure,
+        prog=prog,
+    )
+    return console_id, auth
+
+
 def run(args: argparse.Namespace) -> int:
     from collabtask.sim import ScenarioError, load_scenario
 
     from ._app import create_app
-    from ._binding import Binding, ConsoleError, SimBinding, open_live_binding
+    from ._binding import (
+        DEFAULT_CONSOLE_ID,
+        Binding,
+        ConsoleError,
+        SimBinding,
+        open_live_binding,
+    )
 
     prog = "collabtask console"
     try:
@@ -114,14 +157,20 @@ def run(args: argparse.Namespace) -> int:
             binding = SimBinding(
                 scenario,
                 seed=args.seed,
-                console_id=args.id,
+                console_id=args.id or DEFAULT_CONSOLE_ID,
                 speed=args.speed,
                 paused=args.paused,
                 source=args.scenario,
             )
         else:
-            binding = open_live_binding(args.transport, console_id=args.id, **_live_options(args))
-    except (ScenarioError, ConsoleError) as exc:
+            console_id, authenticator = _live_identity(args, prog)
+            binding = open_live_binding(
+                args.transport,
+                console_id=console_id,
+                authenticator=authenticator,
+                **_live_options(args),
+            )
+    except (ScenarioError, ConsoleError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
 

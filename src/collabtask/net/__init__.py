@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from ._journal import SCHEMA_VERSION, Journal, JournalError, duties
+from ._options import INSECURE_WARNING, UsageError, authenticate, identity_id
 from ._runtime import MissionClock, NodeRuntime, RealTimeHost
 from ._transport import (
     DEFAULT_GROUP,
@@ -42,6 +43,7 @@ def console_binding(transport: str, *, node_id: str, **options: Any) -> LiveBind
 __all__ = [
     "DEFAULT_GROUP",
     "DEFAULT_PORT",
+    "INSECURE_WARNING",
     "SCHEMA_VERSION",
     "Journal",
     "JournalError",
@@ -53,8 +55,11 @@ __all__ = [
     "TransportError",
     "UdpConfig",
     "UdpMulticast",
+    "UsageError",
     "ZenohConfig",
     "ZenohTransport",
+    "authenticate",
     "console_binding",
     "duties",
+    "identity_id",
 ]

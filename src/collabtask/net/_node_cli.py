@@ -13,10 +13,11 @@ import asyncio
 import logging
 import signal
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["configure", "run"]
+__all__ = ["configure", "run", "stats_line"]
 
 PROG = "collabtask node"
 
@@ -47,6 +48,13 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="broadcast position, heading, speed and fuel this often, for consoles "
         "(default 2; 0 turns it off)",
     )
+    p.add_argument(
+        "--stats-every",
+        default="60",
+        metavar="SECONDS",
+        help="log the node's counters (received, sent, dropped and refused by reason) this "
+        "often and once on exit (default 60; 0: only on exit)",
+    )
     p.add_argument("-v", "--verbose", action="count", default=0)
     p.add_argument("-q", "--quiet", action="store_true")
     add_transport_args(p)
@@ -65,6 +73,24 @@ def run(args: argparse.Namespace) -> int:
         return fail(PROG, exc)
     except KeyboardInterrupt:  # pragma: no cover - signal before the handler was installed
         return 130
+
+
+def stats_line(node_id: str, stats: Mapping[str, int]) -> str:
+    """One compact line of a node's counters: ``v1: stats recv.Bid=3 reject.unsigned=2``.
+
+    Reasons sorted, zero counters left out, so that a ``grep`` of the log
+    shows at once why datagrams were dropped or refused (docs/net.md).
+    """
+    items = " ".join(f"{k}={v}" for k, v in sorted(stats.items()) if v)
+    return f"{node_id}: stats {items or '(none)'}"
+
+
+async def _report_stats(node: Any, every: float) -> None:
+    """Log :func:`stats_line` every ``every`` seconds until cancelled."""
+    log = logging.getLogger("collabtask.net")
+    while True:
+        await asyncio.sleep(every)
+        log.info("%s", stats_line(node.id, node.stats))
 
 
 def _flight_executor(*, landed_only: bool) -> Any:
@@ -158,11 +184,14 @@ async def _main(args: argparse.Namespace) -> int:
     telemetry = parse_floats(args.telemetry, 1, "--telemetry", "SECONDS")[0]
     if telemetry < 0:
         raise UsageError(f"--telemetry: expected a number >= 0, got {args.telemetry!r}")
+    stats_every = parse_floats(args.stats_every, 1, "--stats-every", "SECONDS")[0]
+    if stats_every < 0:
+        raise UsageError(f"--stats-every: expected a number >= 0, got {args.stats_every!r}")
     config = node_config(args, t_telemetry=telemetry or None)
     rng = node_rng(args)
     epoch = parse_epoch(args)
     transport = transport_from_args(args, node_id)
-    authenticator = authenticator_from_args(args, node_id)
+    authenticator = authenticator_from_args(args, node_id, PROG)
     setup_logging(node_id, -1 if args.quiet else args.verbose)
 
     journal = None
@@ -182,10 +211,6 @@ async def _main(args: argparse.Namespace) -> int:
     # The executor's bidder is the node's cost estimator: build the executor first.
     executor = factory(vehicle, host)
     node = Node(node_id, config, bidder=executor.bidder, rng=rng, authenticator=authenticator)
-    if authenticator is None:
-        logging.getLogger("collabtask.net").warning(
-            "%s: messages are NOT authenticated (no --identity/--roster)", node_id
-        )
     runtime = NodeRuntime(
         node,
         transport,
@@ -200,11 +225,13 @@ async def _main(args: argparse.Namespace) -> int:
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)
+    log = logging.getLogger("collabtask.net")
+    reporter: asyncio.Task[None] | None = None
     try:
         await runtime.start()
 
-        logging.getLogger("collabtask.net").info(
-            "%s: %s at (%.0f, %.0f) heading %.0f, transport %s, mission t=%.2f",
+        log.info(
+            "%s: %s at (%.0f, %.0f) heading %.0f, transport %s, mission t=%.2f, %s",
             node_id,
             args.kind,
             at[0],
@@ -212,9 +239,15 @@ async def _main(args: argparse.Namespace) -> int:
             at[2],
             args.transport,
             clock.now(),
+            "insecure" if authenticator is None else "authenticated",
         )
+        if stats_every > 0:
+            reporter = asyncio.create_task(_report_stats(node, stats_every))
         await stop.wait()
     finally:
+        if reporter is not None:
+            reporter.cancel()
         await runtime.close()
+        log.info("%s", stats_line(node.id, node.stats))
     print(f"{node_id}: stopped", file=sys.stderr)
     return 0

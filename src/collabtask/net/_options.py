@@ -1,5 +1,9 @@
 """Command-line options shared by ``collabtask node``, ``inject``, ``team`` and ``bench net``.
 
+Real-network commands authenticate by default (docs/security.md, "Secure by
+default"): :func:`authenticate` wants ``--identity`` and ``--roster``, or an
+explicit ``--insecure``, which it announces with one warning line.
+
 Values are parsed in ``run`` (not by argparse ``type=``) so that a bad value
 gives exactly one line, ``collabtask node: error: --at: ...``, and exit 2.
 """
@@ -30,12 +34,16 @@ from ._transport import (
 )
 
 __all__ = [
+    "INSECURE_WARNING",
     "UsageError",
     "add_node_config_args",
     "add_security_args",
     "add_transport_args",
+    "authenticate",
     "authenticator_from_args",
     "fail",
+    "identity_id",
+    "no_keys_message",
     "node_config",
     "parse_floats",
     "setup_logging",
@@ -155,18 +163,59 @@ def transport_from_args(args: argparse.Namespace, node_id: str) -> Transport:
 
 
 def add_security_args(p: argparse.ArgumentParser) -> None:
-    """Ed25519 message authentication (``collabtask keys`` makes the files)."""
-    g = p.add_argument_group("authentication")
-    g.add_argument("--identity", metavar="PATH", help="this node's identity key file")
+    """Ed25519 message authentication, on by default (``collabtask keys`` makes the files)."""
+    g = p.add_argument_group("authentication (required unless --insecure)")
+    g.add_argument("--identity", metavar="PATH", help="this node's identity key file (ID.key)")
     g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
+    g.add_argument(
+        "--insecure",
+        action="store_true",
+        help="run without authentication: send unsigned, accept anything (trusted networks only)",
+    )
 
 
-def authenticator_from_args(args: argparse.Namespace, node_id: str) -> Authenticator | None:
-    """An Ed25519 authenticator from ``--identity``/``--roster``, or None if neither is given."""
-    if args.identity is None and args.roster is None:
+INSECURE_WARNING = "warning: --insecure: messages are neither signed nor checked"
+"""Printed (after the program's name) by every command started with ``--insecure``."""
+
+
+def no_keys_message(node_id: str) -> str:
+    """The one-line error for a real-network command started with neither keys nor --insecure."""
+    return (
+        "messages are authenticated by default: pass --identity ID.key --roster roster.toml "
+        f"(make them with `collabtask keys gen --id {node_id} --out keys/` and "
+        "`collabtask keys roster --team NAME keys/*.pub --out roster.toml`), "
+        "or --insecure to run without authentication"
+    )
+
+
+def identity_id(path: str) -> str:
+    """The node id an identity key file belongs to (raises UsageError naming the file)."""
+    from collabtask.protocol import KeyFileError, load_identity
+
+    try:
+        return load_identity(path).node_id
+    except (KeyFileError, OSError) as exc:
+        raise UsageError(str(exc)) from None
+
+
+def authenticate(
+    node_id: str, *, identity: str | None, roster: str | None, insecure: bool, prog: str
+) -> Authenticator | None:
+    """Secure by default: an Ed25519 authenticator from the key files, or None with ``insecure``.
+
+    ``insecure`` prints :data:`INSECURE_WARNING` on stderr; neither keys nor
+    ``insecure``, or half of the key pair, or keys that do not belong to
+    ``node_id``, raise UsageError with one line that says what to do.
+    """
+    if insecure:
+        if identity is not None or roster is not None:
+            raise UsageError("--insecure contradicts --identity/--roster (choose one)")
+        print(f"{prog}: {INSECURE_WARNING}", file=sys.stderr)
         return None
-    if args.identity is None or args.roster is None:
-        raise UsageError("--identity and --roster go together (authenticate, or neither)")
+    if identity is None and roster is None:
+        raise UsageError(no_keys_message(node_id))
+    if identity is None or roster is None:
+        raise UsageError("--identity and --roster go together (authenticate, or --insecure)")
     from collabtask.protocol import (
         Ed25519Authenticator,
         KeyFileError,
@@ -176,19 +225,24 @@ def authenticator_from_args(args: argparse.Namespace, node_id: str) -> Authentic
     )
 
     try:
-        identity = load_identity(args.identity)
-        roster = load_roster(args.roster)
+        ident = load_identity(identity)
+        members = load_roster(roster)
     except (KeyFileError, RosterError, OSError) as exc:
         raise UsageError(str(exc)) from None
-    if identity.node_id != node_id:
-        raise UsageError(
-            f"--identity: {args.identity} is {identity.node_id!r}'s key, not {node_id!r}'s"
-        )
-    if roster.members.get(node_id) != identity.public_key:
-        raise UsageError(
-            f"--roster: {args.roster} does not list {node_id!r} with this identity's key"
-        )
-    return Ed25519Authenticator(identity, roster)
+    if ident.node_id != node_id:
+        raise UsageError(f"--identity: {identity} is {ident.node_id!r}'s key, not {node_id!r}'s")
+    if members.members.get(node_id) != ident.public_key:
+        raise UsageError(f"--roster: {roster} does not list {node_id!r} with this identity's key")
+    return Ed25519Authenticator(ident, members)
+
+
+def authenticator_from_args(
+    args: argparse.Namespace, node_id: str, prog: str
+) -> Authenticator | None:
+    """:func:`authenticate` with the ``--identity``/``--roster``/``--insecure`` options."""
+    return authenticate(
+        node_id, identity=args.identity, roster=args.roster, insecure=args.insecure, prog=prog
+    )
 
 
 def add_node_config_args(p: argparse.ArgumentParser) -> None:

@@ -6,6 +6,14 @@ sharing one team epoch so that their mission clocks agree.  Over Zenoh every
 vehicle listens on ``tcp/127.0.0.1:<port-base + i>`` and connects to the
 others.  The command prints how to inject a task, then waits; Ctrl-C (or
 SIGTERM) stops every vehicle cleanly.
+
+Secure by default (docs/security.md): the team makes an Ed25519 identity for
+each vehicle and two for operators (``op`` for ``collabtask inject``,
+``console`` for ``collabtask console``) in ``<journal dir>/keys/``, and a
+roster of them all, and prints the exact ``inject`` and ``console`` command
+lines that use them.  Keys already there (a team restarted on the same
+``--journal-dir``) are kept.  ``--insecure`` runs the vehicles without
+authentication, as before.
 """
 
 from __future__ import annotations
@@ -20,9 +28,13 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["configure", "positions", "run", "zenoh_endpoints"]
+__all__ = ["OPERATORS", "configure", "make_keys", "positions", "run", "zenoh_endpoints"]
 
 PROG = "collabtask team"
+
+OPERATORS = ("op", "console")
+"""Operator identities a team makes besides its vehicles': one for ``inject``, one for
+``console`` (two processes must not share an id: their sequence numbers would collide)."""
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -43,6 +55,11 @@ def configure(p: argparse.ArgumentParser) -> None:
         choices=("auto", "flight", "static"),
         default="auto",
         help="see collabtask node",
+    )
+    p.add_argument(
+        "--insecure",
+        action="store_true",
+        help="run the vehicles without authentication (default: make keys and a roster)",
     )
     add_transport_args(p)
     add_node_config_args(p)
@@ -66,6 +83,37 @@ def zenoh_endpoints(n: int, base: int) -> list[str]:
     return [f"tcp/127.0.0.1:{base + i}" for i in range(n)]
 
 
+def make_keys(keys: Path, members: list[str], team: str) -> Path:
+    """Identity files ``keys/<id>.key`` (kept if present) and ``keys/roster.toml`` of them all."""
+    from collabtask.protocol import Identity, Roster, load_identity
+
+    keys.mkdir(parents=True, exist_ok=True)
+    public: dict[str, bytes] = {}
+    for m in members:
+        path = keys / f"{m}.key"
+        if path.exists():
+            ident = load_identity(path)
+        else:
+            ident = Identity.generate(m)
+            ident.save(path)
+        public[m] = ident.public_key
+    roster = keys / "roster.toml"
+    roster.write_text(Roster(team, public, frozenset()).to_toml(), encoding="utf-8")
+    return roster
+
+
+def _console_argv(args: argparse.Namespace, epoch: str, endpoints: list[str]) -> list[str]:
+    """``collabtask console`` bound to this team (its web server keeps ``--port``'s default)."""
+    out = ["collabtask", "console", "--transport", args.transport]
+    if args.transport == "udp":
+        out += ["--group", args.group, "--udp-port", str(args.port), "--interface", args.interface]
+        out += ["--ttl", str(args.ttl)]
+    else:
+        out += ["--team", args.team, "--zenoh-mode", args.zenoh_mode]
+        out += ["--connect", ",".join(endpoints)]
+    return [*out, "--epoch", epoch]
+
+
 def _transport_argv(args: argparse.Namespace) -> list[str]:
     out = ["--transport", args.transport]
     if args.transport == "udp":
@@ -78,6 +126,7 @@ def _transport_argv(args: argparse.Namespace) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ._options import (
+        INSECURE_WARNING,
         UsageError,
         config_argv,
         fail,
@@ -108,12 +157,28 @@ def run(args: argparse.Namespace) -> int:
     jdir.mkdir(parents=True, exist_ok=True)
     endpoints = zenoh_endpoints(size, base)
     common = [*_transport_argv(args), "--epoch", epoch]
+    vehicles = [f"v{i}" for i in range(size)]
+    auth: dict[str, list[str]] = {}
+    if args.insecure:
+        auth = {m: ["--insecure"] for m in [*vehicles, *OPERATORS]}
+    else:
+        from collabtask.protocol import KeyFileError, RosterError
+
+        keys = jdir / "keys"
+        try:
+            roster = make_keys(keys, [*vehicles, *OPERATORS], "local")
+        except (KeyFileError, RosterError, OSError) as exc:
+            return fail(PROG, UsageError(f"{keys}: {exc}"))
+        auth = {
+            m: ["--identity", str(keys / f"{m}.key"), "--roster", str(roster)]
+            for m in [*vehicles, *OPERATORS]
+        }
     procs: list[subprocess.Popen[bytes]] = []
     for i, (x, y, h) in enumerate(positions(size, (cx, cy), radius)):
         argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", args.kind]
         argv += ["--executor", args.executor]
         argv += [f"--at={x},{y},{h}", "--journal", str(jdir / f"v{i}.db"), *common]
-        argv += config_argv(args)
+        argv += [*config_argv(args), *auth[f"v{i}"]]
         if args.transport == "zenoh":
             argv += ["--listen", endpoints[i]]
             others = [e for j, e in enumerate(endpoints) if j != i]
@@ -123,8 +188,19 @@ def run(args: argparse.Namespace) -> int:
     inject = ["collabtask", "inject", "three-phase", f"--at={cx},{cy}", *common]
     if args.transport == "zenoh":
         inject += ["--connect", ",".join(endpoints)]
+    inject += auth["op"]
+    console = [*_console_argv(args, epoch, endpoints), *auth["console"]]
     print(f"{PROG}: {size} vehicles running, journals in {jdir}", file=sys.stderr)
+    if args.insecure:
+        print(f"{PROG}: {INSECURE_WARNING}", file=sys.stderr)
+    else:
+        print(
+            f"{PROG}: authenticated: keys and roster in {jdir / 'keys'} "
+            f"(operators {', '.join(OPERATORS)})",
+            file=sys.stderr,
+        )
     print(f"{PROG}: inject a task with:\n  {shlex.join(inject)}", file=sys.stderr)
+    print(f"{PROG}: watch it with:\n  {shlex.join(console)}", file=sys.stderr)
 
     stopping = False
 
