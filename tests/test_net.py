@@ -362,6 +362,10 @@ def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture
             "--timeout: expected SECONDS",
         ),
         (["team", "--size", "0"], "--size: expected an integer 1..64"),
+        (
+            ["node", "--id", "a", "--at", "1,2,3", "--stats-every", "-1"],
+            "--stats-every: expected a number >= 0",
+        ),
         (["node", "--id", "a", "--at", "1,2,3", "--identity", "k"], "--identity and --roster go"),
         (
             ["inject", "verify", "--at", "1,2", "--identity", "/nonexistent.key", "--roster", "r"],
@@ -514,6 +518,68 @@ def _stats(log: str) -> list[dict[str, int]]:
             pairs = [item.split("=") for item in rest.split() if item != "(none)"]
             out.append({k: int(v) for k, v in pairs})
     return out
+
+
+def test_a_node_logs_its_counters_every_stats_every_seconds_and_once_on_exit(
+    tmp_path: Path,
+) -> None:
+    port = str(random.randint(20000, 60000))
+    argv = [sys.executable, "-m", "collabtask", "node", "--id", "s1", "--at=0,0,0"]
+    argv += ["--port", port, "--insecure", "--executor", "static"]
+    argv += ["--telemetry", "0.2", "--stats-every", "0.5"]
+    log = tmp_path / "s1.log"
+    with log.open("wb") as f:
+        proc = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while len(_stats(log.read_text())) < 3:
+            assert time.monotonic() < deadline, log.read_text()
+            assert proc.poll() is None, log.read_text()
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:  # pragma: no cover - diagnosed above
+            proc.kill()
+            proc.wait()
+    text = log.read_text()
+    reports = _stats(text)
+    assert len(reports) >= 4  # three periodic, one on exit
+    lines = [line.split(": stats ")[1] for line in text.splitlines() if ": stats " in line]
+    for line in lines:
+        keys = [item.split("=")[0] for item in line.split()]
+        assert keys == sorted(keys)  # one compact line, reasons sorted
+        assert all(not item.endswith("=0") for item in line.split())  # zeros left out
+    # Its own telemetry comes back through the multicast loop and is ignored, not refused.
+    sent = [r["sent.Telemetry"] for r in reports]
+    assert sent == sorted(sent) and sent[-1] > sent[0]
+    assert reports[-1]["ignored.own_broadcast"] >= 1
+    assert not any(k.startswith(("drop.", "reject.")) for k in reports[-1])
+    # The exit report comes after the periodic ones, before the last word.
+    assert text.rindex(": stats ") < text.index("s1: stopped")
+
+
+def test_a_stats_every_of_zero_reports_only_on_exit(tmp_path: Path) -> None:
+    port = str(random.randint(20000, 60000))
+    argv = [sys.executable, "-m", "collabtask", "node", "--id", "s2", "--at=0,0,0"]
+    argv += ["--port", port, "--insecure", "--executor", "static", "--stats-every", "0"]
+    log = tmp_path / "s2.log"
+    with log.open("wb") as f:
+        proc = subprocess.Popen(argv, stderr=f, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while "mission t=" not in log.read_text():
+            assert time.monotonic() < deadline, log.read_text()
+            time.sleep(0.1)
+        time.sleep(1.0)
+        assert _stats(log.read_text()) == []
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=15) == 0
+    finally:
+        if proc.poll() is None:  # pragma: no cover - diagnosed above
+            proc.kill()
+            proc.wait()
+    assert len(_stats(log.read_text())) == 1
 
 
 def _sh(*argv: str) -> None:
