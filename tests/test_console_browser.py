@@ -182,6 +182,14 @@ def test_click_to_inject_three_phase_task_assigned_and_completed(
     step(page, 20.0)
     page.wait_for_selector(f'.task-card[data-group="{group}"][data-state="done"]')
     assert page.locator(".msg[data-type='Complete']").count() >= 3
+    # Each vehicle shows what its node accepted and refused: a clean run refuses nothing.
+    net = page.locator('.vehicle[data-id="doug2"] .vehicle-net')
+    page.wait_for_function(
+        "() => +document.querySelector('.vehicle[data-id=\"doug2\"] .vehicle-net')"
+        ".dataset.accepted > 0"
+    )
+    assert net.get_attribute("data-refused") == "0"
+    assert (net.text_content() or "").startswith("rx ")
     assert page.errors == []
 
 

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+import msgspec
 import pytest
 
 from _harness import Net
@@ -23,8 +24,12 @@ from collabtask.protocol import (
     Telemetry,
     VehicleFix,
     VehicleSeen,
+    WireError,
+    datagram_tally,
+    decode,
     encode,
 )
+from collabtask.protocol._wire import MAX_TALLY, REFUSAL_LENGTH
 from collabtask.sim import Vehicle
 from collabtask.sim._flight import FlightExecutor
 
@@ -162,3 +167,134 @@ def test_the_live_console_draws_a_vehicle_where_its_telemetry_says_until_it_goes
     b._fixes["v9"].latest = VehicleSeen("v9", "uav", 400.0, 0.0, 0.0, 50.0, 16.0, 40.0, 1, now - 7)
     (v,) = b.vehicles()
     assert not v.alive and (v.x, v.y) == (400.0, 0.0)
+
+
+# ---- the datagram tally: what a vehicle's node accepted and refused, for consoles
+
+
+def test_the_tally_counts_received_as_accepted_and_drops_and_rejects_as_refused() -> None:
+    stats = {
+        "recv.Bid": 4,
+        "recv.Status": 3,
+        "sent.Telemetry": 9,
+        "ignored.not_for_me": 50,  # someone else's: neither
+        "ignored.own_broadcast": 7,
+        "drop.malformed": 2,
+        "reject.unsigned": 2,  # a tie: broken by name
+        "reject.stale": 1,
+        "drop.invalid": 0,
+    }
+    assert datagram_tally(stats) == (7, 5, "drop.malformed")
+    assert datagram_tally({"reject.unsigned": 3, "drop.malformed": 2}) == (0, 5, "reject.unsigned")
+    assert datagram_tally({}) == (0, 0, "")
+    # Bounded: a count saturates, a reason is cut to what the wire carries.
+    assert datagram_tally({"recv.Bid": 2**40, f"drop.{'x' * 40}": 1}) == (
+        MAX_TALLY,
+        1,
+        f"drop.{'x' * 40}"[:REFUSAL_LENGTH],
+    )
+
+
+def test_telemetry_carries_the_senders_tally_to_the_console() -> None:
+    net = _pair(NodeConfig(t_telemetry=1.0))
+    v1 = net.nodes["v1"]
+    v1.receive(b"\xc1 not msgpack", 0.0)  # drop.malformed
+    v1.receive(b"\xc1 again", 0.0)
+    v1.receive(encode(Envelope(PROTOCOL_VERSION, "op", 1, 0.0, Telemetry("ucav", 0, 0, 0))), 0.0)
+    net.call("v1", lambda n, now: n.report(FIX, now))
+    net.run_until(0.5)
+    (ev,) = [ev for nid, ev in _seen(net) if ev.vehicle == "v1"]
+    assert (ev.accepted, ev.refused, ev.refusal) == (1, 2, "drop.malformed")
+    assert (ev.accepted, ev.refused, ev.refusal) == datagram_tally(v1.stats)
+
+
+def test_telemetry_with_its_tally_at_its_largest_stays_under_110_bytes() -> None:
+    net = _pair(NodeConfig(t_telemetry=1.0))
+    v1 = net.nodes["v1"]
+    reason = "drop." + "x" * 40
+    v1.stats["recv.Status"] = v1.stats[reason] = 2**40
+    net.call("v1", lambda n, now: n.report(FIX, now))
+    net.run_until(0.5)
+    (sent,) = [s for s in net.sent if s.kind == "Telemetry"]
+    assert (sent.body.accepted, sent.body.refused, sent.body.refusal) == (
+        MAX_TALLY,
+        MAX_TALLY,
+        reason[:REFUSAL_LENGTH],
+    )
+    assert sent.size < 110, sent.size
+    env = Envelope(PROTOCOL_VERSION, "v1", 1, 0.0, Telemetry("ucav", 0, 0, 0, refusal="r" * 23))
+    with pytest.raises(WireError, match=r"length <= 22 - at `\$\[4\]\[11\]`"):
+        decode(encode(env))
+
+
+class _OlderTelemetry(msgspec.Struct, tag=14, array_like=True, frozen=True):
+    """Telemetry as nodes sent it before the tally (the same tag, eight fields)."""
+
+    kind: str
+    x: float
+    y: float
+    heading: float
+    speed: float = 0
+    fuel: float | None = None
+    capacity: float | None = None
+    tasks: int = 0
+
+
+class _OlderEnvelope(msgspec.Struct, array_like=True, frozen=True):
+    version: int
+    sender: str
+    seq: int
+    sent_at: float
+    body: _OlderTelemetry
+    dest: str = ""
+    auth: bytes = b""
+
+
+def test_telemetry_without_the_tally_still_decodes_and_an_older_node_reads_the_new() -> None:
+    old = _OlderEnvelope(PROTOCOL_VERSION, "v1", 3, 4.0, _OlderTelemetry("ucav", 1, 2, 3, 4))
+    env = decode(msgspec.msgpack.encode(old))
+    assert isinstance(env.body, Telemetry)
+    assert env.body == Telemetry("ucav", 1, 2, 3, 4)  # accepted 0, refused 0, refusal ""
+    new = Envelope(
+        PROTOCOL_VERSION,
+        "v1",
+        3,
+        4.0,
+        Telemetry("ucav", 1, 2, 3, 4, None, None, 1, 9, 2, "reject.unsigned"),
+    )
+    back = msgspec.msgpack.decode(encode(new), type=_OlderEnvelope)
+    assert back.body == _OlderTelemetry("ucav", 1, 2, 3, 4, None, None, 1)
+
+
+def test_the_live_console_shows_each_vehicles_tally_from_its_telemetry() -> None:
+    from collabtask.console._world import World
+
+    b = _live()
+    now = b.clock.now()
+    b._event(
+        VehicleSeen("v9", "uav", 0.0, 0.0, 0.0, 50.0, None, None, 0, now, 120, 7, "reject.unsigned")
+    )
+    b._event(VehicleSeen("v8", "uav", 9.0, 0.0, 0.0, 50.0, None, None, 0, now))  # an older node
+    views = {v.id: v for v in b.vehicles()}
+    assert (views["v9"].accepted, views["v9"].refused, views["v9"].refusal) == (
+        120,
+        7,
+        "reject.unsigned",
+    )
+    assert (views["v8"].accepted, views["v8"].refused, views["v8"].refusal) == (0, 0, "")
+    frame = World("console").snapshot(now=now, vehicles=b.vehicles())
+    shown = {v["id"]: v for v in frame["vehicles"]}
+    assert {k: shown["v9"][k] for k in ("accepted", "refused", "refusal")} == {
+        "accepted": 120,
+        "refused": 7,
+        "refusal": "reject.unsigned",
+    }
+
+
+def test_a_vehicle_drawn_from_reports_alone_has_no_tally() -> None:
+    from collabtask.console import VehicleView
+    from collabtask.console._world import World
+
+    view = VehicleView("v1", "unknown", 0.0, 0.0, 0.0, None, None, True, (), "", True)
+    (shown,) = World("console").snapshot(now=0.0, vehicles=[view])["vehicles"]
+    assert (shown["accepted"], shown["refused"], shown["refusal"]) == (None, None, "")

@@ -29,6 +29,7 @@ from collabtask.protocol import (
     Solicitation,
     Status,
     TaskOffer,
+    Telemetry,
     WireError,
     decode,
     encode,
@@ -78,6 +79,8 @@ CASES = [
     Complete("op#1.1", 0, 0, 0, "doug4", 15),
     Retract("op#1.1"),
     Modify("op#1.1", REQUEST),
+    Telemetry("ucav", 1234.6, -50, 10, 180, 812.346, 1000, 1),
+    Telemetry("ucav", 0, 0, 0, 0, None, None, 0, 70000, 3, "reject.unknown_signer"),
 ]
 
 

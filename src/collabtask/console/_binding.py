@@ -36,6 +36,7 @@ The live binding (``--transport udp|zenoh``) needs the network runtimes of
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import importlib
 import math
 import random
@@ -44,7 +45,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
-from collabtask.protocol import Event, GroupRecord, Node, NodeConfig, Outgoing, TaskRequest
+from collabtask.protocol import (
+    Event,
+    GroupRecord,
+    Node,
+    NodeConfig,
+    Outgoing,
+    TaskRequest,
+    datagram_tally,
+)
 from collabtask.sim import Operator, Scenario, Simulation
 from collabtask.tasks import Bidder, TaskLibrary
 
@@ -329,7 +338,14 @@ class SimBinding:
         for vid, track in self._tracks.items():
             tapped = self.sim.node(vid)
             commitments = tapped.node.assigned() if isinstance(tapped, _TappedNode) else ()
-            views.append(track.view(now, tapped is not None, self.sim.executor(vid), commitments))
+            view = track.view(now, tapped is not None, self.sim.executor(vid), commitments)
+            if isinstance(tapped, _TappedNode):
+                # The simulated console sees every node: its counters need no telemetry.
+                accepted, refused, refusal = datagram_tally(tapped.stats)
+                view = dataclasses.replace(
+                    view, accepted=accepted, refused=refused, refusal=refusal
+                )
+            views.append(view)
         return views
 
     def drain(self) -> tuple[list[Traffic], list[tuple[str, Event]]]:

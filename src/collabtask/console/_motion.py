@@ -48,6 +48,12 @@ class VehicleView:
     """Task id it is flying to (``""`` if none)."""
     modelled: bool
     """True when the pose is the console's display track, not the executor's."""
+    accepted: int | None = None
+    """Datagrams its node accepted so far (``None``: unknown, e.g. no telemetry)."""
+    refused: int | None = None
+    """Datagrams its node refused (undecodable, nonsensical, failing authentication)."""
+    refusal: str = ""
+    """Its node's most frequent refusal reason (``""``: none, or unknown)."""
 
 
 def _kinds() -> dict[str, VehicleKind]:

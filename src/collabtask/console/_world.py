@@ -580,6 +580,9 @@ def _vehicle(v: VehicleView) -> dict[str, Any]:
         "trail": [list(p) for p in v.trail],
         "task": v.task,
         "modelled": v.modelled,
+        "accepted": v.accepted,
+        "refused": v.refused,
+        "refusal": v.refusal,
     }
 
 

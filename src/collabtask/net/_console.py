@@ -31,8 +31,9 @@ number and send time.
 
 Where the vehicles are.  A vehicle whose node sends telemetry
 (``collabtask node --telemetry``, every 2 s by default) is drawn where it
-says it is, with its kind, heading, fuel and a trail of its recent fixes;
-it is shown lost when its telemetry stops for three of its own intervals
+says it is, with its kind, heading, fuel, the datagrams its node accepted
+and refused (and why, most often) and a trail of its recent fixes; it is
+shown lost when its telemetry stops for three of its own intervals
 (:data:`_STALE_PERIODS`).  The paper's status report carries no position (its
 group record and an ETA), so a vehicle that sends no telemetry is drawn
 only where the protocol implies it is: at the target of the last task it
@@ -359,6 +360,9 @@ class LiveBinding:
                     trail=tuple(f.trail),
                     task=task,
                     modelled=False,
+                    accepted=ev.accepted,
+                    refused=ev.refused,
+                    refusal=ev.refusal,
                 )
             )
         views.extend(v for vid, v in sorted(implied.items()) if vid not in self._fixes)

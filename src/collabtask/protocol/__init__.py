@@ -53,6 +53,7 @@ from ._wire import (
     TaskOffer,
     Telemetry,
     WireError,
+    datagram_tally,
     decode,
     encode,
 )
@@ -104,6 +105,7 @@ __all__ = [
     "VehicleFix",
     "VehicleSeen",
     "WireError",
+    "datagram_tally",
     "decode",
     "encode",
     "load_identity",

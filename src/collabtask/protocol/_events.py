@@ -101,6 +101,12 @@ class VehicleSeen:
     capacity: float | None
     tasks: int
     time: float
+    accepted: int = 0
+    """Datagrams the vehicle has accepted since it started (0 from an older node)."""
+    refused: int = 0
+    """Datagrams it has refused: undecodable, nonsensical or failing authentication."""
+    refusal: str = ""
+    """Its most frequent refusal reason, e.g. ``reject.unsigned`` (``""``: none)."""
 
 
 Event = TaskAssigned | TaskReleased | LeadAcknowledged | TaskCompleted | Alert | VehicleSeen

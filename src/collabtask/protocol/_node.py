@@ -124,6 +124,7 @@ from ._wire import (
     compact_map,
     constraint_from_wire,
     constraint_to_wire,
+    datagram_tally,
     decode,
     encode,
     task_from_wire,
@@ -713,6 +714,7 @@ class Node:
         pending = sum(
             1 for g in self._groups.values() for s in g.slots if s.mine is st.Assignee.ASSIGNED
         )
+        accepted, refused, refusal = datagram_tally(self.stats)
         self._send(
             Telemetry(
                 fix.kind[:64],
@@ -723,6 +725,9 @@ class Node:
                 None if fix.fuel is None else compact(round(max(fix.fuel, 0.0), 3)),
                 None if fix.capacity is None else compact(fix.capacity),
                 min(pending, 255),
+                accepted,
+                refused,
+                refusal,
             )
         )
 
@@ -2330,6 +2335,9 @@ class Node:
                 None if m.capacity is None else float(m.capacity),
                 m.tasks,
                 now,
+                m.accepted,
+                m.refused,
+                m.refusal,
             )
         )
 

@@ -75,6 +75,7 @@ __all__ = [
     "compact_map",
     "constraint_from_wire",
     "constraint_to_wire",
+    "datagram_tally",
     "decode",
     "encode",
     "task_from_wire",
@@ -359,6 +360,12 @@ class Modify(Struct, tag=13, array_like=True, frozen=True):
     request: WireRequest
 
 
+MAX_TALLY = 2**32 - 1
+"""Largest datagram count telemetry carries (a count past it is sent as this)."""
+REFUSAL_LENGTH = 22
+"""Longest refusal reason telemetry carries (the node's longest, ``reject.unknown_signer``, is 21)."""
+
+
 class Telemetry(Struct, tag=14, array_like=True, frozen=True):
     """Vehicle -> all: where it is and what it has left (for consoles; not in the paper).
 
@@ -366,6 +373,13 @@ class Telemetry(Struct, tag=14, array_like=True, frozen=True):
     could only guess where vehicles are.  A vehicle whose node has a
     ``t_telemetry`` broadcasts its pose at most that often.  No protocol
     decision depends on it: peers still judge liveness by status reports.
+
+    ``accepted``, ``refused`` and ``refusal`` (:func:`datagram_tally`) let a
+    console show a vehicle refusing an operator's unsigned messages, or a
+    forger's.  They came later: a datagram without them decodes with their
+    defaults, and an older node ignores them.  They cost 3 bytes while all is
+    well (a ucav's 74-byte telemetry becomes 77) and at most 33 (counts past
+    65,535 take 5 bytes each, the longest reason 23): 107 bytes.
     """
 
     kind: Short
@@ -381,6 +395,27 @@ class Telemetry(Struct, tag=14, array_like=True, frozen=True):
     """Full tank, same unit (None: unknown)."""
     tasks: Annotated[int, Meta(ge=0, le=255)] = 0
     """Executable tasks it is assigned and has not yet performed."""
+    accepted: Annotated[int, Meta(ge=0, le=MAX_TALLY)] = 0
+    """Datagrams it has accepted since it started (its ``recv.*`` counters)."""
+    refused: Annotated[int, Meta(ge=0, le=MAX_TALLY)] = 0
+    """Datagrams it has refused since it started (``drop.*`` and ``reject.*``)."""
+    refusal: Annotated[str, Meta(max_length=REFUSAL_LENGTH)] = ""
+    """Its most frequent refusal reason, e.g. ``reject.unsigned`` (``""``: none yet)."""
+
+
+def datagram_tally(stats: Mapping[str, int]) -> tuple[int, int, str]:
+    """``(accepted, refused, top refusal)`` from a node's counters, as telemetry carries them.
+
+    Accepted: ``recv.*`` (decoded, authentic, handled).  Refused: ``drop.*``
+    (undecodable or nonsensical) and ``reject.*`` (failed authentication);
+    ``ignored.*`` (someone else's, or our own echo) is neither.  The top
+    reason is the largest refused counter, ties broken by name.
+    """
+    accepted = sum(v for k, v in stats.items() if k.startswith("recv."))
+    refusals = {k: v for k, v in stats.items() if v > 0 and k.startswith(("drop.", "reject."))}
+    top = min(refusals, key=lambda k: (-refusals[k], k)) if refusals else ""
+    refused = sum(refusals.values())
+    return min(accepted, MAX_TALLY), min(refused, MAX_TALLY), top[:REFUSAL_LENGTH]
 
 
 Message = (

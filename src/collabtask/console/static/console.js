@@ -172,13 +172,21 @@ function drawVehicles(svg, world) {
     svgEl("text", { x: 12, y: -6, class: "vehicle-label", fill: col }, g).textContent = v.id;
     const sub = svgEl("text", { x: 12, y: 6, class: "vehicle-sub" }, g);
     sub.textContent = v.alive ? `${v.kind}${v.task ? " → " + v.task.split("/").pop() : ""}` : "LOST";
+    let tip = "";
     if (v.fuel != null && v.fuel_capacity) {
       const f = Math.max(0, Math.min(1, v.fuel / v.fuel_capacity));
       svgEl("rect", { x: 12, y: 10, width: 30, height: 4, fill: "#2a333f", rx: 1 }, g);
       svgEl("rect", { x: 12, y: 10, width: (30 * f).toFixed(1), height: 4, fill: f > 0.3 ? "#27ae60" : f > 0.12 ? "#f2c94c" : "#eb5757", rx: 1 }, g);
-      const t = svgEl("title", {}, g);
-      t.textContent = `${v.id} (${v.kind}) heading ${Math.round(v.heading)}°, fuel ${v.fuel.toFixed(1)} of ${v.fuel_capacity}`;
+      tip = `${v.id} (${v.kind}) heading ${Math.round(v.heading)}°, fuel ${v.fuel.toFixed(1)} of ${v.fuel_capacity}`;
     }
+    if (v.accepted != null) {
+      // What its node let in and kept out (telemetry): a vehicle refusing an operator's
+      // unsigned messages, or a forger's, shows here.
+      const net = svgEl("text", { x: 12, y: 25, class: v.refused ? "vehicle-net refused" : "vehicle-net", "data-accepted": v.accepted, "data-refused": v.refused || 0 }, g);
+      net.textContent = v.refused ? `rx ${v.accepted} · refused ${v.refused} (${v.refusal})` : `rx ${v.accepted}`;
+      tip = `${tip || v.id}; datagrams accepted ${v.accepted}, refused ${v.refused || 0}${v.refusal ? ", mostly " + v.refusal : ""}`;
+    }
+    if (tip) svgEl("title", {}, g).textContent = tip;
   }
 }
 
