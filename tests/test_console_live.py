@@ -239,6 +239,8 @@ def _mission_through_the_console(team: LiveTeam) -> None:
             assert v["kind"] == "ucav" and v["alive"] and not v["modelled"]
             assert abs(v["x"] - x) <= 0.1 and abs(v["y"] - y) <= 0.1
             assert abs((v["heading"] - h + 180) % 360 - 180) <= 0.1
+            # Its telemetry says how many datagrams its node accepted (and refused).
+            assert v["accepted"] > 0 and isinstance(v["refused"], int), v
         assert "Telemetry" not in seen
     else:
         # No telemetry: the assignees are drawn at the targets they performed (what
