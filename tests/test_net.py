@@ -715,6 +715,22 @@ def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(
         assert console[-3] == str(tmp_path / "keys" / "console.key")
 
 
+def test_team_keys_are_kept_across_restarts_and_a_misnamed_key_is_refused(tmp_path: Path) -> None:
+    from collabtask.net._team_cli import make_keys
+    from collabtask.protocol import KeyFileError, load_identity, load_roster
+
+    roster = make_keys(tmp_path / "keys", ["v0", "op"], "local")
+    first = load_identity(tmp_path / "keys" / "v0.key").public_key
+    assert (tmp_path / "keys" / "v0.key").stat().st_mode & 0o777 == 0o600
+    again = make_keys(tmp_path / "keys", ["v0", "v1", "op"], "local")
+    assert again == roster
+    members = load_roster(again).members
+    assert set(members) == {"v0", "v1", "op"} and members["v0"] == first
+    (tmp_path / "keys" / "v1.key").rename(tmp_path / "keys" / "v2.key")
+    with pytest.raises(KeyFileError, match="'v1''s key, expected 'v2''s"):
+        make_keys(tmp_path / "keys", ["v2"], "local")
+
+
 def _printed(log: str, heading: str) -> list[str]:
     """The command line ``collabtask team`` printed under ``heading``, split into words."""
     import shlex

@@ -85,7 +85,7 @@ def zenoh_endpoints(n: int, base: int) -> list[str]:
 
 def make_keys(keys: Path, members: list[str], team: str) -> Path:
     """Identity files ``keys/<id>.key`` (kept if present) and ``keys/roster.toml`` of them all."""
-    from collabtask.protocol import Identity, Roster, load_identity
+    from collabtask.protocol import Identity, KeyFileError, Roster, load_identity
 
     keys.mkdir(parents=True, exist_ok=True)
     public: dict[str, bytes] = {}
@@ -93,6 +93,8 @@ def make_keys(keys: Path, members: list[str], team: str) -> Path:
         path = keys / f"{m}.key"
         if path.exists():
             ident = load_identity(path)
+            if ident.node_id != m:
+                raise KeyFileError(f"{path}: id: {ident.node_id!r}'s key, expected {m!r}'s")
         else:
             ident = Identity.generate(m)
             ident.save(path)
@@ -168,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             roster = make_keys(keys, [*vehicles, *OPERATORS], "local")
         except (KeyFileError, RosterError, OSError) as exc:
-            return fail(PROG, UsageError(f"{keys}: {exc}"))
+            return fail(PROG, exc)  # the message names the file
         auth = {
             m: ["--identity", str(keys / f"{m}.key"), "--roster", str(roster)]
             for m in [*vehicles, *OPERATORS]
