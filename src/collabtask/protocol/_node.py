@@ -255,9 +255,14 @@ class _Slot:
     """Coupling constraints the award breaks because no assignment could keep them."""
     heard_from: float = -math.inf
     """When the assignee itself was last heard about this task (its status or completion)."""
-    asks: int = 0
-    first_ask: float = math.inf
-    """Asks for the completion report of this task by a successor's assignee (the gate)."""
+    gate_asks: tuple[int, str, int, float] = (0, "", 0, math.inf)
+    """The coupling gate's asks after this task's assignee: (epoch, assignee) of the
+    award asked about, how many asks, when the first was sent."""
+
+    def asks(self) -> tuple[int, float]:
+        """The gate's asks about the current award: how many, and when the first went out."""
+        epoch, assignee, n, first = self.gate_asks
+        return (n, first) if (epoch, assignee) == (self.epoch, self.assignee) else (0, math.inf)
 
     def wire(self, index: int) -> WireSlot:
         return WireSlot(
@@ -274,7 +279,6 @@ class _Slot:
         """Take the assignment a record gives this slot."""
         self.epoch, self.assignee, self.values = ws.epoch, ws.assignee, dict(ws.values)
         self.lead, self.relaxed = ws.lead, ws.relaxed
-        self.asks, self.first_ask = 0, math.inf
 
 
 @dataclass
@@ -2353,13 +2357,13 @@ class Node:
             for j in before + after:
                 sj = g.slots[j]
                 due = sj.values.get("time")
-                if not sj.assignee or due is None or sj.heard_from >= sj.first_ask:
+                asks, first = sj.asks()
+                if not sj.assignee or due is None or sj.heard_from >= first:
                     continue
                 if (j in before and now >= due) or now - sj.last_heard > quiet:
                     if j in before:
                         _note_ask(sj)
-                    sj.asks += 1
-                    sj.first_ask = min(sj.first_ask, now)
+                    sj.gate_asks = (sj.epoch, sj.assignee, asks + 1, min(first, now))
                     self.stats["asked.coupled"] += 1
                     self._send(Challenge(g.record(), j, claim=False))
             return
@@ -2384,7 +2388,8 @@ class Node:
     def _presumed_lost(self, g: _Group, j: int) -> bool:
         """Task ``j``'s assignee was asked after it in vain (the gate's asks)."""
         s = g.slots[j]
-        return not s.done and s.asks >= GATE_ASKS and s.heard_from < s.first_ask
+        asks, first = s.asks()
+        return not s.done and asks >= GATE_ASKS and s.heard_from < first
 
     def _on_Status(self, m: Status, sender: str, now: float) -> None:
         self._cancel_timer(("answer_record", m.record.group))  # someone else answered
