@@ -16,7 +16,7 @@ import random
 import msgspec
 import pytest
 
-from collabtask.protocol._node import _plan_order
+from collabtask.protocol import plan_order
 from collabtask.sim import run
 from collabtask.sim._report import Report
 from collabtask.sim._scenario import (
@@ -97,13 +97,13 @@ def _whole(report: Report) -> None:
 def test_plan_order_is_deterministic_and_antisymmetric() -> None:
     plans = [(0, ""), (0, "a"), (0, "b"), (1, ""), (1, "b"), (2, "a")]
     for a in plans:
-        assert _plan_order(a, a) == 0
+        assert plan_order(a, a) == 0
         for b in plans:
             if a != b:
-                assert _plan_order(a, b) == -_plan_order(b, a) != 0
-    assert _plan_order((1, "b"), (0, "a")) == 1  # more re-plans win
-    assert _plan_order((1, "a"), (1, "b")) == 1  # then the smaller planner
-    assert _plan_order((0, "z"), (0, "")) == 1  # any plan beats none
+                assert plan_order(a, b) == -plan_order(b, a) != 0
+    assert plan_order((1, "b"), (0, "a")) == 1  # more re-plans win
+    assert plan_order((1, "a"), (1, "b")) == 1  # then the smaller planner
+    assert plan_order((0, "z"), (0, "")) == 1  # any plan beats none
 
 
 @pytest.mark.parametrize("seed", range(1, 13))

@@ -38,6 +38,8 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from collabtask.costs import decode_cost
 from collabtask.protocol import (
     Alert,
@@ -62,8 +64,9 @@ from collabtask.protocol import (
     Telemetry,
     WireError,
     decode,
+    plan_order,
 )
-from collabtask.protocol._wire import WireSlot, axes_from_wire
+from collabtask.protocol._wire import WireConstraint, WireSlot, axes_from_wire
 
 from ._binding import Traffic
 from ._motion import VehicleView
@@ -131,7 +134,28 @@ def _merge_slots(old: tuple[WireSlot, ...], new: tuple[WireSlot, ...]) -> tuple[
 
 
 def _with_done(s: WireSlot) -> WireSlot:
-    return WireSlot(s.index, s.epoch, s.assignee, dict(s.values), True, s.lead)
+    return WireSlot(s.index, s.epoch, s.assignee, dict(s.values), True, s.lead, s.relaxed)
+
+
+def _relaxation(rec: GroupRecord, index: int, constraint: int, by: float) -> str:
+    """A relaxed constraint of an award, in the operator's words (roles, seconds, degrees)."""
+
+    def role(i: int) -> str:
+        return rec.tasks[i].name if i < len(rec.tasks) and rec.tasks[i].name else f"part {i + 1}"
+
+    c: WireConstraint | None = (
+        rec.constraints[constraint] if constraint < len(rec.constraints) else None
+    )
+    if c is None:
+        return f"{role(index)} breaks constraint {constraint} by {by:g}"
+    names = [role(t) for t in c.tasks]
+    if c.kind == 0:
+        return f"{names[1]} {by:g} s outside {c.lo:g}..{c.hi:g} s after {names[0]}"
+    if c.kind == 1:
+        return f"{names[0]} and {names[1]} {by:g} deg closer than {c.lo:g} deg"
+    if c.kind == 2:
+        return f"one vehicle flies two of {', '.join(names)}"
+    return f"{names[0]} {by:g} s outside its window {c.lo:g}..{c.hi:g} s"
 
 
 def _finite(v: float) -> float | None:
@@ -192,22 +216,36 @@ class World:
                 t.ours = True
             return t
         old = t.record
+        plan = plan_order((rec.plan, rec.planner), (old.plan, old.planner)) if rec.tasks else 0
         if _rank(rec) > _rank(old):
             if rec.request.version > old.request.version:
                 t.completed.clear()
                 t.failed.clear()
             t.record = rec
-        elif _rank(rec) == _rank(old):
-            lead = rec.lead or old.lead
-            t.record = GroupRecord(
-                old.group,
-                old.request,
-                old.epoch,
-                lead,
-                old.tasks or rec.tasks,
-                old.constraints or rec.constraints,
-                _merge_slots(old.slots, rec.slots),
+        elif _rank(rec) == _rank(old) and plan > 0:
+            # A newer plan is taken whole, as the vehicles take it (docs/protocol.md).
+            t.record = msgspec.structs.replace(
+                rec, slots=_merge_slots(rec.slots, tuple(s for s in old.slots if s.done))
             )
+        elif _rank(rec) == _rank(old) and plan == 0:
+            t.record = msgspec.structs.replace(
+                old,
+                lead=rec.lead or old.lead,
+                tasks=old.tasks or rec.tasks,
+                constraints=old.constraints or rec.constraints,
+                slots=_merge_slots(old.slots, rec.slots),
+            )
+        for s in t.record.slots:
+            for r in s.relaxed:
+                self._alert(
+                    "relaxed",
+                    rec.group,
+                    s.index,
+                    now,
+                    t.record.planner or t.record.lead,
+                    _relaxation(t.record, s.index, r.constraint, float(r.by)),
+                    key=(s.epoch, s.assignee, r.constraint),
+                )
         return t
 
     def _datagram(self, tr: Traffic) -> None:

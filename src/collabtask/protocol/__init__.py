@@ -53,9 +53,11 @@ from ._wire import (
     TaskOffer,
     Telemetry,
     WireError,
+    WireRelaxation,
     datagram_tally,
     decode,
     encode,
+    plan_order,
 )
 
 __all__ = [
@@ -105,10 +107,12 @@ __all__ = [
     "VehicleFix",
     "VehicleSeen",
     "WireError",
+    "WireRelaxation",
     "datagram_tally",
     "decode",
     "encode",
     "load_identity",
     "load_roster",
     "mermaid",
+    "plan_order",
 ]

@@ -132,6 +132,7 @@ from ._wire import (
     datagram_tally,
     decode,
     encode,
+    plan_order,
     task_from_wire,
     task_to_wire,
 )
@@ -1091,7 +1092,7 @@ class Node:
             return g
         if rec.lead and not g.lead:
             g.lead = rec.lead
-        order = _plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
+        order = plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
         if order > 0:
             self._adopt_plan(g, rec, now)
         elif order < 0:
@@ -1529,14 +1530,7 @@ class Node:
             self._events.append(
                 Alert("reoffer", group, idx, f"{self.id} re-offers at epoch {s.epoch}")
             )
-            # Parts open in the plan this one supersedes (re-offered by a lead whose round
-            # now lapses) are planned with it: their coupling with this part goes through
-            # no fixed value, so only a joint round can keep it.
-            indices = tuple(
-                i for i, x in enumerate(g.slots) if i == idx or not (x.done or x.assignee)
-            )
-            epoch = s.epoch if indices == (idx,) else self._replan(g, indices, now)
-            self._solicit(g, indices, epoch, now)
+            self._solicit(g, (idx,), s.epoch, now)
 
     # ---- leading: Figure 1c -----------------------------------------
 
@@ -1580,6 +1574,12 @@ class Node:
         would; only when nothing is left to move is the coupling relaxed, and
         then never so far as to invert the template's order.
         """
+        # Parts open in the plan (re-offered by a lead whose round lapsed, or assigned
+        # to a vehicle the coupling gate found silent) are planned with these: their
+        # coupling goes through no fixed value, so only a joint round can keep it.
+        wider = self._with_open_siblings(g, indices)
+        if wider != indices:
+            indices, epoch = wider, self._replan(g, wider, now)
         while True:
             fixed = self._fixed_siblings(g, indices)
             windows = self._windows(g, indices, fixed, relax)
@@ -1676,6 +1676,14 @@ class Node:
         if relax < 2:
             return indices, relax + 1
         return None
+
+    def _with_open_siblings(self, g: _Group, indices: tuple[int, ...]) -> tuple[int, ...]:
+        """``indices`` and every part of the group not performed and held by nobody alive."""
+        return tuple(
+            i
+            for i, s in enumerate(g.slots)
+            if i in indices or not (s.done or (s.assignee and not self._presumed_lost(g, i)))
+        )
 
     def _replannable(self, g: _Group, indices: tuple[int, ...], now: float) -> tuple[int, ...]:
         """``indices`` and every sibling that can still be moved: not performed, not crossing now.
@@ -2728,22 +2736,6 @@ def _note_ask(s: _Slot) -> None:
     if s.asked_for != key:
         s.asked_for, s.completion_asks = key, 0
     s.completion_asks += 1
-
-
-def _plan_order(a: tuple[int, str], b: tuple[int, str]) -> int:
-    """1 if plan ``a`` (count, planner) supersedes ``b``, -1 if ``b`` supersedes ``a``, 0 if equal.
-
-    The higher count wins; at equal counts a plan beats no plan, and of two
-    planners the smaller id wins (as competing leads of one round do), so every
-    node that sees both reaches the same verdict.
-    """
-    if a == b:
-        return 0
-    if a[0] != b[0]:
-        return 1 if a[0] > b[0] else -1
-    if not a[1] or not b[1]:
-        return 1 if a[1] else -1
-    return 1 if a[1] < b[1] else -1
 
 
 def _signature(task: WireTask) -> tuple[str, float, float, str]:

@@ -78,6 +78,7 @@ __all__ = [
     "datagram_tally",
     "decode",
     "encode",
+    "plan_order",
     "task_from_wire",
     "task_to_wire",
 ]
@@ -494,6 +495,23 @@ def decode(data: bytes) -> Envelope:
 
 # --------------------------------------------------------------------------
 # Conversions between wire structs and the pure layers' types
+
+
+def plan_order(a: tuple[int, str], b: tuple[int, str]) -> int:
+    """1 if plan ``a`` (count, planner) supersedes ``b``, -1 if ``b`` supersedes ``a``, 0 if equal.
+
+    Plans (``GroupRecord.plan``, ``planner``) are compared within one group
+    epoch: the higher count wins; at equal counts a plan beats no plan, and of
+    two planners the smaller id wins (as competing leads of one round do), so
+    every node -- and every console -- that sees both reaches the same verdict.
+    """
+    if a == b:
+        return 0
+    if a[0] != b[0]:
+        return 1 if a[0] > b[0] else -1
+    if not a[1] or not b[1]:
+        return 1 if a[1] else -1
+    return 1 if a[1] < b[1] else -1
 
 
 def compact(v: float) -> float:
