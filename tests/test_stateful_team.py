@@ -410,12 +410,15 @@ def test_replay_a_modify_during_a_round_is_performed_only_at_the_new_location() 
     )
 
 
-def test_replay_a_task_whose_every_witness_was_lost_is_performed_again() -> None:
+def test_replay_a_task_whose_every_witness_could_be_lost_is_performed_once() -> None:
     # Found in CI: v4 assessed op#..2 at t=45 while a partition kept the news from op;
     # v1, v2 and v4 (all who knew) were lost at t=82, the fresh team re-offered the
-    # task from op's record and v4 performed it again at t=150.  That is the
-    # unavoidable case (no witness left), and the machine's oracle once refused it
-    # because op and the fresh vehicles learned of the *second* performance.
+    # task from op's record and v4 performed it again at t=150 -- the unavoidable
+    # case (no witness left), which the machine's oracle once refused because op and
+    # the fresh vehicles learned of the *second* performance.  Since the coupling
+    # gate, no part of a three-phase mission is flown while its coupled parts are cut
+    # off and silent: nothing is performed before the losses, and the fresh team
+    # performs every part exactly once, after them.
     machine = _replay(
         "partition_starts mask=87; inject_three_phase where=(1500.0, 1000.0); advance dt=0.5;"
         "restart_fresh i=45356; inject_three_phase where=(1500.0, 1000.0); advance dt=0.5;"
@@ -428,9 +431,12 @@ def test_replay_a_task_whose_every_witness_was_lost_is_performed_again() -> None
         n=4,
         seed=14708,
     )
-    twice = [r for r in machine.net.runs if r.task.endswith(".2/2")]
-    assert [(r.vehicle, r.incarnation) for r in twice] == [("v4", 0), ("v4", 1)]
-    assert machine.net.ended[("v4", 0)] < twice[1].assigned
+    runs = machine.net.runs
+    assert len({r.task for r in runs}) == len(runs) == 12
+    (assess,) = [r for r in runs if r.task.endswith(".2/2")]
+    assert (assess.vehicle, assess.incarnation) == ("v4", 1)
+    assert machine.net.ended[("v4", 0)] < assess.assigned
+    assert min(r.time for r in runs) > machine.net.ended[("v4", 0)]
 
 
 def test_replay_a_modification_known_only_to_the_lost_and_the_console_is_still_led() -> None:
