@@ -18,13 +18,17 @@ import sqlite3
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
+import msgspec
 import pytest
 
 from collabtask.cli import main
 from collabtask.net._team_cli import positions
+from collabtask.protocol._node import _Snapshot
+from collabtask.protocol._wire import GroupRecord, constraint_from_wire
+from collabtask.tasks import Placement, coupling_violations
 
 FAST = [
     "--executor", "static", "--time-horizon", "40", "--time-step", "1",
@@ -271,6 +275,34 @@ def _complete(team: Team, group: str) -> bool:
     return _parts(group) <= set(team.executed())
 
 
+def _record(team: Team, group: str, alive: Iterable[int]) -> GroupRecord:
+    """The newest record of ``group`` in the journal snapshots of the ``alive`` vehicles."""
+    best: GroupRecord | None = None
+    for i in alive:
+        for (data,) in team._rows(i, "SELECT data FROM snapshot"):
+            snap = msgspec.msgpack.decode(bytes(data), type=_Snapshot)  # type: ignore[arg-type]
+            for sg in snap.groups:
+                rec = sg.record
+                if rec.group == group and (
+                    best is None or (rec.epoch, rec.plan) > (best.epoch, best.plan)
+                ):
+                    best = rec
+    assert best is not None, f"no journal knows {group}"
+    return best
+
+
+def _coupling_kept_or_declared(rec: GroupRecord) -> None:
+    """The plan flown keeps the template's coupling, or the award that breaks it says so, in order."""
+    constraints = [constraint_from_wire(c, len(rec.tasks)) for c in rec.constraints]
+    plan = {s.index: Placement(s.assignee, s.values) for s in rec.slots if s.done and s.values}
+    assert len(plan) == len(rec.tasks), rec.slots
+    declared = {(s.index, r.constraint) for s in rec.slots for r in s.relaxed}
+    for v in coupling_violations(constraints, plan):
+        assert any((i, v.constraint) in declared for i in v.tasks), (v.detail, rec.slots)
+    times = [plan[i].values["time"] for i in sorted(plan)]
+    assert times == sorted(times), times  # verify, act, assess: never out of order
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("transport", ["udp", "zenoh"])
 def test_five_vehicle_processes_complete_the_three_phase_mission(
@@ -311,7 +343,19 @@ def test_a_killed_assignee_is_challenged_and_its_task_reoffered_and_done(
     assert all(len(v) == 1 for v in done.values()), done
     assert done[last] != [f"v{victim}"]
     logs = team.tail()
-    assert "alert challenge" in logs and "alert reoffer" in logs
+    # Its loss is noticed by a peer's challenge, or by a coupled sibling's gate.
+    assert "alert reoffer" in logs
+    assert "alert challenge" in logs or "alert given_back" in logs
+    # The re-awarded part keeps the 4-6 s offsets with its siblings (or, if nothing
+    # could, says which constraint it breaks and by how much -- never out of order).
+    team.wait(
+        lambda: all(
+            s.done for s in _record(team, group, [i for i in range(5) if i != victim]).slots
+        ),
+        30.0,
+        "the journals to record the completions",
+    )
+    _coupling_kept_or_declared(_record(team, group, [i for i in range(5) if i != victim]))
 
 
 @pytest.mark.slow

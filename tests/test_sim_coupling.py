@@ -252,12 +252,11 @@ def test_a_relaxation_the_nodes_declare_is_read_from_their_records() -> None:
         Relaxation(constraint=0, by=1000.0),
         Relaxation(constraint=1, by=1000.0),
     }
-    # Both offsets must break (the verify and the assess crossed at 20 and 30 s), and
-    # nothing else needs to: a spare, doug5, can act on a clear heading.
-    assert [(v.kind, v.unavoidable) for v in record.violations] == [
-        ("offset", "relaxed"),
-        ("offset", "relaxed"),
-    ]
+    # The verify crossed at 20 s, so verify->act must break; nothing else needs to:
+    # the assess's assignee finds the act silent before its own crossing and gives the
+    # assess back, so it is re-planned after the new act (docs/protocol.md, the gate).
+    assert [(v.kind, v.unavoidable) for v in record.violations] == [("offset", "relaxed")]
+    assert record.violations[0].detail.startswith("offset verify->act: ")
     assert report.coupling.violated == 1 and report.coupling.violated_unavoidable == 1
 
 
