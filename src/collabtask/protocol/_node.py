@@ -355,6 +355,8 @@ class _Claim:
     epoch: int
     kind: str
     """``offer`` (answering a TaskOffer or Modify; the injector acknowledges) or ``reoffer``."""
+    whole: bool = False
+    """Re-offer the rest of the mission with the part (the coupling gate gave it back)."""
     tries: int = 0
     competitors: set[str] = field(default_factory=set)
 
@@ -1458,7 +1460,14 @@ class Node:
             self._schedule_monitor(g)
 
     def _start_claim(
-        self, g: _Group, idx: int, kind: str, now: float, settle: float | None = None
+        self,
+        g: _Group,
+        idx: int,
+        kind: str,
+        now: float,
+        settle: float | None = None,
+        *,
+        whole: bool = False,
     ) -> None:
         """Claim the lead of a task (idx >= 0) or group (idx < 0) to re-offer it."""
         if not self.can_lead:
@@ -1471,7 +1480,7 @@ class Node:
         else:
             # A group re-offer leads the newest version known, in that version's epochs.
             epoch = max(g.epoch + 1, g.latest().version << VERSION_SHIFT)
-        claim = _Claim(g.id, idx, epoch, kind)
+        claim = _Claim(g.id, idx, epoch, kind, whole)
         self._claims[key] = claim
         self._send(ClaimLead(g.id, epoch, idx, g.record()))
         claim.tries = 1
@@ -1530,7 +1539,11 @@ class Node:
             self._events.append(
                 Alert("reoffer", group, idx, f"{self.id} re-offers at epoch {s.epoch}")
             )
-            self._solicit(g, (idx,), s.epoch, now)
+            if claim.whole:
+                indices = self._replannable(g, (idx,), now)
+                self._solicit(g, indices, self._replan(g, indices, now), now)
+            else:
+                self._solicit(g, (idx,), s.epoch, now)
 
     # ---- leading: Figure 1c -----------------------------------------
 
@@ -2311,23 +2324,28 @@ class Node:
     # ---- assignee: the coupling gate ---------------------------------
 
     def _coupled(self, g: _Group, idx: int) -> tuple[list[int], list[int]]:
-        """The parts tied to ``idx`` through time offsets (directly or through other parts),
-        split into those awarded an earlier time and the rest."""
+        """The parts tied to ``idx`` through time offsets (directly or through other parts):
+        those the template puts before it (offsets with ``lo >= 0`` leading to it), and the rest."""
         links: dict[int, set[int]] = {}
+        earlier: dict[int, set[int]] = {}
         for c in self._coupling(g):
             if isinstance(c, TimeOffset) and c.first != c.second:
                 links.setdefault(c.first, set()).add(c.second)
                 links.setdefault(c.second, set()).add(c.first)
-        seen, todo = {idx}, [idx]
-        while todo:
-            for j in links.get(todo.pop(), ()):
-                if j not in seen:
-                    seen.add(j)
-                    todo.append(j)
-        mine = g.slots[idx].values.get("time", math.inf)
-        others = sorted(seen - {idx})
-        before = [j for j in others if g.slots[j].values.get("time", mine) < mine - 1e-9]
-        return before, [j for j in others if j not in before]
+                if c.lo >= 0:
+                    earlier.setdefault(c.second, set()).add(c.first)
+
+        def reach(edges: dict[int, set[int]]) -> set[int]:
+            seen, todo = {idx}, [idx]
+            while todo:
+                for j in edges.get(todo.pop(), ()):
+                    if j not in seen:
+                        seen.add(j)
+                        todo.append(j)
+            return seen - {idx}
+
+        before = reach(earlier)
+        return sorted(before), sorted(reach(links) - before)
 
     def _schedule_gate(self, g: _Group, idx: int) -> None:
         """Before crossing, make sure the coupled parts did not fall away (docs/protocol.md).
@@ -2375,7 +2393,10 @@ class Node:
                     self.stats["asked.coupled"] += 1
                     self._send(Challenge(g.record(), j, claim=False))
             return
-        fallen = [j for j in before if not g.slots[j].assignee]
+        # An unassigned part (being re-offered) cannot be counted on either: a re-offer
+        # around this part may yet move the whole mission, and a release missed now
+        # would fly this part out of order.
+        fallen = [j for j in before + after if not g.slots[j].assignee]
         fallen += [j for j in before + after if self._presumed_lost(g, j)]
         if not fallen:
             return
@@ -2391,7 +2412,7 @@ class Node:
             )
         )
         self._release(g, idx, "failed")
-        self._start_claim(g, idx, "reoffer", now, settle=0.0)
+        self._start_claim(g, idx, "reoffer", now, settle=0.0, whole=True)
 
     def _presumed_lost(self, g: _Group, j: int) -> bool:
         """Task ``j``'s assignee was asked after it in vain (the gate's asks)."""
@@ -2592,12 +2613,41 @@ class Node:
             return
         if s.mine is st.Assignee.ASSIGNED and m.vehicle != self.id:
             self._release(g, m.index, "superseded")
+        outside = m.vehicle != s.assignee
+        if outside:
+            # Performed by a vehicle this plan did not give the part to (one that missed
+            # its release): the record says what was done, not what was planned.
+            s.values = {"time": float(m.time)}
         s.done = True
         s.assignee = m.vehicle
         if s.peer is not st.Peer.CLOSED:
             s.peer = st.advance(st.PEER, s.peer, "completed")
         self._events.append(TaskCompleted(f"{g.id}/{m.index}", m.vehicle, m.time))
+        if outside and g.planner == self.id:
+            self._replan_around_performed(g, now)
         self._schedule_monitor(g)
+
+    def _replan_around_performed(self, g: _Group, now: float) -> None:
+        """A part was performed outside the plan: re-plan what it leaves out of coupling.
+
+        The planner re-solicits every part not yet performed whose award now breaks
+        a constraint with the performed one (the re-offer ladder keeps the order and
+        records any relaxation), instead of flying a mixture of two plans.
+        """
+        found = coupling_violations(
+            self._coupling(g),
+            {
+                i: Placement(x.assignee, x.values)
+                for i, x in enumerate(g.slots)
+                if (x.assignee or x.done) and x.values
+            },
+        )
+        broken = {i for v in found for i in v.tasks if not g.slots[i].done}
+        if not broken:
+            return
+        self.stats["plan.performed_outside"] += 1
+        indices = self._replannable(g, tuple(sorted(broken)), now)
+        self._solicit(g, indices, self._replan(g, indices, now), now)
 
     def _answer_done(self, g: _Group, idx: int, now: float) -> None:
         """Someone thinks a completed task is pending: repeat its completion report.
