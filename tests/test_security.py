@@ -20,6 +20,7 @@ from collabtask.protocol import (
     Identity,
     KeyFileError,
     Node,
+    NodeConfig,
     Retract,
     Roster,
     RosterError,
@@ -48,7 +49,9 @@ def _signed(ident: Identity, body: object, seq: int, sent_at: float, sender: str
 
 
 def _receiver() -> Node:
-    return Node("v2", authenticator=_auth(V2))
+    # These tests send hundreds of datagrams a second from one sender to exercise the
+    # authenticator: no per-sender rate limit (that is tested in test_hostile.py).
+    return Node("v2", NodeConfig(sender_rate=0), authenticator=_auth(V2))
 
 
 def _offer_datagram(now: float = 0.0) -> bytes:

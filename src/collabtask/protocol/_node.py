@@ -76,6 +76,7 @@ from collabtask.tasks import (
     TimeWindow,
 )
 
+from . import _admission as adm
 from . import _state as st
 from ._auth import Authenticator
 from ._events import (
@@ -217,6 +218,26 @@ class NodeConfig:
     t_telemetry: float | None = None
     """Least interval between telemetry broadcasts of the executor's fixes (None: none;
     consoles draw vehicles from them, no protocol decision uses them)."""
+    # Admission (docs/security.md, "Admission"; protocol/_admission.py).
+    sender_rate: float = 20.0
+    """Datagrams per second one sender may sustain at this node (a token bucket; 0: no
+    limit).  Honest nodes send well under 1 per second on average, a few in a burst."""
+    sender_burst: float = 100.0
+    """Datagrams one sender may send at once before ``sender_rate`` applies."""
+    max_senders: int = 256
+    """Senders whose buckets are tracked; beyond, newcomers share one bucket."""
+    max_groups_per_issuer: int = 64
+    """Open (not done, not retracted) groups of one issuer a node takes on (0: no cap)."""
+    max_groups_per_sender: int = 128
+    """Open groups a node takes on first learnt from one sender (0: no cap).  Above the
+    per-issuer cap: one honest peer may teach a late joiner the groups of many issuers."""
+    max_open_groups: int = 1024
+    """Open groups a node holds in all (0: no cap)."""
+    area: tuple[float, float, float, float] | None = (-1e6, -1e6, 1e6, 1e6)
+    """Operating area ``(xmin, ymin, xmax, ymax)`` in metres: targets outside are refused
+    (None: anywhere)."""
+    max_task_seconds: float = 3600.0
+    """Longest ``t_peer``, duration or deadline a task may ask for."""
 
 
 # --------------------------------------------------------------------------
@@ -411,6 +432,7 @@ class Node:
         self._resolicits: Counter[tuple[str, tuple[int, ...]]] = Counter()
         self._telemetry_sent = -math.inf
         self._now = 0.0
+        self._init_admission()
 
     # ------------------------------------------------------------------
     # Public API: inputs
@@ -491,6 +513,10 @@ class Node:
         x, y = request.location
         if not (math.isfinite(x) and math.isfinite(y)):
             raise st.LocalProtocolError(f"target location must be finite, got {request.location}")
+        wreq = WireRequest(request.template, x, y, dict(request.params))
+        problem = adm.request_problem(wreq, self.config.area, self.config.max_task_seconds)
+        if problem is not None:
+            raise st.LocalProtocolError(f"{request.template}: {problem[1]}")
         try:
             self.library.decompose(
                 request.template, (x, y), now=now, grid=self.config.grid, params=request.params
@@ -502,12 +528,66 @@ class Node:
         """An offered request no lead could decompose is refused, not claimed."""
         if request.version >= MAX_VERSION:
             raise RemoteProtocolError("bad_request", f"version {request.version}")
+        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds)
+        if problem is not None:
+            raise RemoteProtocolError(*problem)
         try:
             self._check_request(
                 TaskRequest(request.template, (request.x, request.y), request.params), now
             )
         except st.LocalProtocolError as exc:
             raise RemoteProtocolError("bad_request", str(exc)) from None
+
+    # ------------------------------------------------------------------
+    # Admission (protocol/_admission.py): fair shares, bounded groups, plausible fields
+
+    def _init_admission(self) -> None:
+        c = self.config
+        self._limiter = (
+            adm.SenderLimiter(c.sender_rate, max(c.sender_burst, 1.0), max(c.max_senders, 1))
+            if c.sender_rate > 0
+            else None
+        )
+        self._ledger = adm.GroupLedger(
+            c.max_groups_per_issuer, c.max_groups_per_sender, c.max_open_groups
+        )
+        self._from: str | None = None
+        """Sender of the datagram being handled (None outside ``receive``: our own doing)."""
+        grid = c.grid
+        reach = max(
+            [grid.time_horizon, *(t.horizon or 0.0 for t in self.library.templates.values())]
+        )
+        # A lead's time axis covers its horizon from its own now, moved at most as far
+        # again by a coupling window with assigned siblings; a minute of slack for skew.
+        self._reach = 2 * reach + grid.lead_time + 2 * grid.time_step + 60.0
+
+    def _check_origin(self, group: str, request: WireRequest) -> None:
+        """A group id its issuer cannot have made, or an implausible request: a forgery."""
+        if not adm.issuer_matches(group, request.issuer):
+            raise RemoteProtocolError("bad_issuer", f"{group!r} issued by {request.issuer!r}")
+        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds)
+        if problem is not None:
+            raise RemoteProtocolError(*problem)
+
+    def _admit(self, group: str, request: WireRequest) -> None:
+        """Take on a group this node does not hold yet, unless its issuer or sender has too many."""
+        over = self._ledger.admit(group, request.issuer, self._from, self._is_open)
+        if over is not None:
+            raise RemoteProtocolError("too_many_groups", over)
+
+    def _is_open(self, group: str) -> bool:
+        g = self._groups.get(group)
+        return g is not None and group not in self._tombstones and not g.done()
+
+    def _check_award(self, m: Award) -> None:
+        """Refuse an award of values the lead cannot have solicited (e.g. ``time=1e15``)."""
+        latest = self._now + self._reach
+        for item in m.items:
+            if item.index >= len(m.record.tasks):
+                raise RemoteProtocolError("bad_award", f"index {item.index}")
+            why = adm.award_problem(item, m.record.tasks[item.index], latest)
+            if why is not None:
+                raise RemoteProtocolError("bad_award", why)
 
     def receive(self, data: bytes, now: float) -> None:
         """Handle one datagram from the network.  Never raises: bad input is counted and dropped."""
@@ -534,6 +614,10 @@ class Node:
         if env.sender == self.id and not env.dest:
             self.stats["ignored.own_broadcast"] += 1
             return
+        if self._limiter is not None and not self._limiter.allow(env.sender, now):
+            self.stats["drop.rate_limited"] += 1
+            return
+        self._from = env.sender
         try:
             self._dispatch(env.body, env.sender, now)
         except RemoteProtocolError as exc:
@@ -551,6 +635,8 @@ class Node:
             )
         else:
             self.stats[f"recv.{type(env.body).__name__}"] += 1
+        finally:
+            self._from = None
 
     def report(self, event: Report, now: float) -> None:
         """Input from the executor: performing a task, failing it, the link is back, a fix."""
@@ -921,6 +1007,8 @@ class Node:
             if isinstance(exc, RemoteProtocolError):
                 raise
             raise RemoteProtocolError("bad_record", str(exc)) from None
+        if rec.group not in self._groups:
+            self._admit(rec.group, rec.request)
 
     def _check_record(self, rec: GroupRecord) -> None:
         n = len(rec.tasks)
@@ -930,6 +1018,8 @@ class Node:
             raise RemoteProtocolError("bad_record", "non-finite target location")
         if not all(math.isfinite(v) for v in rec.request.params.values()):
             raise RemoteProtocolError("bad_record", "non-finite parameter")
+        self._check_origin(rec.group, rec.request)
+        latest = self._now + self._reach
         known = self._groups.get(rec.group)
         # Status reports repeat the same tasks and constraints every few seconds: what
         # equals what we already hold was checked when it first arrived.
@@ -943,10 +1033,18 @@ class Node:
                 raise RemoteProtocolError("bad_record", f"slot index {s.index}")
             if not all(math.isfinite(v) for v in s.values.values()):
                 raise RemoteProtocolError("bad_record", "non-finite constraint value")
+            problem = adm.slot_problem(s.values, latest)
+            if problem is not None:
+                raise RemoteProtocolError(*problem)
             seen.add(s.index)
         if not same:
             for t in rec.tasks:
                 task_from_wire(t)
+                problem = adm.task_problem(
+                    t, self.config.area, self.config.max_task_seconds, latest
+                )
+                if problem is not None:
+                    raise RemoteProtocolError(*problem)
 
     def _merge(self, rec: GroupRecord, now: float, *, answer: bool = True) -> _Group | None:
         """Merge a peer's record of a group into ours (see the module docstring).
@@ -1137,9 +1235,15 @@ class Node:
     def _on_TaskOffer(self, m: TaskOffer, sender: str, now: float) -> None:
         if self._answer_tombstone(m.group, now):
             return
+        self._check_origin(m.group, m.request)
+        if sender != m.request.issuer:
+            # Only the injector offers (inject, _on_timer_offer): anyone else's offer
+            # is a replay or forgery under another id.
+            raise RemoteProtocolError("bad_issuer", f"offer of {m.group!r} from {sender!r}")
         self._check_remote_request(m.request, now)
         g = self._groups.get(m.group)
         if g is None:
+            self._admit(m.group, m.request)
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
             self._schedule_monitor(g)
         elif g.lead or g.slots:
@@ -1153,9 +1257,11 @@ class Node:
     def _on_Modify(self, m: Modify, sender: str, now: float) -> None:
         if self._answer_tombstone(m.group, now):
             return
+        self._check_origin(m.group, m.request)
         self._check_remote_request(m.request, now)
         g = self._groups.get(m.group)
         if g is None:
+            self._admit(m.group, m.request)
             g = self._groups[m.group] = _Group(m.group, m.request, lead_heard=now)
             self._offer_claim(g, now)
             return
@@ -1942,6 +2048,7 @@ class Node:
     # ---- award ---------------------------------------------------------
 
     def _on_Award(self, m: Award, sender: str, now: float) -> None:
+        self._check_award(m)
         g = self._merge(m.record, now) if sender != self.id else self._groups.get(m.record.group)
         if g is None or m.record.epoch < g.epoch:
             return
@@ -1995,10 +2102,17 @@ class Node:
         """
         epoch = item.epoch
         s = g.slots[item.index]
+        sent = self._sent_costs.get((g.id, g.epoch, item.index))
+        if sent is None:
+            # We never bid on this task at this group epoch: nothing we said makes the
+            # award ours (a forgery, or a bid from before a restart without memory).
+            self.stats["award.unbid"] += 1
+            if s.assignee == self.id:
+                s.assignee, s.values = "", {}
+            return False
         task = task_from_wire(g.tasks[item.index])
         commitments = self._commitments(exclude=(g.id, item.index))
         mine = frozenset(c.task_id for c in commitments)
-        sent = self._sent_costs.get((g.id, g.epoch, item.index))
         cf: CostFunction | None
         if sent is not None and sent[1] == mine and now - sent[2] <= 2 * self.config.t_bid:
             cf = sent[0]

@@ -1,0 +1,254 @@
+"""Admission control: what a node lets in from the network before it believes it.
+
+Theory of operation
+-------------------
+The paper's radio is open (Section 2) and a node learns tasks from any message
+that carries a group record (the proof of Claim 1 requires it of status reports
+and challenges).  That is what a flood exploits: bit-flipped copies of genuine
+datagrams decode as *new* groups (``oP1#2d29.1``), and every new group is
+monitored, challenged, re-offered, bid on and flown.  Authentication stops
+outsiders, not a compromised member, and many teams run without it.  So every
+node, keyed or not, applies three rules, each refusal counted by reason in
+``node.stats`` (docs/security.md, "Admission"):
+
+1. *Fair share* (:class:`SenderLimiter`): a token bucket per envelope sender,
+   refilled from ``now``, far above what any honest node sends (a lead of a
+   16-task group, a bidder retransmitting).  Over it: ``drop.rate_limited``.
+   The table of buckets is bounded: a sender whose bucket has refilled is
+   indistinguishable from a new one and is forgotten first; when every tracked
+   sender is busy, newcomers share one overflow bucket, so invented sender ids
+   (easy without authentication) buy no more than one sender's share.
+2. *Bounded groups* (:class:`GroupLedger`): a group id is
+   ``f"{issuer}#{boot:04x}.{n}"`` (``Node.inject``), so a record whose group id
+   does not start with its request's issuer and ``#`` is a forgery or a
+   bit-flip (``drop.bad_issuer``).  A node keeps open (not done, not retracted)
+   at most ``max_groups_per_issuer`` groups of one issuer and
+   ``max_groups_per_sender`` groups first learnt from one sender, and
+   ``max_open_groups`` in all; a new group over a cap is refused
+   (``drop.too_many_groups``), known groups keep working.  The caps are well
+   above an honest team's load, so knowledge still spreads (Claim 1).
+3. *Plausible fields* (:func:`request_problem`, :func:`task_problem`,
+   :func:`slot_problem`, :func:`award_problem`): coordinates inside the
+   operating area (``drop.out_of_area``), task durations and ``t_peer`` and
+   time axes within sane limits (``drop.implausible``), awarded values inside
+   the axes that were solicited and no further ahead than the grid reaches
+   (``drop.bad_award``).
+
+Everything here is pure: time comes in as ``now``, nothing is read or drawn.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, OrderedDict
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+from ._wire import AwardItem, WireRequest, WireTask
+
+__all__ = [
+    "Area",
+    "GroupLedger",
+    "SenderLimiter",
+    "award_problem",
+    "issuer_matches",
+    "request_problem",
+    "slot_problem",
+    "task_problem",
+]
+
+Area = tuple[float, float, float, float]
+"""An operating area ``(xmin, ymin, xmax, ymax)`` in metres."""
+
+_OVERFLOW = "\x00overflow"
+"""Key of the bucket shared by senders the full table has no room for (no node id
+can be this: ids are printable)."""
+
+
+def _tol(step: float) -> float:
+    # Awarded values are sample points (or, after compaction, ints equal to them):
+    # allow float noise, not a whole step.
+    return 1e-6 * max(1.0, abs(step))
+
+
+@dataclass
+class SenderLimiter:
+    """Token buckets keyed by sender, ``rate`` per second up to ``burst``, at most ``capacity`` tracked."""
+
+    rate: float
+    burst: float
+    capacity: int = 256
+    _buckets: OrderedDict[str, tuple[float, float]] = field(default_factory=OrderedDict)
+    """sender -> (tokens, when last updated); least recently heard first."""
+
+    def allow(self, sender: str, now: float) -> bool:
+        """Charge one datagram from ``sender`` at ``now``; False if its bucket is empty."""
+        key = sender
+        entry = self._buckets.get(key)
+        if entry is None:
+            if len(self._buckets) >= self.capacity:
+                oldest, (tokens, last) = next(iter(self._buckets.items()))
+                if self._level(tokens, last, now) >= self.burst and oldest != _OVERFLOW:
+                    del self._buckets[oldest]  # refilled: forgetting it loses nothing
+                else:
+                    key = _OVERFLOW
+                    entry = self._buckets.get(key)
+            if entry is None and key == _OVERFLOW and len(self._buckets) >= self.capacity:
+                # Keep the overflow bucket inside the bound too.
+                del self._buckets[next(iter(self._buckets))]
+        tokens = self.burst if entry is None else self._level(*entry, now)
+        ok = tokens >= 1.0
+        self._buckets[key] = (tokens - 1.0 if ok else tokens, now)
+        self._buckets.move_to_end(key)
+        return ok
+
+    def _level(self, tokens: float, last: float, now: float) -> float:
+        return min(self.burst, tokens + max(0.0, now - last) * self.rate)
+
+    def __len__(self) -> int:
+        return len(self._buckets)
+
+
+@dataclass
+class GroupLedger:
+    """Who opened each group a node holds open: its issuer and the sender it was first learnt from.
+
+    A cap of 0 is no cap.  ``is_open(group)`` tells whether a group still counts
+    (the node's own view: not done, not retracted); closed groups are pruned
+    only when a cap is reached, so the common case costs two counter lookups.
+    """
+
+    per_issuer: int
+    per_sender: int
+    total: int
+    _opened: dict[str, tuple[str, str | None]] = field(default_factory=dict)
+    _by_issuer: Counter[str] = field(default_factory=Counter)
+    _by_sender: Counter[str] = field(default_factory=Counter)
+
+    def admit(
+        self, group: str, issuer: str, sender: str | None, is_open: Callable[[str], bool]
+    ) -> str | None:
+        """Record a new group; or say which cap it is over (and record nothing).
+
+        ``sender`` is None for what the node opens itself (its own injections,
+        its journal): those are counted but never refused.
+        """
+        if group in self._opened:
+            return None
+        over = self._over(issuer, sender)
+        if over is not None:
+            self._prune(is_open)
+            over = self._over(issuer, sender)
+        if over is not None and sender is not None:
+            return over
+        self._opened[group] = (issuer, sender)
+        self._by_issuer[issuer] += 1
+        if sender is not None:
+            self._by_sender[sender] += 1
+        return None
+
+    def _over(self, issuer: str, sender: str | None) -> str | None:
+        if self.total and len(self._opened) >= self.total:
+            return "open groups"
+        if self.per_issuer and self._by_issuer[issuer] >= self.per_issuer:
+            return f"groups of issuer {issuer!r}"
+        if sender is not None and self.per_sender and self._by_sender[sender] >= self.per_sender:
+            return f"groups learnt from {sender!r}"
+        return None
+
+    def _prune(self, is_open: Callable[[str], bool]) -> None:
+        for group in [g for g in self._opened if not is_open(g)]:
+            issuer, sender = self._opened.pop(group)
+            self._by_issuer[issuer] -= 1
+            if not self._by_issuer[issuer]:
+                del self._by_issuer[issuer]
+            if sender is not None:
+                self._by_sender[sender] -= 1
+                if not self._by_sender[sender]:
+                    del self._by_sender[sender]
+
+    def __len__(self) -> int:
+        return len(self._opened)
+
+
+def issuer_matches(group: str, issuer: str) -> bool:
+    """Whether ``group`` is an id its request's ``issuer`` can have made (``issuer#...``)."""
+    return bool(issuer) and group.startswith(issuer + "#") and len(group) > len(issuer) + 1
+
+
+def _outside(x: float, y: float, area: Area | None) -> bool:
+    if area is None:
+        return False
+    xmin, ymin, xmax, ymax = area
+    return not (xmin <= x <= xmax and ymin <= y <= ymax)
+
+
+_SECONDS_PARAMS = ("t_peer", "duration", "deadline")
+
+
+def request_problem(
+    request: WireRequest, area: Area | None, max_seconds: float
+) -> tuple[str, str] | None:
+    """(reason, detail) if an operator's request is implausible, else None."""
+    if _outside(request.x, request.y, area):
+        return "out_of_area", f"target ({request.x:g}, {request.y:g})"
+    for key in _SECONDS_PARAMS:
+        v = request.params.get(key)
+        if v is not None and not abs(v) <= max_seconds:
+            return "bad_request", f"params.{key} = {v:g} s, over {max_seconds:g}"
+    return None
+
+
+def task_problem(
+    task: WireTask, area: Area | None, max_seconds: float, latest: float
+) -> tuple[str, str] | None:
+    """(reason, detail) if an executable task as solicited is implausible, else None.
+
+    ``latest`` is the furthest mission time a time axis may reach (now plus
+    what any lead's grid can ask for).
+    """
+    if _outside(task.x, task.y, area):
+        return "out_of_area", f"task at ({task.x:g}, {task.y:g})"
+    if not (task.t_peer <= max_seconds and task.duration <= max_seconds):
+        return "implausible", f"t_peer {task.t_peer:g} s, duration {task.duration:g} s"
+    for a in task.axes:
+        stop = a.start + (a.count - 1) * a.step
+        if a.name == "time" and not stop <= latest:
+            return "implausible", f"time axis reaches {stop:g}, beyond {latest:g}"
+        if a.name == "heading" and not (a.start >= 0.0 and stop < 360.0 + _tol(a.step)):
+            return "implausible", f"heading axis {a.start:g}..{stop:g} off the circle"
+    return None
+
+
+def slot_problem(values: Mapping[str, float], latest: float) -> tuple[str, str] | None:
+    """(reason, detail) if constraint values in a record are implausible, else None."""
+    t = values.get("time")
+    if t is not None and not t <= latest:
+        return "implausible", f"time {t:g} beyond {latest:g}"
+    h = values.get("heading")
+    if h is not None and not 0.0 <= h < 360.0:
+        return "implausible", f"heading {h:g} off the circle"
+    return None
+
+
+def award_problem(item: AwardItem, task: WireTask, latest: float) -> str | None:
+    """Why an award item names values the lead cannot have solicited, else None.
+
+    Every value must be on one of the task's axes and inside it (a periodic
+    axis: on the circle it samples), and a time no later than ``latest``.
+    """
+    axes = {a.name: a for a in task.axes}
+    for name, v in item.values.items():
+        a = axes.get(name)
+        if a is None:
+            return f"{name} is not an axis of task {item.index}"
+        if a.periodic:
+            lo, hi = a.start, a.start + a.count * a.step
+            if not lo - _tol(a.step) <= v < hi:
+                return f"{name} {v:g} off the axis {lo:g}..{hi:g}"
+        else:
+            lo, hi = a.start, a.start + (a.count - 1) * a.step
+            if not lo - _tol(a.step) <= v <= hi + _tol(a.step):
+                return f"{name} {v:g} outside the solicited {lo:g}..{hi:g}"
+        if name == "time" and not v <= latest:
+            return f"time {v:g} beyond {latest:g}"
+    return None
