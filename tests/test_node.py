@@ -390,7 +390,7 @@ def test_a_request_no_lead_could_decompose_is_refused_locally_and_from_the_netwo
     net = paper_team()
     with pytest.raises(LocalProtocolError, match="priority"):
         net.inject("op", "verify", PAPER_TARGET, priority=1e30)  # would not fit 32 bits
-    hostile = TaskOffer("x#1", WireRequest("verify", 3180, 2790, {"priority": 1e30}, 0, "x"))
+    hostile = TaskOffer("x#0001.1", WireRequest("verify", 3180, 2790, {"priority": 1e30}, 0, "x"))
     data = encode(Envelope(PROTOCOL_VERSION, "x", 1, 0.0, hostile, ""))
     for node in net.nodes.values():
         node.receive(data, 0.0)  # must not raise, now or later

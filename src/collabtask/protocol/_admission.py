@@ -20,8 +20,10 @@ node, keyed or not, applies three rules, each refusal counted by reason in
    (easy without authentication) buy no more than one sender's share.
 2. *Bounded groups* (:class:`GroupLedger`): a group id is
    ``f"{issuer}#{boot:04x}.{n}"`` (``Node.inject``), so a record whose group id
-   does not start with its request's issuer and ``#`` is a forgery or a
-   bit-flip (``drop.bad_issuer``).  A node keeps open (not done, not retracted)
+   is not its request's issuer followed by ``#``, four hex digits, ``.`` and a
+   count is a forgery or a bit-flip (``drop.bad_issuer``); and an issuer that
+   hears of a group under its own current boot that it never injected disowns
+   it with a Retract (``drop.disowned``).  A node keeps open (not done, not retracted)
    at most ``max_groups_per_issuer`` groups of one issuer and
    ``max_groups_per_sender`` groups first learnt from one sender, and
    ``max_open_groups`` in all; a new group over a cap is refused
@@ -39,11 +41,13 @@ Everything here is pure: time comes in as ``now``, nothing is read or drawn.
 
 from __future__ import annotations
 
+import re
 from collections import Counter, OrderedDict
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Protocol
 
-from ._wire import AwardItem, WireRequest, WireTask
+from ._wire import WireRequest, WireTask
 
 __all__ = [
     "Area",
@@ -170,9 +174,21 @@ class GroupLedger:
         return len(self._opened)
 
 
+_GROUP_ID = re.compile(r"#[0-9a-f]{4}\.[1-9][0-9]{0,9}")
+"""What follows ``issuer`` in a group id: ``#``, the issuer's boot, ``.``, its count."""
+
+
 def issuer_matches(group: str, issuer: str) -> bool:
-    """Whether ``group`` is an id its request's ``issuer`` can have made (``issuer#...``)."""
-    return bool(issuer) and group.startswith(issuer + "#") and len(group) > len(issuer) + 1
+    """Whether ``group`` is an id its request's ``issuer`` can have made.
+
+    ``Node.inject`` makes ``f"{issuer}#{boot:04x}.{n}"`` and nothing else does,
+    so a bit flipped anywhere but in a hex digit or a digit breaks it.
+    """
+    return (
+        bool(issuer)
+        and group.startswith(issuer)
+        and _GROUP_ID.fullmatch(group, len(issuer)) is not None
+    )
 
 
 def _outside(x: float, y: float, area: Area | None) -> bool:
@@ -230,17 +246,30 @@ def slot_problem(values: Mapping[str, float], latest: float) -> tuple[str, str] 
     return None
 
 
-def award_problem(item: AwardItem, task: WireTask, latest: float) -> str | None:
-    """Why an award item names values the lead cannot have solicited, else None.
+class _AxisLike(Protocol):
+    @property
+    def name(self) -> str: ...
+    @property
+    def start(self) -> float: ...
+    @property
+    def step(self) -> float: ...
+    @property
+    def count(self) -> int: ...
+    @property
+    def periodic(self) -> bool: ...
 
-    Every value must be on one of the task's axes and inside it (a periodic
-    axis: on the circle it samples), and a time no later than ``latest``.
+
+def award_problem(values: Mapping[str, float], axes: Iterable[_AxisLike]) -> str | None:
+    """Why awarded ``values`` cannot come from a cost function over ``axes``, else None.
+
+    Every value must name one of the axes and lie inside it (a periodic axis:
+    on the circle it samples).
     """
-    axes = {a.name: a for a in task.axes}
-    for name, v in item.values.items():
-        a = axes.get(name)
+    by_name = {a.name: a for a in axes}
+    for name, v in values.items():
+        a = by_name.get(name)
         if a is None:
-            return f"{name} is not an axis of task {item.index}"
+            return f"{name} is not a solicited axis"
         if a.periodic:
             lo, hi = a.start, a.start + a.count * a.step
             if not lo - _tol(a.step) <= v < hi:
@@ -249,6 +278,4 @@ def award_problem(item: AwardItem, task: WireTask, latest: float) -> str | None:
             lo, hi = a.start, a.start + (a.count - 1) * a.step
             if not lo - _tol(a.step) <= v <= hi + _tol(a.step):
                 return f"{name} {v:g} outside the solicited {lo:g}..{hi:g}"
-        if name == "time" and not v <= latest:
-            return f"time {v:g} beyond {latest:g}"
     return None

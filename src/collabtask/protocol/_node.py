@@ -570,7 +570,22 @@ class Node:
             raise RemoteProtocolError(*problem)
 
     def _admit(self, group: str, request: WireRequest) -> None:
-        """Take on a group this node does not hold yet, unless its issuer or sender has too many."""
+        """Take on a group this node does not hold yet, unless its issuer or sender has too many.
+
+        A group in our own name and boot that we never injected is a forgery or a
+        bit-flip of one of ours: we are the one node that knows, so we retract it
+        for everyone (and answer its later records with the tombstone).
+        """
+        if (
+            self._from is not None
+            and request.issuer == self.id
+            and group not in self._injected
+            and group.startswith(f"{self.id}#{self._boot:04x}.")
+        ):
+            self._apply_retract(group)
+            self._retract_answered[group] = self._now
+            self._send(Retract(group))
+            raise RemoteProtocolError("disowned", group)
         over = self._ledger.admit(group, request.issuer, self._from, self._is_open)
         if over is not None:
             raise RemoteProtocolError("too_many_groups", over)
@@ -579,15 +594,26 @@ class Node:
         g = self._groups.get(group)
         return g is not None and group not in self._tombstones and not g.done()
 
-    def _check_award(self, m: Award) -> None:
-        """Refuse an award of values the lead cannot have solicited (e.g. ``time=1e15``)."""
+    def _check_award(self, m: Award, sender: str) -> None:
+        """Refuse an award of values nobody can have solicited (e.g. ``time=1e15``).
+
+        Every item must be plausible (a time the grid can reach, a heading on the
+        circle); ours must also lie inside the axes of the cost function we bid.
+        """
+        if sender == self.id:
+            return
         latest = self._now + self._reach
         for item in m.items:
             if item.index >= len(m.record.tasks):
                 raise RemoteProtocolError("bad_award", f"index {item.index}")
-            why = adm.award_problem(item, m.record.tasks[item.index], latest)
-            if why is not None:
-                raise RemoteProtocolError("bad_award", why)
+            problem = adm.slot_problem(item.values, latest)
+            if problem is not None:
+                raise RemoteProtocolError("bad_award", problem[1])
+            sent = self._sent_costs.get((m.record.group, m.record.epoch, item.index))
+            if item.vehicle == self.id and sent is not None:
+                why = adm.award_problem(item.values, sent[0].axes)
+                if why is not None:
+                    raise RemoteProtocolError("bad_award", f"task {item.index}: {why}")
 
     def receive(self, data: bytes, now: float) -> None:
         """Handle one datagram from the network.  Never raises: bad input is counted and dropped."""
@@ -2048,7 +2074,7 @@ class Node:
     # ---- award ---------------------------------------------------------
 
     def _on_Award(self, m: Award, sender: str, now: float) -> None:
-        self._check_award(m)
+        self._check_award(m, sender)
         g = self._merge(m.record, now) if sender != self.id else self._groups.get(m.record.group)
         if g is None or m.record.epoch < g.epoch:
             return

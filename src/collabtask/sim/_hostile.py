@@ -22,6 +22,12 @@ roster, so that the attackers meet :class:`~collabtask.protocol.Ed25519Authentic
 ``malformed``
     a keyed member sending mutated captured datagrams (structure-aware
     mutations re-signed with its key, and raw byte mutations).
+``mutator``
+    holds no key; re-sends captured genuine datagrams under its own id
+    (fresh sequence number and send time), each one mutated (bit flips,
+    structure-aware edits), at ``rate``: what a noisy or hostile radio makes
+    of an unauthenticated team's traffic.  A flipped byte may land in the
+    sender id too, so it also invents ids.
 
 Every copy an attacker sends goes through the same radio (loss, delay,
 partitions) and is counted: ``attempted`` transmissions, ``delivered``
@@ -29,7 +35,10 @@ copies, ``accepted`` copies -- those that passed decoding and
 authentication (no ``drop.*`` or ``reject.*`` counter of the receiver rose) --
 and the receivers' rejection reasons.  With authentication on, a spoofer's
 and a replayer's ``accepted`` must be 0.  Attackers hear everything, even
-across partitions (a worst case).
+across partitions (a worst case).  The report also counts what attackers
+planted: ``phantom_groups``, the most groups any honest node holds at the end
+that no operator injected, and ``phantom_executions``, executable tasks of
+such groups that a vehicle performed.
 
 :func:`mutate` is the mutator the fuzz harnesses (``fuzz/``) and the test
 suite share: byte-level edits and structure-aware edits of the MessagePack
@@ -109,6 +118,10 @@ class HostileReport(Report, kw_only=True):
 
     auth: bool = False
     hostiles: list[HostileCounts] = msgspec.field(default_factory=list)
+    phantom_groups: int = 0
+    """The most groups one running node holds at the end that no operator injected."""
+    phantom_executions: int = 0
+    """Executions of tasks that belong to no injected task (planted by an attacker)."""
 
 
 def team_identities(scenario: Scenario, seed: int) -> dict[str, Identity]:
@@ -248,12 +261,26 @@ class HostileSimulation(Simulation):
             return self._envelope(index, victim, body, now, self._spoof_key)
         if h.type == "flooder":
             return self._envelope(index, h.id, _junk(rng), now, self._identities[h.id])
+        if h.type == "mutator":
+            return self._mutated(index, h.id, now, rng)
         # malformed
         base = rng.choice([d for _, d in self._captured[-256:]] or [b"\x95"])
         mutated = mutate(base, rng)
         if self.auth and rng.random() < 0.5:
             return _resign(mutated, h.id, self._next_seq(index), now, self._identities[h.id])
         return mutated
+
+    def _mutated(self, index: int, sender: str, now: float, rng: random.Random) -> bytes | None:
+        if not self._captured:
+            return None
+        try:
+            env = decode(rng.choice([d for _, d in self._captured[-256:]]))
+            fresh = msgspec.structs.replace(
+                env, sender=sender, seq=self._next_seq(index), sent_at=now, auth=b""
+            )
+            return mutate(encode(fresh), rng)
+        except (_WireError, ValueError):
+            return None
 
     def _spoof_body(self, rng: random.Random) -> Message | None:
         if not self._captured:
@@ -286,7 +313,20 @@ class HostileSimulation(Simulation):
     def run(self) -> HostileReport:
         report = super().run()
         fields = {f: getattr(report, f) for f in report.__struct_fields__}
-        return HostileReport(**fields, auth=self.auth, hostiles=self.hostile_counts)
+        injected = {c.id for c in report.composites}
+        planted = 0
+        for slot in self._running:
+            known = getattr(slot.node, "known_groups", None)
+            if known is not None:
+                planted = max(planted, sum(r.group not in injected for r in known()))
+        phantom_runs = sum(e.task.rpartition("/")[0] not in injected for e in report.executions)
+        return HostileReport(
+            **fields,
+            auth=self.auth,
+            hostiles=self.hostile_counts,
+            phantom_groups=planted,
+            phantom_executions=phantom_runs,
+        )
 
 
 def _refusals(stats: Mapping[str, int]) -> dict[str, int]:

@@ -173,9 +173,10 @@ class Security(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
 class Hostile(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     """``[[hostile]]``: an attacker on the radio (see docs/security.md)."""
 
-    type: Literal["spoofer", "replayer", "flooder", "malformed"]
+    type: Literal["spoofer", "replayer", "flooder", "malformed", "mutator"]
     """``spoofer``: no key, claims ``impersonate``'s id; ``replayer``: re-sends captured
-    traffic; ``flooder``/``malformed``: a keyed member sending junk or mutated datagrams."""
+    traffic; ``flooder``/``malformed``: a keyed member sending junk or mutated datagrams;
+    ``mutator``: no key, re-sends bit-flipped captured datagrams under its own id."""
     id: NodeId
     """The attacker's own radio id (a flooder's or malformed member's roster id)."""
     start: NonNegative = 0.0

@@ -1,0 +1,261 @@
+"""Admission control: fair shares per sender, bounded groups, plausible fields (issue 11)."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+
+from _harness import Net
+from collabtask.protocol import (
+    PROTOCOL_VERSION,
+    Award,
+    Envelope,
+    LeadAck,
+    LocalProtocolError,
+    Node,
+    NodeConfig,
+    Status,
+    TaskAssigned,
+    TaskOffer,
+    TaskRequest,
+    decode,
+    encode,
+)
+from collabtask.protocol._admission import GroupLedger, SenderLimiter, issuer_matches
+from collabtask.protocol._wire import AwardItem, WireRequest
+from collabtask.vehicles import PAPER_TARGET, paper_vehicles
+
+PAPER = paper_vehicles()
+
+
+def _team() -> Net:
+    net = Net()
+    for vid, s in PAPER.items():
+        net.vehicle(vid, s.x, s.y, s.heading)
+    net.console("op")
+    return net
+
+
+def _datagram(sender: str, body: object, seq: int = 1, now: float = 0.0) -> bytes:
+    return encode(Envelope(PROTOCOL_VERSION, sender, seq, now, body, ""))  # type: ignore[arg-type]
+
+
+def _offer(group: str, issuer: str, x: float = 100.0, **params: float) -> TaskOffer:
+    return TaskOffer(group, WireRequest("verify", x, 0.0, params, 0, issuer))
+
+
+# ---------------------------------------------------------------- rate limiting
+
+
+def test_one_sender_over_its_rate_is_limited_and_another_sender_is_not() -> None:
+    node = Node("v9", NodeConfig(sender_rate=10.0, sender_burst=20.0))
+    for seq in range(1, 101):
+        node.receive(_datagram("evil", LeadAck("evil#0001.1", "x"), seq), 0.0)
+    assert node.stats["drop.rate_limited"] == 80
+    assert node.stats["recv.LeadAck"] == 20
+    node.receive(_datagram("v1", LeadAck("v1#0001.1", "x")), 0.0)
+    assert node.stats["recv.LeadAck"] == 21
+    # The bucket refills from now: a second later, ten more get through.
+    for seq in range(101, 121):
+        node.receive(_datagram("evil", LeadAck("evil#0001.1", "x"), seq), 1.0)
+    assert node.stats["recv.LeadAck"] == 31
+
+
+def test_the_rate_limiters_memory_is_bounded_under_invented_sender_ids() -> None:
+    node = Node("v9", NodeConfig(sender_rate=10.0, sender_burst=20.0, max_senders=64))
+    for i in range(10_000):
+        node.receive(_datagram(f"inv{i}", LeadAck("x#0001.1", "x")), 0.0)
+    assert len(node._limiter or ()) <= 64
+    # Newcomers beyond the table share one bucket: ids cost nothing, so they buy nothing.
+    assert node.stats["recv.LeadAck"] <= 64 + 20
+    assert node.stats["drop.rate_limited"] >= 10_000 - 64 - 20
+
+
+def test_a_sender_whose_bucket_refilled_is_forgotten_first() -> None:
+    limiter = SenderLimiter(rate=1.0, burst=2.0, capacity=2)
+    assert limiter.allow("a", 0.0) and limiter.allow("b", 0.0)
+    # Both busy: a newcomer gets the shared overflow bucket (still inside the bound).
+    assert limiter.allow("c", 0.0)
+    assert len(limiter) == 2
+    # Later every bucket has refilled: newcomers take the idle ones' places.
+    assert limiter.allow("d", 10.0) and limiter.allow("e", 10.0)
+    assert len(limiter) == 2
+
+
+# ---------------------------------------------------------------- groups
+
+
+def test_a_group_id_must_be_its_issuers() -> None:
+    assert issuer_matches("op1#2d29.1", "op1")
+    assert issuer_matches("op1#2d29.12", "op1")
+    for bad in ("oP1#2d29.1", "op1#2d29.1op1#2d29.1", "op1#2d2).1", "op1#2d29.", "op1", "#2d29.1"):
+        assert not issuer_matches(bad, "op1"), bad
+    assert not issuer_matches("op1#2d29.1", "")
+
+
+def test_a_record_whose_group_id_does_not_match_its_issuer_is_dropped() -> None:
+    net = _team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    forged = msgspec.structs.replace(status.record, group="oP#" + status.record.group[3:])
+    node = net.nodes["doug2"]
+    node.receive(_datagram("doug3", Status(forged, status.index, status.eta), 10**6), net.now)
+    assert node.stats["drop.bad_issuer"] == 1
+    assert forged.group not in {r.group for r in node.known_groups()}
+
+
+def test_an_offer_from_anyone_but_its_issuer_is_dropped() -> None:
+    node = Node("v9", bidder=None)
+    node.receive(_datagram("evil", _offer("op#0001.1", "op")), 0.0)
+    assert node.stats["drop.bad_issuer"] == 1 and not node.known_groups()
+    node.receive(_datagram("op", _offer("op#0001.1", "op")), 0.0)
+    assert [r.group for r in node.known_groups()] == ["op#0001.1"]
+
+
+def test_open_groups_per_issuer_are_capped_and_known_ones_keep_working() -> None:
+    node = Node("v9", NodeConfig(max_groups_per_issuer=3))
+    for n in range(1, 6):
+        node.receive(_datagram("op", _offer(f"op#0001.{n}", "op"), n), 0.0)
+    assert node.stats["drop.too_many_groups"] == 2
+    assert len(node.known_groups()) == 3
+    node.receive(_datagram("op", _offer("op#0001.1", "op"), 9), 0.0)  # a known group
+    assert node.stats["recv.TaskOffer"] == 4
+    node.receive(_datagram("op2", _offer("op2#0001.1", "op2")), 0.0)  # another issuer
+    assert len(node.known_groups()) == 4
+    # A retracted group no longer counts: the issuer may open another.
+    node.retract("op#0001.2", 1.0)
+    node.receive(_datagram("op", _offer("op#0001.6", "op"), 10), 1.0)
+    assert "op#0001.6" in {r.group for r in node.known_groups()}
+
+
+def test_groups_learnt_from_one_sender_are_capped() -> None:
+    node = Node("v9", NodeConfig(max_groups_per_sender=2))
+    net = _team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    for n in range(4):
+        rec = msgspec.structs.replace(
+            status.record,
+            group=f"i{n}#0001.1",
+            request=msgspec.structs.replace(status.record.request, issuer=f"i{n}"),
+        )
+        node.receive(_datagram("evil", Status(rec, status.index, status.eta), n + 1), net.now)
+    assert node.stats["drop.too_many_groups"] == 2
+    assert len(node.known_groups()) == 2
+
+
+def test_the_ledger_counts_only_open_groups() -> None:
+    open_groups = {"a#0001.1", "a#0001.2"}
+    ledger = GroupLedger(per_issuer=2, per_sender=0, total=0)
+    assert ledger.admit("a#0001.1", "a", "s", open_groups.__contains__) is None
+    assert ledger.admit("a#0001.2", "a", "s", open_groups.__contains__) is None
+    assert ledger.admit("a#0001.3", "a", "s", open_groups.__contains__) is not None
+    open_groups.discard("a#0001.1")  # done
+    assert ledger.admit("a#0001.3", "a", "s", open_groups.__contains__) is None
+    # What the node opens itself (sender None) is counted, never refused.
+    assert ledger.admit("a#0001.4", "a", None, open_groups.__contains__) is None
+
+
+def test_the_issuer_disowns_a_group_in_its_name_it_never_injected() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    phantom = gid[:-1] + "7"  # our boot, a count we never used
+    rec = msgspec.structs.replace(status.record, group=phantom)
+    op = net.nodes["op"]
+    op.receive(_datagram("evil", Status(rec, status.index, status.eta)), net.now)
+    assert op.stats["drop.disowned"] == 1
+    retracts = [o for o in op.messages_to_send() if o.kind == "Retract"]
+    assert [decode(o.data).body.group for o in retracts] == [phantom]  # type: ignore[union-attr]
+    # Its own groups are not disowned.
+    op.receive(_datagram("doug2", status), net.now)
+    assert op.stats["drop.disowned"] == 1
+
+
+# ---------------------------------------------------------------- plausible fields
+
+
+def test_a_target_outside_the_operating_area_is_refused() -> None:
+    node = Node("v9", NodeConfig(area=(-1000.0, -1000.0, 1000.0, 1000.0)))
+    node.receive(_datagram("op", _offer("op#0001.1", "op", x=5000.0)), 0.0)
+    assert node.stats["drop.out_of_area"] == 1 and not node.known_groups()
+    with pytest.raises(LocalProtocolError, match="target"):
+        node.inject(TaskRequest("verify", (5000.0, 0.0)), 0.0)
+    # The default area is generous; None is anywhere.
+    Node("op").inject(TaskRequest("verify", (9e5, -9e5)), 0.0)
+    Node("op", NodeConfig(area=None)).inject(TaskRequest("verify", (5e6, 0.0)), 0.0)
+
+
+def test_request_params_beyond_sane_limits_are_refused() -> None:
+    node = Node("v9")
+    node.receive(_datagram("op", _offer("op#0001.1", "op", duration=1e5)), 0.0)
+    node.receive(_datagram("op", _offer("op#0001.2", "op", t_peer=1e6), 2), 0.0)
+    assert node.stats["drop.bad_request"] == 2 and not node.known_groups()
+    with pytest.raises(LocalProtocolError, match="duration"):
+        node.inject(TaskRequest("verify", (0.0, 0.0), {"duration": 1e5}), 0.0)
+
+
+def _awarded() -> tuple[Net, Award, str]:
+    """A team that has awarded one verify task: the Award, and a vehicle that lost it."""
+    net = _team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(3)
+    award = next(s.body for s in net.sent if s.kind == "Award")
+    winner = award.items[0].vehicle
+    loser = next(v for v in PAPER if v != winner)
+    return net, award, loser
+
+
+def _forge(award: Award, vehicle: str, **values: float) -> Award:
+    item = award.items[0]
+    forged = AwardItem(item.index, vehicle, {**item.values, **values}, item.cost, item.epoch + 1)
+    return Award(award.record, award.epoch, (forged,))
+
+
+def test_a_forged_award_for_time_1e15_is_refused_and_no_status_is_sent_for_it() -> None:
+    net, award, loser = _awarded()
+    lead = next(s.sender for s in net.sent if s.kind == "Award")
+    forged = _forge(award, loser, time=1e15)
+    sent_before = len(net.sent)
+    for nid in net.nodes:
+        if nid != lead:
+            net.nodes[nid].receive(_datagram(lead, forged, 10**6), net.now)
+            net.call(nid, lambda n, now: None)
+    net.run_until(120)
+    assert net.stat("drop.bad_award") == len(net.nodes) - 1
+    gid = award.record.group
+    assert not any(
+        isinstance(ev, TaskAssigned) and nid == loser and ev.task_id.startswith(gid)
+        for _, nid, ev in net.events
+    )
+    later = net.sent[sent_before:]
+    assert not any(s.kind == "Status" and s.sender == loser for s in later)
+    assert not any(s.kind == "AwardAck" and s.sender == loser for s in later)
+    assert net.executions() == {f"{gid}/0": 1}
+
+
+def test_an_award_outside_the_axes_a_vehicle_bid_on_is_refused() -> None:
+    net, award, loser = _awarded()
+    node = net.nodes[loser]
+    assert node.stats["bid.none"] == 0  # it did bid: it knows what it was asked
+    times = next(a for a in award.record.tasks[0].axes if a.name == "time")
+    late = times.start + times.step * times.count + 3.0  # inside the horizon, off the axis
+    node.receive(_datagram("doug9", _forge(award, loser, time=late)), net.now)
+    assert node.stats["drop.bad_award"] == 1
+    node.receive(_datagram("doug9", _forge(award, loser, heading=400.0), 2), net.now)
+    assert node.stats["drop.bad_award"] == 2
+    assert not node.assigned()
+
+
+def test_an_award_a_vehicle_never_bid_on_is_declined() -> None:
+    net, award, loser = _awarded()
+    # A vehicle that joins later never saw the solicitation, so it cannot have bid.
+    s = PAPER[loser]
+    late = net.vehicle("doug9", s.x, s.y, s.heading)
+    late.receive(_datagram("doug2", _forge(award, "doug9")), net.now)
+    assert late.stats["award.unbid"] == 1 and not late.assigned()
+    (ack,) = [decode(o.data).body for o in late.messages_to_send() if o.kind == "AwardAck"]
+    assert ack.accept is False  # type: ignore[union-attr]
