@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import functools
 import random
+from pathlib import Path
 
 import msgspec
 import pytest
 
 from collabtask.protocol import Node, decode
-from collabtask.sim import ScenarioError, load_scenario, parse_scenario, run
+from collabtask.sim import Injection, ScenarioError, load_scenario, parse_scenario, run
 from collabtask.sim._hostile import HostileReport, mutate
 from collabtask.sim._scenario import Hostile, Security
 
@@ -106,3 +108,88 @@ def test_mutate_changes_datagrams_and_node_survives_them() -> None:
         node.receive(m, 0.0)
     assert changed > 450
     assert node.stats.get("drop.semantic", 0) == 0
+
+
+# ---------------------------------------------------------------- floods (issue 11)
+
+_STRIKE = load_scenario("examples/three-phase.toml")
+
+
+@functools.cache
+def _flood(auth: bool, rate: float) -> HostileReport:
+    """Issue 11's attack: one unkeyed sender re-sends bit-flipped captured datagrams at
+    ``rate`` while a real three-phase mission is injected (a verify task first, so that
+    there is traffic to capture)."""
+    scenario = msgspec.structs.replace(
+        _STRIKE,
+        duration=130.0,
+        injections=(
+            Injection(time=0.0, operator="console", template="verify", at=(2000.0, 2000.0)),
+            Injection(
+                time=20.0, operator="console", template="three-phase", at=(3180.0, 2790.0),
+                name="strike",
+            ),
+        ),
+        security=Security(auth=auth),
+        hostiles=(Hostile(type="mutator", id="evil", start=2.0, rate=rate),),
+    )  # fmt: skip
+    report = run(scenario, log_events=False)
+    assert isinstance(report, HostileReport)
+    return report
+
+
+def _strike_done_once_on_time(report: HostileReport) -> bool:
+    strike = next(c for c in report.composites if c.label == "strike")
+    once = sorted(strike.executed) == strike.parts and all(
+        len(v) == 1 for v in strike.executed.values()
+    )
+    on_time = [a for a in report.arrivals if a.task in strike.parts]
+    return (
+        once
+        and len(on_time) == 3
+        and all(
+            a.assigned_time is not None and abs(a.actual_time - a.assigned_time) < 0.5
+            for a in on_time
+        )
+    )
+
+
+def test_with_auth_a_flood_of_bit_flipped_datagrams_leaves_the_real_mission_on_time() -> None:
+    report = _flood(auth=True, rate=200.0)
+    (evil,) = report.hostiles
+    assert evil.delivered > 90_000 and evil.accepted == 0
+    assert _strike_done_once_on_time(report)
+    assert report.phantom_groups == 0 and report.phantom_executions == 0
+
+
+def test_without_auth_a_flood_of_bit_flipped_datagrams_opens_few_phantom_groups() -> None:
+    report = _flood(auth=False, rate=400.0)
+    (evil,) = report.hostiles
+    assert evil.delivered > 180_000
+    # Over its share (20 a second at each receiver, after a burst of 100), the sender is cut off.
+    assert evil.refused["drop.rate_limited"] > 1000
+    # Group ids must be their issuer's; an issuer disowns what it never injected.
+    assert evil.refused["drop.bad_issuer"] > 0
+    # Measured here: 4 groups held, 1 flown; before admission 104 held, 3 flown.
+    assert report.phantom_groups <= 16
+    assert report.phantom_executions <= 2
+    assert report.node_stats.get("drop.semantic", 0) == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="without authentication, mutated copies of the mission's own records "
+    "(assignee names, epochs, done flags, completion indices) are believed: "
+    "admission bounds phantom groups, not corruption of genuine ones",
+)
+def test_without_auth_the_real_mission_survives_a_flood_of_bit_flipped_datagrams() -> None:
+    assert _strike_done_once_on_time(_flood(auth=False, rate=400.0))
+
+
+def test_honest_example_scenarios_never_rate_limit_or_refuse_a_group() -> None:
+    for path in sorted(Path("examples").glob("*.toml")):
+        stats = run(load_scenario(path), log_events=False).node_stats
+        assert stats.get("drop.rate_limited", 0) == 0, path
+        assert stats.get("drop.too_many_groups", 0) == 0, path
+        assert stats.get("drop.bad_issuer", 0) == 0, path
+        assert stats.get("drop.disowned", 0) == 0, path
