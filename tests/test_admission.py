@@ -259,3 +259,17 @@ def test_an_award_a_vehicle_never_bid_on_is_declined() -> None:
     assert late.stats["award.unbid"] == 1 and not late.assigned()
     (ack,) = [decode(o.data).body for o in late.messages_to_send() if o.kind == "AwardAck"]
     assert ack.accept is False  # type: ignore[union-attr]
+
+
+def test_a_scenario_sets_the_operating_area() -> None:
+    from collabtask.sim import ScenarioError, parse_scenario
+    from collabtask.sim._engine import node_config
+
+    data = {"duration": 10.0, "config": {"area": [-500, -500.0, 500, 500]}}
+    scenario = parse_scenario(data, source="t.toml")
+    assert node_config(scenario.config).area == (-500.0, -500.0, 500.0, 500.0)
+    for bad in ([1, 2, 3], [0, 0, -1, 1], [0, 0, 1, float("inf")], "everywhere"):
+        with pytest.raises(ScenarioError, match=r"config\.area"):
+            node_config({"area": bad})  # type: ignore[dict-item]
+    with pytest.raises(ScenarioError, match=r"config\.t_status"):
+        node_config({"t_status": [1.0]})

@@ -640,7 +640,7 @@ def _default_executor(vehicle: Vehicle) -> ExecutorFactory:
 
 
 def node_config(
-    overrides: Mapping[str, float | int | bool | str], *, source: str = "<scenario>"
+    overrides: Mapping[str, float | int | bool | str | list[float]], *, source: str = "<scenario>"
 ) -> NodeConfig:
     """``NodeConfig()`` with a scenario's ``[config]`` overrides, checked field by field."""
     defaults = NodeConfig()
@@ -650,7 +650,12 @@ def node_config(
         path = f"{source}: config.{key}"
         if key not in known:
             settable = ", ".join(k for k, v in known.items() if _scalar(getattr(defaults, k)))
-            raise ScenarioError(f"{path}: unknown NodeConfig field (known: {settable})")
+            raise ScenarioError(f"{path}: unknown NodeConfig field (known: {settable}, area)")
+        if key == "area":
+            changes[key] = _area(value, path)
+            continue
+        if isinstance(value, list):
+            raise ScenarioError(f"{path}: expected a single value, got {value!r}")
         current = getattr(defaults, key)
         if not _scalar(current):
             raise ScenarioError(f"{path}: cannot be set from a scenario file")
@@ -671,6 +676,21 @@ def node_config(
         return dataclasses.replace(defaults, **changes)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"{source}: config: {exc}") from None
+
+
+def _area(value: object, path: str) -> tuple[float, float, float, float]:
+    """An operating area ``[xmin, ymin, xmax, ymax]`` (metres) from a scenario file."""
+    if not (
+        isinstance(value, list)
+        and len(value) == 4
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        and all(math.isfinite(v) for v in value)
+    ):
+        raise ScenarioError(f"{path}: expected [xmin, ymin, xmax, ymax] in metres, got {value!r}")
+    xmin, ymin, xmax, ymax = (float(v) for v in value)
+    if not (xmin < xmax and ymin < ymax):
+        raise ScenarioError(f"{path}: expected xmin < xmax and ymin < ymax, got {value!r}")
+    return xmin, ymin, xmax, ymax
 
 
 def _scalar(value: object) -> bool:

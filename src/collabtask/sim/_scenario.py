@@ -201,8 +201,9 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     seed: int = 0
     """Default seed (``run`` and ``collabtask sim --seed`` may override it)."""
     network: Network = Network()
-    config: dict[str, float | int | bool | str] = {}
-    """Overrides of :class:`collabtask.protocol.NodeConfig` fields (``t_status``, ``t_peer``...)."""
+    config: dict[str, float | int | bool | str | list[float]] = {}
+    """Overrides of :class:`collabtask.protocol.NodeConfig` fields (``t_status``, ``t_peer``...;
+    ``area = [xmin, ymin, xmax, ymax]``, the operating area)."""
     vehicles: tuple[Vehicle, ...] = msgspec.field(default=(), name="vehicle")
     operators: tuple[Operator, ...] = msgspec.field(default=(), name="operator")
     faults: tuple[Fault, ...] = msgspec.field(default=(), name="fault")
