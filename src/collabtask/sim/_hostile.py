@@ -491,7 +491,9 @@ def capture_corpus(
     The default scenario (three vehicles, an operator, a three-phase mission
     plus a retracted and a modified task) leaves the nodes in a realistic
     state: they know tasks, are assigned, and one leads.  Challenges (which
-    need a silent assignee) are made from a captured status report.
+    need a silent assignee) are made from a captured status report.  Its
+    nodes have no per-sender rate limit: fuzzers feed thousands of datagrams
+    from one sender at one instant, and must reach the handlers, not the bucket.
     """
     from collabtask.protocol import Award, Challenge, Status
     from collabtask.sim import Injection, Modification, Network, Operator, Retraction, Vehicle
@@ -500,6 +502,7 @@ def capture_corpus(
         scenario = Scenario(
             name="fuzz-corpus",
             duration=until,
+            config={"sender_rate": 0.0},
             network=Network(loss=0.0, delay=0.01),
             vehicles=tuple(
                 Vehicle(id=f"v{i}", kind="rotorcraft", at=(300.0 * i, -200.0 * i, 0.0))
