@@ -97,10 +97,11 @@ def test_a_record_whose_group_id_does_not_match_its_issuer_is_dropped() -> None:
     net = _team()
     net.inject("op", "verify", PAPER_TARGET)
     net.run_until(8)
-    status = next(s.body for s in net.sent if s.kind == "Status")
+    sent = next(s for s in net.sent if s.kind == "Status" and s.body.index >= 0)
+    status = sent.body
     forged = msgspec.structs.replace(status.record, group="oP#" + status.record.group[3:])
-    node = net.nodes["doug2"]
-    node.receive(_datagram("doug3", Status(forged, status.index, status.eta), 10**6), net.now)
+    node = net.nodes[next(v for v in PAPER if v != sent.sender)]
+    node.receive(_datagram(sent.sender, Status(forged, status.index, status.eta), 10**6), net.now)
     assert node.stats["drop.bad_issuer"] == 1
     assert forged.group not in {r.group for r in node.known_groups()}
 
@@ -141,7 +142,7 @@ def test_groups_learnt_from_one_sender_are_capped() -> None:
             group=f"i{n}#0001.1",
             request=msgspec.structs.replace(status.record.request, issuer=f"i{n}"),
         )
-        node.receive(_datagram("evil", Status(rec, status.index, status.eta), n + 1), net.now)
+        node.receive(_datagram("evil", Status(rec, -1, 0.0), n + 1), net.now)
     assert node.stats["drop.too_many_groups"] == 2
     assert len(node.known_groups()) == 2
 
@@ -166,13 +167,13 @@ def test_the_issuer_disowns_a_group_in_its_name_it_never_injected() -> None:
     phantom = gid[:-1] + "7"  # our boot, a count we never used
     rec = msgspec.structs.replace(status.record, group=phantom)
     op = net.nodes["op"]
-    op.receive(_datagram("evil", Status(rec, status.index, status.eta)), net.now)
+    op.receive(_datagram("evil", Status(rec, -1, 0.0)), net.now)
     assert op.stats["drop.disowned"] == 1
     retracts = [o for o in op.messages_to_send() if o.kind == "Retract"]
     assert [decode(o.data).body.group for o in retracts] == [phantom]  # type: ignore[union-attr]
     # Its own groups are not disowned.
-    op.receive(_datagram("doug2", status), net.now)
-    assert op.stats["drop.disowned"] == 1
+    op.receive(_datagram("doug2", Status(status.record, -1, 0.0), 2), net.now)
+    assert op.stats["drop.disowned"] == 1 and op.stats["recv.Status"] >= 1
 
 
 # ---------------------------------------------------------------- plausible fields
@@ -198,15 +199,16 @@ def test_request_params_beyond_sane_limits_are_refused() -> None:
         node.inject(TaskRequest("verify", (0.0, 0.0), {"duration": 1e5}), 0.0)
 
 
-def _awarded() -> tuple[Net, Award, str]:
-    """A team that has awarded one verify task: the Award, and a vehicle that lost it."""
+def _awarded() -> tuple[Net, Award, str, str]:
+    """A team that has awarded one verify task: the Award, its lead, a vehicle that lost it."""
     net = _team()
     net.inject("op", "verify", PAPER_TARGET)
     net.run_until(3)
-    award = next(s.body for s in net.sent if s.kind == "Award")
+    sent = next(s for s in net.sent if s.kind == "Award")
+    award = sent.body
     winner = award.items[0].vehicle
-    loser = next(v for v in PAPER if v != winner)
-    return net, award, loser
+    loser = next(v for v in PAPER if v not in (winner, sent.sender))
+    return net, award, sent.sender, loser
 
 
 def _forge(award: Award, vehicle: str, **values: float) -> Award:
@@ -215,9 +217,33 @@ def _forge(award: Award, vehicle: str, **values: float) -> Award:
     return Award(award.record, award.epoch, (forged,))
 
 
+def test_an_award_from_a_node_never_heard_soliciting_is_dropped() -> None:
+    net, award, _, loser = _awarded()
+    node = net.nodes[loser]
+    node.receive(_datagram("evil", _forge(award, "evil")), net.now)
+    assert node.stats["drop.unsolicited_award"] == 1
+    assert award.record.group in {r.group for r in node.known_groups()}
+    assert {r.group: r for r in node.known_groups()}[award.record.group].slots[0].assignee != "evil"
+
+
+def test_a_status_report_on_a_task_from_anyone_but_its_assignee_is_dropped() -> None:
+    net = _team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    sent = next(s for s in net.sent if s.kind == "Status" and s.body.index >= 0)
+    node = net.nodes["op"]
+    node.receive(_datagram("evil", sent.body), net.now)
+    renamed = msgspec.structs.replace(
+        sent.body.record,
+        slots=tuple(msgspec.structs.replace(x, assignee="doug0") for x in sent.body.record.slots),
+    )
+    node.receive(_datagram(sent.sender, Status(renamed, sent.body.index, 0.0), 10**6), net.now)
+    assert node.stats["drop.wrong_role"] == 2
+    assert {x.assignee for r in node.known_groups() for x in r.slots} == {sent.sender}
+
+
 def test_a_forged_award_for_time_1e15_is_refused_and_no_status_is_sent_for_it() -> None:
-    net, award, loser = _awarded()
-    lead = next(s.sender for s in net.sent if s.kind == "Award")
+    net, award, lead, loser = _awarded()
     forged = _forge(award, loser, time=1e15)
     sent_before = len(net.sent)
     for nid in net.nodes:
@@ -238,24 +264,27 @@ def test_a_forged_award_for_time_1e15_is_refused_and_no_status_is_sent_for_it() 
 
 
 def test_an_award_outside_the_axes_a_vehicle_bid_on_is_refused() -> None:
-    net, award, loser = _awarded()
+    net, award, lead, loser = _awarded()
     node = net.nodes[loser]
     assert node.stats["bid.none"] == 0  # it did bid: it knows what it was asked
     times = next(a for a in award.record.tasks[0].axes if a.name == "time")
     late = times.start + times.step * times.count + 3.0  # inside the horizon, off the axis
-    node.receive(_datagram("doug9", _forge(award, loser, time=late)), net.now)
+    node.receive(_datagram(lead, _forge(award, loser, time=late), 10**6), net.now)
     assert node.stats["drop.bad_award"] == 1
-    node.receive(_datagram("doug9", _forge(award, loser, heading=400.0), 2), net.now)
+    node.receive(_datagram(lead, _forge(award, loser, heading=400.0), 10**6 + 1), net.now)
     assert node.stats["drop.bad_award"] == 2
     assert not node.assigned()
 
 
 def test_an_award_a_vehicle_never_bid_on_is_declined() -> None:
-    net, award, loser = _awarded()
-    # A vehicle that joins later never saw the solicitation, so it cannot have bid.
+    net, award, lead, loser = _awarded()
+    # A vehicle that hears the solicitation only after its reply-by time cannot bid.
     s = PAPER[loser]
     late = net.vehicle("doug9", s.x, s.y, s.heading)
-    late.receive(_datagram("doug2", _forge(award, "doug9")), net.now)
+    solicitation = next(s.body for s in net.sent if s.kind == "Solicitation")
+    late.receive(_datagram(lead, solicitation, 10**6), net.now)
+    assert late.stats["bid.none"] == 0 and late.stats["recv.Solicitation"] == 1
+    late.receive(_datagram(lead, _forge(award, "doug9"), 10**6 + 1), net.now)
     assert late.stats["award.unbid"] == 1 and not late.assigned()
     (ack,) = [decode(o.data).body for o in late.messages_to_send() if o.kind == "AwardAck"]
     assert ack.accept is False  # type: ignore[union-attr]

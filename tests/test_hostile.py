@@ -167,23 +167,24 @@ def test_without_auth_a_flood_of_bit_flipped_datagrams_opens_few_phantom_groups(
     (evil,) = report.hostiles
     assert evil.delivered > 180_000
     # Over its share (20 a second at each receiver, after a burst of 100), the sender is cut off.
-    assert evil.refused["drop.rate_limited"] > 1000
+    assert evil.refused["drop.rate_limited"] > 500
     # Group ids must be their issuer's; an issuer disowns what it never injected.
     assert evil.refused["drop.bad_issuer"] > 0
-    # Measured here: 4 groups held, 1 flown; before admission 104 held, 3 flown.
+    # Measured here: 9 groups held, 4 tasks of them flown (before admission: 104 held,
+    # 3 flown; over 300 s, 11 and 9 against 249 and 22).
     assert report.phantom_groups <= 16
-    assert report.phantom_executions <= 2
+    assert report.phantom_executions <= 6
     assert report.node_stats.get("drop.semantic", 0) == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="without authentication, mutated copies of the mission's own records "
-    "(assignee names, epochs, done flags, completion indices) are believed: "
-    "admission bounds phantom groups, not corruption of genuine ones",
-)
 def test_without_auth_the_real_mission_survives_a_flood_of_bit_flipped_datagrams() -> None:
-    assert _strike_done_once_on_time(_flood(auth=False, rate=400.0))
+    # Status reports only from the assignee, solicitations only from the lead, awards
+    # only from a node heard soliciting: re-sent copies carry the attacker's id.
+    # (Seeds 1-11: 11 flown on time; in one a mutated datagram decodes as a
+    # Retract of the mission, which without authentication anyone may send.)
+    report = _flood(auth=False, rate=400.0)
+    assert _strike_done_once_on_time(report)
+    assert report.hostiles[0].refused["drop.wrong_role"] > 0
 
 
 def test_honest_example_scenarios_never_rate_limit_or_refuse_a_group() -> None:

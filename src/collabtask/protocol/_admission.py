@@ -29,7 +29,10 @@ node, keyed or not, applies three rules, each refusal counted by reason in
    ``max_open_groups`` in all; a new group over a cap is refused
    (``drop.too_many_groups``), known groups keep working.  The caps are well
    above an honest team's load, so knowledge still spreads (Claim 1).
-3. *Plausible fields* (:func:`request_problem`, :func:`task_problem`,
+3. *Roles* (:func:`role_problem`): a status report on a task comes from its
+   assignee, a solicitation from its lead, as the record itself says
+   (``drop.wrong_role``).
+4. *Plausible fields* (:func:`request_problem`, :func:`task_problem`,
    :func:`slot_problem`, :func:`award_problem`): coordinates inside the
    operating area (``drop.out_of_area``), task durations and ``t_peer`` and
    time axes within sane limits (``drop.implausible``), awarded values inside
@@ -47,7 +50,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from ._wire import WireRequest, WireTask
+from ._wire import Message, Solicitation, Status, WireRequest, WireTask
 
 __all__ = [
     "Area",
@@ -56,6 +59,7 @@ __all__ = [
     "award_problem",
     "issuer_matches",
     "request_problem",
+    "role_problem",
     "slot_problem",
     "task_problem",
 ]
@@ -278,4 +282,27 @@ def award_problem(values: Mapping[str, float], axes: Iterable[_AxisLike]) -> str
             lo, hi = a.start, a.start + (a.count - 1) * a.step
             if not lo - _tol(a.step) <= v <= hi + _tol(a.step):
                 return f"{name} {v:g} outside the solicited {lo:g}..{hi:g}"
+    return None
+
+
+def role_problem(body: Message, sender: str) -> str | None:
+    """Why ``sender`` cannot have sent ``body`` in its role (paper Figure 1), else None.
+
+    A record names who does what, and only they say certain things: a status
+    report on one task comes from that task's assignee (anyone may report on
+    the group, index -1), and a solicitation from its lead, of the group
+    (``record.lead``) or of every solicited task's re-offer (its slot's
+    ``lead``) -- a lead sets both before it solicits.  A copy re-sent under
+    another id, or with a name or an index flipped, is a forgery.  (Awards get
+    no such rule: a lead that has not yet heard it lost a race of competing
+    leads awards under the winner's name.)
+    """
+    if isinstance(body, Status) and body.index >= 0:
+        slot = next((s for s in body.record.slots if s.index == body.index), None)
+        if slot is None or slot.assignee != sender:
+            return f"status report on task {body.index} not from its assignee"
+    elif isinstance(body, Solicitation) and body.record.lead != sender:
+        leads = {s.index: s.lead for s in body.record.slots}
+        if not body.indices or any(leads.get(i) != sender for i in body.indices):
+            return "solicitation not from the lead its record names"
     return None

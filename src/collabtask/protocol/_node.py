@@ -553,6 +553,8 @@ class Node:
         )
         self._from: str | None = None
         """Sender of the datagram being handled (None outside ``receive``: our own doing)."""
+        self._solicitors: dict[str, set[str]] = {}
+        """Group -> every node heard soliciting bids for it: the only ones that award it."""
         grid = c.grid
         reach = max(
             [grid.time_horizon, *(t.horizon or 0.0 for t in self.library.templates.values())]
@@ -597,11 +599,17 @@ class Node:
     def _check_award(self, m: Award, sender: str) -> None:
         """Refuse an award of values nobody can have solicited (e.g. ``time=1e15``).
 
-        Every item must be plausible (a time the grid can reach, a heading on the
-        circle); ours must also lie inside the axes of the cost function we bid.
+        The sender must have solicited the group; every item must be plausible (a
+        time the grid can reach, a heading on the circle); ours must also lie inside
+        the axes of the cost function we bid.
         """
         if sender == self.id:
             return
+        if sender not in self._solicitors.get(m.record.group, ()):
+            # Only a lead awards, and a lead solicits first.  A node that missed the
+            # solicitation learns the assignment from the assignee's status reports, as
+            # if the award had been lost; the winner cannot have missed it (it bid).
+            raise RemoteProtocolError("unsolicited_award", f"from {sender!r}, not heard soliciting")
         latest = self._now + self._reach
         for item in m.items:
             if item.index >= len(m.record.tasks):
@@ -1009,6 +1017,9 @@ class Node:
     # Dispatch
 
     def _dispatch(self, body: Message, sender: str, now: float) -> None:
+        wrong = adm.role_problem(body, sender)
+        if wrong is not None:
+            raise RemoteProtocolError("wrong_role", wrong)
         handler = getattr(self, f"_on_{type(body).__name__}")
         handler(body, sender, now)
 
@@ -1955,6 +1966,7 @@ class Node:
         g = self._merge(m.record, now)
         if g is None:
             return
+        self._solicitors.setdefault(g.id, set()).add(sender)
         if m.record.epoch < g.epoch:
             return
         for i in m.indices:
