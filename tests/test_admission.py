@@ -302,3 +302,15 @@ def test_a_scenario_sets_the_operating_area() -> None:
             node_config({"area": bad})  # type: ignore[dict-item]
     with pytest.raises(ScenarioError, match=r"config\.t_status"):
         node_config({"t_status": [1.0]})
+
+
+def test_a_solicitation_from_anyone_but_its_lead_is_dropped() -> None:
+    net = _team()
+    net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(0.5)
+    sent = next(s for s in net.sent if s.kind == "Solicitation")
+    late = Node("v9")
+    late.receive(_datagram("evil", sent.body), net.now)
+    assert late.stats["drop.wrong_role"] == 1 and not late.known_groups()
+    late.receive(_datagram(sent.sender, sent.body), net.now)
+    assert late.stats["recv.Solicitation"] == 1 and late.known_groups()

@@ -8,7 +8,7 @@ and challenges).  That is what a flood exploits: bit-flipped copies of genuine
 datagrams decode as *new* groups (``oP1#2d29.1``), and every new group is
 monitored, challenged, re-offered, bid on and flown.  Authentication stops
 outsiders, not a compromised member, and many teams run without it.  So every
-node, keyed or not, applies three rules, each refusal counted by reason in
+node, keyed or not, applies four rules, each refusal counted by reason in
 ``node.stats`` (docs/security.md, "Admission"):
 
 1. *Fair share* (:class:`SenderLimiter`): a token bucket per envelope sender,
@@ -23,15 +23,16 @@ node, keyed or not, applies three rules, each refusal counted by reason in
    is not its request's issuer followed by ``#``, four hex digits, ``.`` and a
    count is a forgery or a bit-flip (``drop.bad_issuer``); and an issuer that
    hears of a group under its own current boot that it never injected disowns
-   it with a Retract (``drop.disowned``).  A node keeps open (not done, not retracted)
-   at most ``max_groups_per_issuer`` groups of one issuer and
+   it with a Retract (``drop.disowned``).  A node keeps open (not done, not
+   retracted) at most ``max_groups_per_issuer`` groups of one issuer and
    ``max_groups_per_sender`` groups first learnt from one sender, and
    ``max_open_groups`` in all; a new group over a cap is refused
    (``drop.too_many_groups``), known groups keep working.  The caps are well
    above an honest team's load, so knowledge still spreads (Claim 1).
 3. *Roles* (:func:`role_problem`): a status report on a task comes from its
    assignee, a solicitation from its lead, as the record itself says
-   (``drop.wrong_role``).
+   (``drop.wrong_role``); an award from a node heard soliciting
+   (``drop.unsolicited_award``, checked by the node, which keeps that list).
 4. *Plausible fields* (:func:`request_problem`, :func:`task_problem`,
    :func:`slot_problem`, :func:`award_problem`): coordinates inside the
    operating area (``drop.out_of_area``), task durations and ``t_peer`` and
