@@ -116,7 +116,7 @@ _STRIKE = load_scenario("examples/three-phase.toml")
 
 
 @functools.cache
-def _flood(auth: bool, rate: float) -> HostileReport:
+def _flood(auth: bool, rate: float, seed: int | None = None) -> HostileReport:
     """Issue 11's attack: one unkeyed sender re-sends bit-flipped captured datagrams at
     ``rate`` while a real three-phase mission is injected (a verify task first, so that
     there is traffic to capture)."""
@@ -133,7 +133,7 @@ def _flood(auth: bool, rate: float) -> HostileReport:
         security=Security(auth=auth),
         hostiles=(Hostile(type="mutator", id="evil", start=2.0, rate=rate),),
     )  # fmt: skip
-    report = run(scenario, log_events=False)
+    report = run(scenario, seed, log_events=False)
     assert isinstance(report, HostileReport)
     return report
 
@@ -163,7 +163,7 @@ def test_with_auth_a_flood_of_bit_flipped_datagrams_leaves_the_real_mission_on_t
 
 
 def test_without_auth_a_flood_of_bit_flipped_datagrams_opens_few_phantom_groups() -> None:
-    report = _flood(auth=False, rate=400.0)
+    report = _flood(auth=False, rate=400.0, seed=1)
     (evil,) = report.hostiles
     assert evil.delivered > 180_000
     # Over its share (20 a second at each receiver, after a burst of 100), the sender is cut off.
@@ -177,14 +177,15 @@ def test_without_auth_a_flood_of_bit_flipped_datagrams_opens_few_phantom_groups(
     assert report.node_stats.get("drop.semantic", 0) == 0
 
 
-def test_without_auth_the_real_mission_survives_a_flood_of_bit_flipped_datagrams() -> None:
+def test_without_auth_the_real_mission_mostly_survives_a_flood_of_bit_flipped_datagrams() -> None:
     # Status reports only from the assignee, solicitations only from the lead, awards
-    # only from a node heard soliciting: re-sent copies carry the attacker's id.
-    # (Seeds 1-11: 11 flown on time; in one a mutated datagram decodes as a
-    # Retract of the mission, which without authentication anyone may send.)
-    report = _flood(auth=False, rate=400.0)
-    assert _strike_done_once_on_time(report)
-    assert report.hostiles[0].refused["drop.wrong_role"] > 0
+    # only from a node heard soliciting: copies re-sent under the attacker's id are
+    # refused.  Not every seed: without authentication anyone may claim a lead or
+    # retract a task, and a mutated copy can (10 of seeds 1-11 flown on time; before
+    # the role rules, at most one of seeds 1-4).
+    reports = [_flood(auth=False, rate=400.0, seed=seed) for seed in (1, 2, 3, 4)]
+    assert sum(_strike_done_once_on_time(r) for r in reports) >= 3
+    assert all(r.hostiles[0].refused["drop.wrong_role"] > 0 for r in reports)
 
 
 def test_honest_example_scenarios_never_rate_limit_or_refuse_a_group() -> None:
