@@ -150,6 +150,8 @@ GATE_ASKS = 3
 """Asks for a coupled part's missing report before giving one's own part back."""
 COMPLETION_ASKS = 3
 """Asks for a completion report nobody heard, before waiting for t_peer."""
+_TIMER_SLACK = 16
+"""Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
 """A snapshot records the sequence number rounded up to a multiple of this."""
 SEQ_SKIP = 100_000
@@ -757,6 +759,7 @@ class Node:
             del self._timers[key]
             handler = getattr(self, f"_on_timer_{key[0]}")
             handler(now, *key[1:])
+        self._compact_timers()
 
     # ------------------------------------------------------------------
     # Public API: outputs
@@ -918,16 +921,39 @@ class Node:
         self._out.append(Outgoing(dest, data, kind))
         self.stats[f"sent.{kind}"] += 1
 
+    # Timers.  ``_timers`` maps each armed key to its due time; ``_heap`` holds
+    # (due, arming sequence, key) entries, some stale: a key re-armed at another time
+    # or cancelled leaves its old entry behind, skipped when it surfaces.  An entry is
+    # live if its key is armed at its time; several live entries of one key (armed at
+    # t1, t2, t1 again) fire once: the first deletes the key.  Two rules bound the heap
+    # by the live timers: re-arming a key at the time it already has pushes nothing
+    # (status reports re-arm the peer monitor at an unchanged deadline), and once the
+    # entries exceed twice the timers by more than a slack, the heap is rebuilt from
+    # each key's earliest live entry -- the one that would have fired, so compaction
+    # never changes which timer fires when.
+
     def _set_timer(self, key: tuple[Any, ...], when: float) -> None:
+        if self._timers.get(key) == when:
+            return  # already armed then: its entry is in the heap
         self._timers[key] = when
         self._tseq += 1
         heapq.heappush(self._heap, (when, self._tseq, key))
-        if len(self._heap) > 64 and len(self._heap) > 4 * len(self._timers):
-            self._heap = [(t, n, k) for (t, n, k) in self._heap if self._timers.get(k) == t]
-            heapq.heapify(self._heap)
+        self._compact_timers()
 
     def _cancel_timer(self, key: tuple[Any, ...]) -> None:
-        self._timers.pop(key, None)
+        if self._timers.pop(key, None) is not None:
+            self._compact_timers()
+
+    def _compact_timers(self) -> None:
+        if len(self._heap) <= 2 * len(self._timers) + _TIMER_SLACK:
+            return
+        first: dict[tuple[Any, ...], tuple[float, int, tuple[Any, ...]]] = {}
+        for entry in self._heap:
+            when, n, key = entry
+            if self._timers.get(key) == when and (key not in first or n < first[key][1]):
+                first[key] = entry
+        self._heap = list(first.values())
+        heapq.heapify(self._heap)
 
     def _jitter(self, spread: float) -> float:
         return self.rng.uniform(-spread, spread) if spread > 0 else 0.0
