@@ -24,6 +24,8 @@ def _check(seed: int, **kw: object) -> str | None:
     t = report.tasks
     if report.node_stats.get("drop.semantic", 0):
         return f"seed {seed}: honest traffic rejected as nonsense"
+    if report.node_stats.get("error.internal", 0):
+        return f"seed {seed}: a node counted an internal error"
     if t.lost or t.duplicated or t.completed != t.injected:
         return f"seed {seed} {kw}: {t}"
     return None

@@ -252,6 +252,11 @@ class TeamMachine(RuleBasedStateMachine):
             assert node.stats["drop.semantic"] == 0, (node.id, dict(node.stats))
 
     @invariant()
+    def no_node_ever_hits_an_internal_error(self) -> None:
+        for node in self.net.every_node:
+            assert node.stats["error.internal"] == 0, (node.id, dict(node.stats))
+
+    @invariant()
     def a_task_is_performed_twice_only_across_a_partition(self) -> None:
         by_task: dict[tuple[str, tuple[float, float]], list[Run]] = defaultdict(list)
         for r in self.net.runs:

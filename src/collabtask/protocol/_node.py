@@ -669,8 +669,20 @@ class Node:
                     raise RemoteProtocolError("bad_award", f"task {item.index}: {why}")
 
     def receive(self, data: bytes, now: float) -> None:
-        """Handle one datagram from the network.  Never raises: bad input is counted and dropped."""
+        """Handle one datagram from the network.  Never raises: bad input is counted and dropped.
+
+        Exactly one counter rises per datagram: ``drop.<reason>`` (malformed, or
+        well-formed nonsense), ``reject.<reason>`` (authentication), ``ignored.<why>``
+        (not for this node), ``error.internal`` (a bug of this node, see
+        :meth:`_internal_error`) or ``recv.<Message>`` (handled).
+        """
         self._now = now
+        try:
+            self._receive(data, now)
+        except Exception as exc:  # outside the handlers: decoding, authentication
+            self._internal_error("receive", exc)
+
+    def _receive(self, data: bytes, now: float) -> None:
         try:
             env = decode(data)
         except WireError as exc:
@@ -712,6 +724,8 @@ class Node:
             log.warning(
                 "%s: rejected %s from %s: %r", self.id, type(env.body).__name__, env.sender, exc
             )
+        except Exception as exc:
+            self._internal_error(f"{type(env.body).__name__} from {env.sender}", exc)
         else:
             self.stats[f"recv.{type(env.body).__name__}"] += 1
         finally:
@@ -750,7 +764,7 @@ class Node:
             self._start_claim(g, idx, "reoffer", now, settle=0.0)
 
     def handle_timer(self, now: float) -> None:
-        """Fire every timer due at or before ``now``."""
+        """Fire every timer due at or before ``now``.  Never raises (see :meth:`_internal_error`)."""
         self._now = now
         while self._heap and self._heap[0][0] <= now:
             when, _, key = heapq.heappop(self._heap)
@@ -758,8 +772,24 @@ class Node:
                 continue  # re-armed or cancelled
             del self._timers[key]
             handler = getattr(self, f"_on_timer_{key[0]}")
-            handler(now, *key[1:])
+            try:
+                handler(now, *key[1:])
+            except Exception as exc:
+                self._internal_error(f"timer {key[0]}", exc)
         self._compact_timers()
+
+    def _internal_error(self, where: str, exc: Exception) -> None:
+        """A bug of this node (a guard disagreeing with a state table, say), not of its input.
+
+        Raising it would reach the adapter, which cannot mend it: a runtime would
+        skip its pump, a timer loop would die, and the vehicle would fall silent.
+        It is counted (``error.internal``, which tests insist stays at zero) and
+        logged with its traceback; the node carries on with its other duties.
+        Misuse of the public commands (``inject``, ``retract``, ``modify``) still
+        raises :class:`LocalProtocolError` to its caller, as h11 does.
+        """
+        self.stats["error.internal"] += 1
+        log.warning("%s: internal error in %s: %r", self.id, where, exc, exc_info=exc)
 
     # ------------------------------------------------------------------
     # Public API: outputs

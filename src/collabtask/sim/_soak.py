@@ -30,8 +30,9 @@ the violation *unavoidable* when an award declared it (``relaxed``) or a
 partition kept the awards' makers apart until the crossings (the rules of
 :mod:`collabtask.sim._coupling`, docs/simulator.md).  Every other
 duplicate, every avoidably violated composite, every lost task (injected,
-not retracted, never performed), every semantic drop (``drop.semantic``) and
-every exception is a *failure* of that seed.
+not retracted, never performed), every semantic drop (``drop.semantic``),
+every internal error a node counted instead of raising (``error.internal``)
+and every exception is a *failure* of that seed.
 """
 
 from __future__ import annotations
@@ -87,13 +88,21 @@ class SeedResult(msgspec.Struct, kw_only=True):
     hostile_sent: int = 0
     team_sent: int = 0
     hostile_got_through: int = 0
+    internal_errors: int = 0
     error: str = ""
 
     @property
     def failed(self) -> bool:
         avoidable = self.duplicated - self.duplicated_unavoidable
         decoupled = self.violated - self.violated_unavoidable
-        return bool(self.lost or avoidable or decoupled or self.semantic_drops or self.error)
+        return bool(
+            self.lost
+            or avoidable
+            or decoupled
+            or self.semantic_drops
+            or self.internal_errors
+            or self.error
+        )
 
 
 class HostileRate(NamedTuple):
@@ -303,6 +312,7 @@ def run_seed(
             hostile_sent=sum(h.attempted for h in counted),
             team_sent=report.total_messages,
             hostile_got_through=sum(h.got_through for h in counted),
+            internal_errors=report.node_stats.get("error.internal", 0),
         )
         if report.tasks.duplicated:  # the event log tells when each copy was assigned
             detailed = simulate(scenario, seed, log_events=True)
@@ -592,7 +602,7 @@ def _print_summary(
         why = r.error or (
             f"lost {r.lost}, avoidable duplicates {r.duplicated - r.duplicated_unavoidable}, "
             f"avoidably violated {r.violated - r.violated_unavoidable}, "
-            f"semantic drops {r.semantic_drops}"
+            f"semantic drops {r.semantic_drops}, internal errors {r.internal_errors}"
         )
         console.print(f"failure: seed {r.seed}: {why}")
     if failures:
