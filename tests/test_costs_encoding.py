@@ -1,4 +1,4 @@
-"""Cost-function wire encodings: grid16 and the adaptive pwl16."""
+"""Cost-function wire encodings: grid16, the adaptive pwl16 and the compact grid8."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from hypothesis.extra import numpy as hnp
 
 from collabtask.costs import (
     ENCODINGS,
+    GRID8_STEPS,
     PWL16_ABS_ERROR,
     PWL16_REL_ERROR,
     Axis,
@@ -19,6 +20,7 @@ from collabtask.costs import (
     CostFunction,
     decode_cost,
     encode_cost,
+    encoded_size,
 )
 from collabtask.vehicles import VehicleBidder, VehicleState, load_vehicle_kinds, paper_task
 
@@ -142,3 +144,63 @@ def test_unknown_encoding_is_reported() -> None:
         encode_cost(cf, "zip")
     with pytest.raises(CostEncodingError, match="unknown cost encoding"):
         decode_cost(cf.axes, b"", "zip")
+
+
+@settings(max_examples=150, deadline=None)
+@given(grids())
+def test_grid8_round_trip_within_half_a_step_of_the_feasible_range(cf: CostFunction) -> None:
+    data = encode_cost(cf, "grid8")
+    assert len(data) == encoded_size("grid8", cf.values.size) == 8 + cf.values.size
+    back = decode_cost(cf.axes, data, "grid8")
+    inf = np.isinf(cf.values)
+    assert np.array_equal(np.isinf(back.values), inf)
+    if (~inf).any():
+        lo, hi = float(cf.values[~inf].min()), float(cf.values[~inf].max())
+        # Half a step of the range between the stored bounds: float32s around lo and hi.
+        lo32, hi32 = np.float32(lo), np.float32(hi)
+        lo32 = lo32 if float(lo32) <= lo else np.nextafter(lo32, np.float32(-np.inf))
+        hi32 = hi32 if float(hi32) >= hi else np.nextafter(hi32, np.float32(np.inf))
+        bound = (float(hi32) - float(lo32)) / (2 * GRID8_STEPS) * (1 + 1e-12)
+        assert np.abs(back.values[~inf] - cf.values[~inf]).max() <= bound
+        assert back.values[~inf].min() >= 0.0
+
+
+def test_grid8_is_half_of_grid16_on_a_fine_grid() -> None:
+    axes = (Axis("time", 0.0, 1.0, 101), Axis.heading(45.0))
+    cf = _estimator_outputs(1, seed=5)[0]
+    fine = CostFunction(axes, np.linspace(20.0, 400.0, 808).reshape(101, 8))
+    assert len(encode_cost(fine, "grid16")) == 1616
+    assert len(encode_cost(fine, "grid8")) == 816
+    assert encoded_size("grid16", 808) == 1616
+    assert encoded_size("pwl16", 808) is None
+    assert len(encode_cost(cf, "grid8")) == 8 + 168
+
+
+@settings(max_examples=150, deadline=None)
+@given(grids(), st.data())
+def test_grid8_rejects_truncated_or_corrupted_bytes_cleanly(
+    cf: CostFunction, data: st.DataObject
+) -> None:
+    blob = bytearray(encode_cost(cf, "grid8"))
+    cut = data.draw(st.integers(0, len(blob) - 1))
+    with pytest.raises(CostEncodingError, match="expected"):
+        decode_cost(cf.axes, bytes(blob[:cut]), "grid8")
+    with pytest.raises(CostEncodingError, match="expected"):
+        decode_cost(cf.axes, bytes(blob) + b"\x00", "grid8")
+    i = data.draw(st.integers(0, len(blob) - 1))
+    blob[i] ^= data.draw(st.integers(1, 255))
+    try:
+        out = decode_cost(cf.axes, bytes(blob), "grid8")
+    except CostEncodingError:
+        return
+    assert out.shape == cf.shape
+    assert (out.values >= 0).all()
+
+
+@pytest.mark.parametrize(("lo", "hi"), [(-1.0, 2.0), (3.0, 2.0), (math.nan, 1.0), (0.0, math.inf)])
+def test_grid8_refuses_bad_bounds(lo: float, hi: float) -> None:
+    import struct
+
+    axes = (Axis("time", 0.0, 1.0, 3),)
+    with pytest.raises(CostEncodingError, match="bad bounds"):
+        decode_cost(axes, struct.pack("<ff", lo, hi) + bytes(3), "grid8")

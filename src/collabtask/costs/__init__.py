@@ -2,16 +2,19 @@
 
 from ._encoding import (
     ENCODINGS,
+    GRID8_STEPS,
     PWL16_ABS_ERROR,
     PWL16_REL_ERROR,
     CostEncodingError,
     decode_cost,
     encode_cost,
+    encoded_size,
 )
 from ._function import Axis, CostFunction, FloatArray
 
 __all__ = [
     "ENCODINGS",
+    "GRID8_STEPS",
     "PWL16_ABS_ERROR",
     "PWL16_REL_ERROR",
     "Axis",
@@ -20,4 +23,5 @@ __all__ = [
     "FloatArray",
     "decode_cost",
     "encode_cost",
+    "encoded_size",
 ]

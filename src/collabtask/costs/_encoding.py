@@ -17,6 +17,13 @@ through as few knots as keep every sample within the error bound.  Where the
 cost is a straight line (a vehicle waiting past its earliest arrival) two
 knots replace the whole run; knots gather where the slope changes.
 See :func:`_encode_pwl16` for the format and the bound.
+
+``grid8`` is the compact fallback for grids too fine for ``grid16`` in one
+datagram (docs/costs.md, "grid8"): every sample in one byte, quantised
+linearly between the function's cheapest and dearest feasible costs, 255 for
+infeasible.  Half the size of ``grid16`` and of a size fixed by the grid, so a
+node can tell before computing anything whether a grid can fit
+(:func:`encoded_size`).  See :func:`_encode_grid8` for the format and the bound.
 """
 
 from __future__ import annotations
@@ -32,11 +39,13 @@ from ._function import Axis, CostFunction, FloatArray
 
 __all__ = [
     "ENCODINGS",
+    "GRID8_STEPS",
     "PWL16_ABS_ERROR",
     "PWL16_REL_ERROR",
     "CostEncodingError",
     "decode_cost",
     "encode_cost",
+    "encoded_size",
 ]
 
 HALF_MAX = float(np.finfo(np.float16).max)
@@ -64,6 +73,70 @@ def _decode_grid16(axes: tuple[Axis, ...], data: bytes) -> CostFunction:
     if (arr < 0).any():
         raise CostEncodingError("grid16: negative sample")
     return CostFunction(axes, arr)
+
+
+# -- grid8: one byte per sample ---------------------------------------------
+
+GRID8_STEPS = 254
+"""Quantisation steps of ``grid8`` between its bounds (codes 0..254; 255 is infeasible)."""
+_GRID8_INFEASIBLE = 255
+_GRID8_HEADER = struct.calcsize("<ff")
+
+
+def _f32_down(v: float) -> float:
+    """The largest float32 <= ``v``."""
+    f = np.float32(v)
+    if float(f) > v:
+        f = np.nextafter(f, np.float32(-np.inf))
+    return float(f)
+
+
+def _encode_grid8(cost: CostFunction) -> bytes:
+    """Encode ``cost`` with one byte per sample (``grid8``).
+
+    Format (little-endian): the bounds ``lo`` and ``hi`` as float32 (``lo``
+    the largest float32 <= the cheapest feasible cost, ``hi`` the smallest
+    float32 >= the dearest, clamped to float32's maximum), then one byte per
+    sample in C order: 255 for infeasible, else a code ``c`` in 0..254 that
+    decodes to ``lo + c * (hi - lo) / 254``.  An all-infeasible function has
+    ``lo = hi = 0``.
+
+    Guarantee: infeasible points decode as exactly ``inf``; feasible points
+    stay feasible, non-negative, and within ``(hi - lo) / 508`` of their true
+    value -- half a step, about 0.2% of the function's range of feasible
+    costs.  Coarser than ``grid16`` near small costs, but the error is bounded
+    by the range the lead compares bids over, not by the costs' magnitude.
+    """
+    vals = np.where(np.isinf(cost.values), np.inf, np.minimum(cost.values, _F32_MAX))
+    finite = np.isfinite(vals)
+    if finite.any():
+        lo = _f32_down(float(vals[finite].min()))
+        hi = _scale_for(float(vals[finite].max()))
+    else:
+        lo = hi = 0.0
+    q = (hi - lo) / GRID8_STEPS
+    codes = np.zeros(vals.shape, dtype=np.uint8)
+    if q > 0:
+        c = np.rint((np.where(finite, vals, lo) - lo) / q)
+        codes = np.asarray(np.clip(c, 0, GRID8_STEPS), dtype=np.uint8).reshape(vals.shape)
+    codes[~finite] = _GRID8_INFEASIBLE
+    return struct.pack("<ff", lo, hi) + codes.tobytes()
+
+
+def _decode_grid8(axes: tuple[Axis, ...], data: bytes) -> CostFunction:
+    shape = tuple(a.count for a in axes)
+    n = math.prod(shape)
+    if len(data) != _GRID8_HEADER + n:
+        raise CostEncodingError(
+            f"grid8: expected {_GRID8_HEADER + n} bytes for shape {shape}, got {len(data)}"
+        )
+    lo, hi = struct.unpack_from("<ff", data, 0)
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo <= hi):
+        raise CostEncodingError(f"grid8: bad bounds {lo}, {hi}")
+    codes = np.frombuffer(data, dtype=np.uint8, offset=_GRID8_HEADER).reshape(shape)
+    vals = lo + codes.astype(np.float64) * ((hi - lo) / GRID8_STEPS)
+    vals = np.where(codes == _GRID8_INFEASIBLE, np.inf, vals)
+    return CostFunction(axes, vals)
 
 
 # -- pwl16: bounded-error piecewise-linear runs -------------------------------
@@ -250,8 +323,26 @@ Decoder = Callable[[tuple[Axis, ...], bytes], CostFunction]
 ENCODINGS: dict[str, tuple[Encoder, Decoder]] = {
     "grid16": (_encode_grid16, _decode_grid16),
     "pwl16": (_encode_pwl16, _decode_pwl16),
+    "grid8": (_encode_grid8, _decode_grid8),
 }
 """Registry of cost-function encodings by name: (encode, decode)."""
+
+_FIXED_SIZE: dict[str, Callable[[int], int]] = {
+    "grid16": lambda n: 2 * n,
+    "grid8": lambda n: _GRID8_HEADER + n,
+}
+
+
+def encoded_size(encoding: str, samples: int) -> int | None:
+    """Bytes every cost function of ``samples`` samples takes in ``encoding``.
+
+    ``None`` when the size depends on the values (``pwl16``).  Lets a node
+    decide whether a grid can travel before computing a cost on it.
+    """
+    if encoding not in ENCODINGS:
+        raise ValueError(f"unknown cost encoding {encoding!r}; known: {sorted(ENCODINGS)}")
+    size = _FIXED_SIZE.get(encoding)
+    return None if size is None else size(samples)
 
 
 def encode_cost(cost: CostFunction, encoding: str = "grid16") -> bytes:
