@@ -20,7 +20,17 @@ from ._events import (
     VehicleFix,
     VehicleSeen,
 )
-from ._node import BROADCAST, Node, NodeConfig, Outgoing, RemoteProtocolError
+from ._node import (
+    BID_FALLBACK,
+    BROADCAST,
+    GridTooLarge,
+    Node,
+    NodeConfig,
+    Outgoing,
+    RemoteProtocolError,
+    bid_sample_limit,
+    check_grid,
+)
 from ._security import (
     SIGNATURE_BYTES,
     Ed25519Authenticator,
@@ -61,6 +71,7 @@ from ._wire import (
 )
 
 __all__ = [
+    "BID_FALLBACK",
     "BROADCAST",
     "MAX_DATAGRAM",
     "PROTOCOL_VERSION",
@@ -79,6 +90,7 @@ __all__ = [
     "Event",
     "Executing",
     "ExecutionFailed",
+    "GridTooLarge",
     "GroupRecord",
     "Identity",
     "KeyFileError",
@@ -108,6 +120,8 @@ __all__ = [
     "VehicleSeen",
     "WireError",
     "WireRelaxation",
+    "bid_sample_limit",
+    "check_grid",
     "datagram_tally",
     "decode",
     "encode",

@@ -61,7 +61,7 @@ import numpy as np
 
 from collabtask.assign import Bid as AssignBid
 from collabtask.assign import Problem, Solution, solve
-from collabtask.costs import Axis, CostFunction, decode_cost, encode_cost
+from collabtask.costs import Axis, CostFunction, decode_cost, encode_cost, encoded_size
 from collabtask.tasks import (
     Bidder,
     Commitment,
@@ -138,7 +138,17 @@ from ._wire import (
     task_to_wire,
 )
 
-__all__ = ["BROADCAST", "Node", "NodeConfig", "Outgoing", "RemoteProtocolError"]
+__all__ = [
+    "BID_FALLBACK",
+    "BROADCAST",
+    "GridTooLarge",
+    "Node",
+    "NodeConfig",
+    "Outgoing",
+    "RemoteProtocolError",
+    "bid_sample_limit",
+    "check_grid",
+]
 
 log = logging.getLogger("collabtask.protocol")
 
@@ -162,6 +172,91 @@ VERSION_SHIFT = 16
 """Version v of a request is led at group epochs >= v << VERSION_SHIFT."""
 MAX_VERSION = 2**31 >> VERSION_SHIFT
 """Modifications of one task beyond this would overflow the wire's 31-bit epochs."""
+
+
+BID_FALLBACK: tuple[str, ...] = ("pwl16", "grid8")
+"""Encodings a bidder tries, in order, for a cost function its configured encoding cannot
+fit in one datagram (docs/protocol.md, "Large bids").  ``grid8`` comes last: its size is
+fixed by the grid, so every grid :func:`check_grid` accepts fits in it."""
+_SIZING_ENCODING = "grid8"
+_LONGEST_NAME = "x" * 64
+
+
+def _bid_budget(node_id: str, group: str, auth_overhead: int) -> int:
+    """Bytes one Bid datagram leaves for its cost functions (envelope and header excluded)."""
+    overhead = len(
+        encode(
+            Envelope(
+                PROTOCOL_VERSION,
+                node_id,
+                2**31,
+                1e6,
+                Bid(group, 2**31, 2**31, (), 255, 255),
+                _LONGEST_NAME,
+            )
+        )
+    )
+    if auth_overhead:
+        overhead += auth_overhead + 2
+    return MAX_DATAGRAM - overhead - 8
+
+
+def _cost_bytes(encoding: str, data_len: int) -> int:
+    """What one cost function takes in a Bid: its samples and its WireCost framing."""
+    return data_len + len(encoding) + 8
+
+
+def bid_sample_limit(auth_overhead: int = 0) -> int:
+    """The most samples a cost function can have and be sure to fit one Bid datagram.
+
+    Sized for the longest node id and group name the wire allows, in the
+    fallback encoding of fixed size (``grid8``, one byte a sample); with
+    authentication, ``auth_overhead`` is the tag's size (64 for Ed25519).
+    """
+    room = _bid_budget(_LONGEST_NAME, _LONGEST_NAME, auth_overhead)
+    header = encoded_size(_SIZING_ENCODING, 0)
+    assert header is not None
+    return room - _cost_bytes(_SIZING_ENCODING, header)
+
+
+class GridTooLarge(ValueError):
+    """A bid grid some task would need cost functions too large for any datagram on."""
+
+    def __init__(self, samples: int, limit: int, template: str, shape: tuple[int, ...]) -> None:
+        dims = " x ".join(str(n) for n in shape)
+        super().__init__(
+            f"the bid grid gives {template!r} cost functions of {dims} = {samples} samples, "
+            f"over the {limit} one datagram holds; use a coarser time or heading step "
+            "or a shorter horizon"
+        )
+        self.samples = samples
+        self.limit = limit
+        self.template = template
+        self.shape = shape
+
+
+def _check_tasks(tasks: Sequence[ExecutableTask], template: str, limit: int) -> None:
+    for t in tasks:
+        shape = tuple(a.count for a in t.axes)
+        n = math.prod(shape)
+        if n > limit:
+            raise GridTooLarge(n, limit, template, shape)
+
+
+def check_grid(grid: GridSpec, library: TaskLibrary, *, auth_overhead: int = 0) -> None:
+    """Raise :class:`GridTooLarge` if a task of ``library`` decomposes, on ``grid``, into
+    cost functions no bid could carry (template horizons included); else return.
+
+    Adapters call it where a grid is configured, to refuse it there with an error
+    naming their option; a node refuses such a request too when it is injected.
+    """
+    limit = bid_sample_limit(auth_overhead)
+    for name in library.templates:
+        try:
+            dec = library.decompose(name, (0.0, 0.0), now=0.0, grid=grid)
+        except ValueError:
+            continue  # not about sizes: injecting it reports what is wrong
+        _check_tasks(dec.tasks, name, limit)
 
 
 class RemoteProtocolError(ValueError):
@@ -478,6 +573,8 @@ class Node:
         self._telemetry_sent = -math.inf
         self._now = 0.0
         self._init_admission()
+        self._auth_overhead = authenticator.overhead if authenticator is not None else 0
+        self._sample_limit = bid_sample_limit(self._auth_overhead)
 
     # ------------------------------------------------------------------
     # Public API: inputs
@@ -563,9 +660,12 @@ class Node:
         if problem is not None:
             raise st.LocalProtocolError(f"{request.template}: {problem[1]}")
         try:
-            self.library.decompose(
+            dec = self.library.decompose(
                 request.template, (x, y), now=now, grid=self.config.grid, params=request.params
             )
+            _check_tasks(dec.tasks, request.template, self._sample_limit)
+        except GridTooLarge as exc:
+            raise st.LocalProtocolError(str(exc)) from None
         except ValueError as exc:
             raise st.LocalProtocolError(f"{request.template}: {exc}") from None
 
@@ -2317,6 +2417,7 @@ class Node:
             return
         g = self._groups[m.record.group]
         commitments = self._commitments()
+        budget = _bid_budget(self.id, m.record.group, self._auth_overhead)
         costs: list[WireCost] = []
         for i in m.indices:
             if g.slots[i].done:
@@ -2324,51 +2425,72 @@ class Node:
             task = task_from_wire(g.tasks[i])
             if any(c.task_id == f"{g.id}/{i}" for c in commitments):
                 continue
+            if self._too_large(task, budget):
+                continue
             cf = self.bidder.cost(task, now=now, commitments=commitments)
             if cf is None or not cf.feasible():
+                continue
+            wc = self._encode_bid_cost(i, cf, budget)
+            if wc is None:
                 continue
             self._sent_costs[(g.id, g.epoch, i)] = (
                 cf,
                 frozenset(c.task_id for c in commitments),
                 now,
             )
-            costs.append(WireCost(i, self.config.encoding, encode_cost(cf, self.config.encoding)))
+            costs.append(wc)
         if not costs:
             self.stats["bid.none"] += 1
             return
-        parts = self._split_bid(m.record.group, m.record.epoch, m.epoch, costs)
+        parts = self._split_bid(m.record.group, m.record.epoch, m.epoch, costs, budget)
         bs = _BidState(key, lead, parts, set(), m.reply_by)
         self._bids[key] = bs
         for p in parts:
             self._send(p, dest=lead)
         self._set_timer(("bid", *key), now + self.config.t_retry)
 
-    def _split_bid(self, group: str, gepoch: int, epoch: int, costs: list[WireCost]) -> list[Bid]:
-        """Pack cost functions into as few datagrams as fit (docs/protocol.md: large bids)."""
-        overhead = len(
-            encode(
-                Envelope(
-                    PROTOCOL_VERSION,
-                    self.id,
-                    2**31,
-                    1e6,
-                    Bid(group, gepoch, epoch, (), 255, 255),
-                    "x" * 64,
-                )
-            )
+    def _too_large(self, task: ExecutableTask, budget: int) -> bool:
+        """A solicited grid whose cost function would not fit even in ``grid8``.
+
+        No honest lead asks for one (:func:`check_grid` refuses such grids where
+        they are configured); declining before estimating spares the work, and a
+        hostile solicitation of a huge grid costs nothing.
+        """
+        n = math.prod(a.count for a in task.axes)
+        fixed = encoded_size(_SIZING_ENCODING, n)
+        assert fixed is not None
+        if _cost_bytes(_SIZING_ENCODING, fixed) <= budget:
+            return False
+        self.stats["bid.too_large"] += 1
+        log.warning(
+            "%s: declined to bid on %s: %d samples cannot fit one datagram", self.id, task.kind, n
         )
-        if self.authenticator is not None:
-            overhead += self.authenticator.overhead + 2
-        budget = MAX_DATAGRAM - overhead - 8
+        return True
+
+    def _encode_bid_cost(self, index: int, cf: CostFunction, budget: int) -> WireCost | None:
+        """The cost function in the configured encoding if it fits one datagram, else in
+        the first of :data:`BID_FALLBACK` that does (docs/protocol.md, "Large bids")."""
+        for name in dict.fromkeys((self.config.encoding, *BID_FALLBACK)):
+            size = encoded_size(name, cf.values.size)
+            if size is not None and _cost_bytes(name, size) > budget:
+                continue  # known too large without encoding it
+            data = encode_cost(cf, name)
+            if _cost_bytes(name, len(data)) <= budget:
+                if name != self.config.encoding:
+                    self.stats[f"bid.fallback.{name}"] += 1
+                return WireCost(index, name, data)
+        self.stats["bid.too_large"] += 1  # (unreachable after _too_large: grid8 fits)
+        return None
+
+    def _split_bid(
+        self, group: str, gepoch: int, epoch: int, costs: list[WireCost], budget: int
+    ) -> list[Bid]:
+        """Pack cost functions, each of which fits ``budget``, into as few datagrams as fit
+        (docs/protocol.md: large bids)."""
         chunks: list[list[WireCost]] = [[]]
         size = 0
         for c in costs:
-            need = len(c.data) + len(c.encoding) + 8
-            if need > budget:
-                raise st.LocalProtocolError(
-                    f"one cost function needs {need} bytes, over the {budget} a datagram leaves; "
-                    "use a coarser grid or a compact encoding"
-                )
+            need = _cost_bytes(c.encoding, len(c.data))
             if chunks[-1] and size + need > budget:
                 chunks.append([])
                 size = 0
