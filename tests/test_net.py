@@ -10,6 +10,7 @@ vehicles, so one completes in about 15 s of wall time.
 
 from __future__ import annotations
 
+import argparse
 import os
 import random
 import signal
@@ -385,6 +386,42 @@ def test_inject_with_no_team_times_out_with_exit_1(capsys: pytest.CaptureFixture
     assert code == 1
     err = capsys.readouterr().err
     assert "not acknowledged: no vehicle claimed it within 0.5 s" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["node", "--id", "a", "--at", "1,2,3", "--time-horizon", "1000"], "--time-horizon"),
+        (
+            ["node", "--id", "a", "--at", "1,2,3", "--time-horizon", "200", "--time-step", "1"],
+            "--time-horizon/--time-step",
+        ),
+        (["team", "--size", "2", "--heading-step", "1"], "--heading-step"),
+    ],
+)
+def test_a_grid_no_bid_could_fit_is_refused_naming_the_option(
+    argv: list[str], option: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"collabtask {argv[0]}: error: {option}: the bid grid gives ")
+    assert "one datagram holds" in err
+
+
+def test_the_finest_grids_that_fit_are_accepted() -> None:
+    # 101 x 8 = 808 samples fit in grid8 (the compact fallback), signed or not; the
+    # largest that fits unsigned is 117 time samples x 8 = 936 of the 938 allowed.
+    from collabtask.net._options import add_node_config_args, add_security_args, node_config
+
+    p = argparse.ArgumentParser()
+    add_node_config_args(p)
+    add_security_args(p)
+    config = node_config(p.parse_args(["--time-horizon", "100", "--time-step", "1"]))
+    assert (config.grid.time_horizon, config.grid.time_step) == (100.0, 1.0)
+    node_config(p.parse_args(["--time-horizon", "116", "--time-step", "1"]))
+    with pytest.raises(ValueError, match=r"--time-horizon/--time-step: .* 118 x 8 = 944"):
+        node_config(p.parse_args(["--time-horizon", "117", "--time-step", "1"]))
 
 
 @pytest.mark.parametrize(

@@ -162,3 +162,32 @@ def test_bad_config_override_names_the_field() -> None:
         run(scenario)
     with pytest.raises(ScenarioError, match=r"config\.t_nope: unknown NodeConfig field"):
         run(Scenario(duration=10.0, config={"t_nope": 1.0}))
+
+
+def test_a_team_on_a_100_by_1_s_time_grid_assigns_and_completes_the_three_phase_task() -> None:
+    # 101 x 8 samples are 1,616 bytes in grid16, over a datagram: every bid falls back
+    # to a compact encoding the lead decodes onto the solicited axes (issue 11 item 3).
+    import msgspec
+
+    base = load_scenario(EXAMPLES / "three-phase.toml")
+    scenario = msgspec.structs.replace(
+        base, config={**base.config, "time_horizon": 100, "time_step": 1}
+    )
+    report = run(scenario)
+    assert report.tasks.injected == 3
+    assert report.tasks.completed == 3
+    assert report.tasks.lost == report.tasks.duplicated == 0
+    assert len({e.vehicle for e in report.executions}) == 3
+    stats = report.node_stats
+    assert stats.get("bid.fallback.pwl16", 0) + stats.get("bid.fallback.grid8", 0) >= 3
+    for bad in ("bid.too_large", "error.internal", "drop.semantic", "drop.bad_cost"):
+        assert stats.get(bad, 0) == 0, (bad, stats)
+
+
+def test_a_scenario_grid_no_bid_could_fit_is_refused_naming_the_key() -> None:
+    import msgspec
+
+    base = load_scenario(EXAMPLES / "three-phase.toml")
+    scenario = msgspec.structs.replace(base, config={"time_horizon": 1000, "time_step": 1})
+    with pytest.raises(ScenarioError, match=r"config.time_horizon, config.time_step: .*1001 x 8"):
+        run(scenario)

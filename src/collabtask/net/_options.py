@@ -18,8 +18,14 @@ import random
 import sys
 from collections.abc import Sequence
 
-from collabtask.protocol import Authenticator, NodeConfig
-from collabtask.tasks import GridSpec, TaskLanguageError
+from collabtask.protocol import (
+    SIGNATURE_BYTES,
+    Authenticator,
+    GridTooLarge,
+    NodeConfig,
+    check_grid,
+)
+from collabtask.tasks import GridSpec, TaskLanguageError, TaskLibrary
 
 from ._transport import (
     DEFAULT_GROUP,
@@ -292,6 +298,13 @@ def node_config(args: argparse.Namespace, **extra: object) -> NodeConfig:
         grid = dataclasses.replace(grid, **gchanges)
     except TaskLanguageError as exc:
         raise UsageError(str(exc)) from None
+    # A grid no bid fits would leave every task unassigned: refuse it here, not in flight.
+    signed = getattr(args, "identity", None) is not None
+    try:
+        check_grid(grid, TaskLibrary.default(), auth_overhead=SIGNATURE_BYTES if signed else 0)
+    except GridTooLarge as exc:
+        given = [f"--{k.replace('_', '-')}" for k in gchanges if k != "lead_time"]
+        raise UsageError(f"{'/'.join(given) or '--time-horizon'}: {exc}") from None
     changes: dict[str, object] = {"grid": grid, **extra}
     for opt in ("t_peer", "t_status", "t_bid", "t_challenge"):
         v = _pos(getattr(args, opt), "--" + opt.replace("_", "-"))

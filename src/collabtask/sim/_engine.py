@@ -49,9 +49,11 @@ from typing import Any, Protocol, TypeVar
 import msgspec
 
 from collabtask.protocol import (
+    SIGNATURE_BYTES,
     Alert,
     Executing,
     ExecutionFailed,
+    GridTooLarge,
     LinkRestored,
     Node,
     NodeConfig,
@@ -59,6 +61,7 @@ from collabtask.protocol import (
     TaskAssigned,
     TaskReleased,
     TaskRequest,
+    check_grid,
 )
 from collabtask.tasks import Bidder, TaskLibrary
 
@@ -223,7 +226,12 @@ class Simulation:
         validate_scenario(scenario, source=source, library=self.library)
         self.scenario = scenario
         self.seed = scenario.seed if seed is None else int(seed)
-        self.config = node_config(scenario.config, source=source)
+        self.config = node_config(
+            scenario.config,
+            source=source,
+            library=self.library,
+            auth_overhead=SIGNATURE_BYTES if scenario.security.auth else 0,
+        )
         self._node_factory: NodeFactory = node_factory or Node
         self._executors = dict(EXECUTORS if executors is None else executors)
         self._log_events = log_events
@@ -756,18 +764,44 @@ def _default_executor(vehicle: Vehicle) -> ExecutorFactory:
     return StaticExecutor if vehicle.kind == SIMPLE_KIND else FlightExecutor
 
 
+GRID_KEYS = ("time_horizon", "time_step", "heading_step", "lead_time")
+"""``[config]`` keys that set the bid grid (:class:`collabtask.tasks.GridSpec` fields)."""
+
+
 def node_config(
-    overrides: Mapping[str, float | int | bool | str | list[float]], *, source: str = "<scenario>"
+    overrides: Mapping[str, float | int | bool | str | list[float]],
+    *,
+    source: str = "<scenario>",
+    library: TaskLibrary | None = None,
+    auth_overhead: int = 0,
 ) -> NodeConfig:
-    """``NodeConfig()`` with a scenario's ``[config]`` overrides, checked field by field."""
+    """``NodeConfig()`` with a scenario's ``[config]`` overrides, checked field by field.
+
+    The grid keys (:data:`GRID_KEYS`) set ``NodeConfig.grid``; a grid on which
+    some template of ``library`` would need cost functions too large for one
+    bid datagram is refused (:func:`collabtask.protocol.check_grid`).
+    """
     defaults = NodeConfig()
     known = {f.name: f for f in dataclasses.fields(defaults)}
     changes: dict[str, Any] = {}
+    grid: dict[str, float] = {}
     for key, value in overrides.items():
         path = f"{source}: config.{key}"
+        if key in GRID_KEYS:
+            if (
+                not isinstance(value, int | float)
+                or isinstance(value, bool)
+                or not math.isfinite(value)
+                or value < 0
+            ):
+                raise ScenarioError(f"{path}: expected a number >= 0, got {value!r}")
+            grid[key] = float(value)
+            continue
         if key not in known:
             settable = ", ".join(k for k, v in known.items() if _scalar(getattr(defaults, k)))
-            raise ScenarioError(f"{path}: unknown NodeConfig field (known: {settable}, area)")
+            raise ScenarioError(
+                f"{path}: unknown NodeConfig field (known: {settable}, {', '.join(GRID_KEYS)}, area)"
+            )
         if key == "area":
             changes[key] = _area(value, path)
             continue
@@ -789,10 +823,25 @@ def node_config(
         elif isinstance(current, str) and not isinstance(value, str):
             raise ScenarioError(f"{path}: expected a string, got {value!r}")
         changes[key] = value
+    if grid:
+        try:
+            changes["grid"] = dataclasses.replace(defaults.grid, **grid)
+        except ValueError as exc:
+            raise ScenarioError(f"{source}: config: {exc}") from None
     try:
-        return dataclasses.replace(defaults, **changes)
+        config = dataclasses.replace(defaults, **changes)
     except (TypeError, ValueError) as exc:
         raise ScenarioError(f"{source}: config: {exc}") from None
+    try:
+        check_grid(
+            config.grid,
+            library if library is not None else TaskLibrary.default(),
+            auth_overhead=auth_overhead,
+        )
+    except GridTooLarge as exc:
+        keys = ", ".join(f"config.{k}" for k in GRID_KEYS if k in grid) or "config"
+        raise ScenarioError(f"{source}: {keys}: {exc}") from None
+    return config
 
 
 def _area(value: object, path: str) -> tuple[float, float, float, float]:
