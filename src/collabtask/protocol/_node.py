@@ -2462,7 +2462,7 @@ class Node:
         if _cost_bytes(_SIZING_ENCODING, fixed) <= budget:
             return False
         self.stats["bid.too_large"] += 1
-        log.warning(
+        log.debug(
             "%s: declined to bid on %s: %d samples cannot fit one datagram", self.id, task.kind, n
         )
         return True
