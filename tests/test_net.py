@@ -411,7 +411,7 @@ def test_a_grid_no_bid_could_fit_is_refused_naming_the_option(
 
 def test_the_finest_grids_that_fit_are_accepted() -> None:
     # 101 x 8 = 808 samples fit in grid8 (the compact fallback), signed or not; the
-    # largest that fits unsigned is 117 time samples x 8 = 936 of the 938 allowed.
+    # largest that fits is 117 x 8 = 936 of the 938 allowed unsigned, 109 x 8 signed.
     from collabtask.net._options import add_node_config_args, add_security_args, node_config
 
     p = argparse.ArgumentParser()
@@ -419,9 +419,16 @@ def test_the_finest_grids_that_fit_are_accepted() -> None:
     add_security_args(p)
     config = node_config(p.parse_args(["--time-horizon", "100", "--time-step", "1"]))
     assert (config.grid.time_horizon, config.grid.time_step) == (100.0, 1.0)
-    node_config(p.parse_args(["--time-horizon", "116", "--time-step", "1"]))
-    with pytest.raises(ValueError, match=r"--time-horizon/--time-step: .* 118 x 8 = 944"):
-        node_config(p.parse_args(["--time-horizon", "117", "--time-step", "1"]))
+    insecure = ["--insecure", "--time-step", "1", "--time-horizon"]
+    node_config(p.parse_args([*insecure, "116"]))
+    with pytest.raises(
+        ValueError, match=r"--time-horizon/--time-step: .* 118 x 8 = 944 samples, over the 938"
+    ):
+        node_config(p.parse_args([*insecure, "117"]))
+    # Signed (the default): 64 bytes of signature leave room for 872 samples.
+    node_config(p.parse_args(["--time-horizon", "108", "--time-step", "1"]))
+    with pytest.raises(ValueError, match=r"110 x 8 = 880 samples, over the 872"):
+        node_config(p.parse_args(["--time-horizon", "109", "--time-step", "1"]))
 
 
 @pytest.mark.parametrize(

@@ -104,15 +104,20 @@ def test_caller_misuse_of_the_public_commands_still_raises() -> None:
         node.modify(gid, TaskRequest("verify", (5.0, 0.0)), 2.0)
 
 
-def _hostile_solicitation(times: int, headings: int, group: str = "evil#1") -> bytes:
-    """An unauthenticated Solicitation, built by hand, asking for a times x headings grid."""
+def _hostile_solicitation(times: int, headings: int) -> bytes:
+    """An unauthenticated Solicitation, built by hand, asking for a times x headings grid.
+
+    Well-formed in every other respect (a group id its issuer can have made), so
+    that only its grid is hostile.
+    """
     axes = (
         WireAxis("time", 0, 1, times, False),
         WireAxis("heading", 0, 360 // headings, headings, True),
     )
     task = WireTask("verify", 500, 500, axes, ("sensor",))
-    record = GroupRecord(group, WireRequest("verify", 500, 500), 0, "evil", (task,))
-    return encode(Envelope(PROTOCOL_VERSION, "evil", 1, 0.0, Solicitation(record, (0,), 0, 5.0)))
+    request = WireRequest("verify", 500, 500, issuer="e")
+    record = GroupRecord("e#0001.1", request, 0, "e", (task,))
+    return encode(Envelope(PROTOCOL_VERSION, "e", 1, 0.0, Solicitation(record, (0,), 0, 5.0)))
 
 
 def _bids(node: Node) -> list[Bid]:
@@ -127,7 +132,7 @@ def _bids(node: Node) -> list[Bid]:
 
 def test_solicitation_of_121_bytes_asking_100x8_grid_does_not_raise() -> None:
     data = _hostile_solicitation(100, 8)
-    assert len(data) <= 121  # 121 on the wire of issue 11; records have grown by 2 since
+    assert len(data) <= 121
     node = Net().vehicle("v1", 0.0, 0.0, 45.0)
     node.messages_to_send()
     node.receive(data, 0.0)  # raised LocalProtocolError from _split_bid before the fix
@@ -152,7 +157,8 @@ def _solicited_axes(times: int, headings: int) -> tuple[WireAxis, ...]:
 def test_solicitation_of_a_grid_no_datagram_holds_is_declined_and_counted() -> None:
     node = Net().vehicle("v1", 0.0, 0.0, 45.0)
     node.messages_to_send()
-    node.receive(_hostile_solicitation(4096, 8), 0.0)
+    # 200 x 8 samples: plausible to admission control, but 1,608 bytes even in grid8.
+    node.receive(_hostile_solicitation(200, 8), 0.0)
     assert node.stats["recv.Solicitation"] == 1
     assert node.stats["bid.too_large"] == 1
     assert _bids(node) == []
@@ -214,8 +220,8 @@ roles = [{ name = "a", kind = "verify" }]
 def _offer_bytes(template: str) -> bytes:
     from collabtask.protocol import TaskOffer
 
-    body = TaskOffer("evil#1", WireRequest(template, 0, 0))
-    return encode(Envelope(PROTOCOL_VERSION, "evil", 1, 0.0, body))
+    body = TaskOffer("e#0001.1", WireRequest(template, 0, 0, issuer="e"))
+    return encode(Envelope(PROTOCOL_VERSION, "e", 1, 0.0, body))
 
 
 # ---- every datagram raises exactly one of the receive counters -------------------

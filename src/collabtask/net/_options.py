@@ -299,7 +299,8 @@ def node_config(args: argparse.Namespace, **extra: object) -> NodeConfig:
     except TaskLanguageError as exc:
         raise UsageError(str(exc)) from None
     # A grid no bid fits would leave every task unassigned: refuse it here, not in flight.
-    signed = getattr(args, "identity", None) is not None
+    # Teams authenticate unless started --insecure: size for the signature then.
+    signed = not getattr(args, "insecure", False)
     try:
         check_grid(grid, TaskLibrary.default(), auth_overhead=SIGNATURE_BYTES if signed else 0)
     except GridTooLarge as exc:
