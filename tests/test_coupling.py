@@ -106,11 +106,8 @@ def test_plan_order_is_deterministic_and_antisymmetric() -> None:
     assert plan_order((0, "z"), (0, "")) == 1  # any plan beats none
 
 
-@pytest.mark.parametrize("seed", range(1, 13))
-def test_healed_partition_of_the_three_phase_mission_flies_one_whole_plan(seed: int) -> None:
-    # Six fixed wings split 3/3 just after the injection, healed 8-30 s later, long
-    # before the crossings (65-105 s): each side may have re-offered the parts whose
-    # assignees it could not hear.  What is flown is one side's plan, whole.
+def _healed_partition(seed: int) -> Scenario:
+    """Six fixed wings on a ring, split 3/3 just after the injection, healed 8-30 s later."""
     rng = random.Random(f"partition-{seed}")
     ids = [f"v{i}" for i in range(1, 7)]
     team = _ring(rng, ids)
@@ -120,32 +117,23 @@ def test_healed_partition_of_the_three_phase_mission_flies_one_whole_plan(seed: 
         end=1.0 + rng.uniform(8.0, 30.0),
         groups=((*ids[:3], "op1"), tuple(ids[3:])),
     )
-    report = run(
-        _scenario(
-            "healed-partition",
-            team,
-            network=Network(loss=0.05 * (seed % 3), delay=0.02, jitter=0.01, partitions=(cut,)),
-        ),
-        seed,
-    )
-    _whole(report)
+    net = Network(loss=0.05 * (seed % 3), delay=0.02, jitter=0.01, partitions=(cut,))
+    return _scenario("healed-partition", team, network=net)
+
+
+@pytest.mark.parametrize("seed", range(1, 13))
+def test_healed_partition_of_the_three_phase_mission_flies_one_whole_plan(seed: int) -> None:
+    # Six fixed wings split 3/3 just after the injection, healed 8-30 s later, long
+    # before the crossings (65-105 s): each side may have re-offered the parts whose
+    # assignees it could not hear.  What is flown is one side's plan, whole.
+    _whole(run(_healed_partition(seed), seed))
 
 
 def test_healed_partitions_do_meet_two_plans() -> None:
     # The cases above are not vacuous: across them, two plans did meet and one lost whole.
     discarded = 0
     for seed in range(1, 13):
-        rng = random.Random(f"partition-{seed}")
-        ids = [f"v{i}" for i in range(1, 7)]
-        team = _ring(rng, ids)
-        rng.shuffle(ids)
-        cut = Partition(
-            start=1.0 + rng.uniform(0.5, 3.0),
-            end=1.0 + rng.uniform(8.0, 30.0),
-            groups=((*ids[:3], "op1"), tuple(ids[3:])),
-        )
-        net = Network(loss=0.05 * (seed % 3), delay=0.02, jitter=0.01, partitions=(cut,))
-        report = run(_scenario("healed-partition", team, network=net), seed, log_events=False)
+        report = run(_healed_partition(seed), seed, log_events=False)
         discarded += report.node_stats.get("plan.discarded", 0)
     assert discarded > 0
 
