@@ -1929,14 +1929,12 @@ class Node:
             # Even the relaxed windows are past: the order cannot be kept any more.
             r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
             names = ", ".join(g.tasks[i].name or f"part {i + 1}" for i in hopeless)
-            self._events.append(
-                Alert(
-                    "infeasible",
-                    g.id,
-                    hopeless[0],
-                    f"{names}: the parts already flown leave no time in the template's order",
-                )
+            why = (
+                "the parts already flown leave no time in the template's order"
+                if fixed
+                else "its time window has passed"
             )
+            self._events.append(Alert("infeasible", g.id, hopeless[0], f"{names}: {why}"))
             self._set_timer(("resolicit", r.rid), now + self._backoff(g.id, indices))
             return
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
