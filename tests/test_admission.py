@@ -14,6 +14,7 @@ from collabtask.protocol import (
     LocalProtocolError,
     Node,
     NodeConfig,
+    Retract,
     Status,
     TaskAssigned,
     TaskOffer,
@@ -314,3 +315,25 @@ def test_a_solicitation_from_anyone_but_its_lead_is_dropped() -> None:
     assert late.stats["drop.wrong_role"] == 1 and not late.known_groups()
     late.receive(_datagram(sent.sender, sent.body), net.now)
     assert late.stats["recv.Solicitation"] == 1 and late.known_groups()
+
+
+def test_without_auth_a_retraction_is_believed_from_its_issuer_or_two_relays_not_one() -> None:
+    # A spoofer retracting what it overhears, under a team member's id: without
+    # authentication one sender's word is not enough to drop a task.
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    v = net.nodes["doug3"]
+    v.receive(_datagram("doug2", Retract(gid), 900), net.now)
+    v.receive(_datagram("doug2", Retract(gid), 901), net.now)
+    assert v.stats["retract.unconfirmed"] == 2
+    assert gid in {r.group for r in v.known_groups()}
+    # A second, different relay (every node holding the tombstone answers with it) ...
+    v.receive(_datagram("doug4", Retract(gid), 902), net.now)
+    assert gid in v._tombstones
+    # ... or the issuer itself is believed at once.
+    gid2 = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(16)
+    w = net.nodes["doug4"]
+    w.receive(_datagram("op", Retract(gid2), 903), net.now)
+    assert gid2 in w._tombstones

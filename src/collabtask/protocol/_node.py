@@ -160,6 +160,8 @@ GATE_ASKS = 3
 """Asks for a coupled part's missing report before giving one's own part back."""
 COMPLETION_ASKS = 3
 """Asks for a completion report nobody heard, before waiting for t_peer."""
+MAX_UNCONFIRMED_RETRACTS = 1024
+"""Retractions awaiting a second witness (unauthenticated teams) a node remembers."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
@@ -554,6 +556,8 @@ class Node:
         self._groups: dict[str, _Group] = {}
         self._tombstones: set[str] = set()
         self._retract_answered: dict[str, float] = {}
+        self._retract_witnesses: dict[str, set[str]] = {}
+        """Unauthenticated relays of a retraction not yet believed: group -> senders."""
         self._injected: dict[str, _Injector] = {}
         self._claims: dict[tuple[str, int], _Claim] = {}
         self._rounds: dict[int, _Round] = {}
@@ -3062,6 +3066,19 @@ class Node:
     def _on_Retract(self, m: Retract, sender: str, now: float) -> None:
         if m.group in self._tombstones:
             return
+        issuer = m.group.partition("#")[0]
+        if self.authenticator is None and sender != issuer:
+            # Unauthenticated, anyone can claim any id: a retraction is believed from its
+            # issuer, or relayed by two different nodes (every node holding the tombstone
+            # answers a report of the task with it), never from one sender alone.
+            if len(self._retract_witnesses) >= MAX_UNCONFIRMED_RETRACTS:
+                self._retract_witnesses.clear()  # a flood of them: start counting afresh
+            heard = self._retract_witnesses.setdefault(m.group, set())
+            heard.add(sender)
+            if len(heard) < 2:
+                self.stats["retract.unconfirmed"] += 1
+                return
+        self._retract_witnesses.pop(m.group, None)
         self._apply_retract(m.group)
 
     def _apply_retract(self, group: str) -> None:
