@@ -859,7 +859,15 @@ class Node:
             s.done = True
             self._cancel_timer(("status", gid, idx))
             self._send(
-                Complete(gid, g.epoch, idx, s.epoch, self.id, float(s.values.get("time", now)))
+                Complete(
+                    gid,
+                    g.epoch,
+                    idx,
+                    s.epoch,
+                    self.id,
+                    float(s.values.get("time", now)),
+                    s.values.get("heading"),
+                )
             )
             self._events.append(TaskCompleted(event.task_id, self.id, now))
         else:  # ExecutionFailed: give the task back to the team, not to the floor
@@ -1367,6 +1375,8 @@ class Node:
                 s.take(ws)
                 s.done = ws.done
                 prev = old_mine.get(ws.index)
+                if ws.done and not (prev is not None and prev.done):
+                    self._learnt_done(g2, ws, now)
                 if (
                     prev is not None
                     and prev.mine is st.Assignee.ASSIGNED
@@ -1405,6 +1415,7 @@ class Node:
                 continue
             if ws.done:
                 s.done = True
+                self._learnt_done(g, ws, now)
                 if s.mine is st.Assignee.ASSIGNED:
                     self._release(g, ws.index, "superseded")
                 continue
@@ -1473,6 +1484,8 @@ class Node:
                 self._release(g, i, "superseded")
             s.take(ws)
             s.done = ws.done
+            if ws.done:
+                self._learnt_done(g, ws, now)
             g.tasks[i] = rec.tasks[i]
             s.last_heard = now
         if discarded:
@@ -1502,6 +1515,13 @@ class Node:
                     self._release(g, ws.index, "superseded")
                 s.take(ws)
                 s.done = True
+                self._learnt_done(g, ws, self._now)
+
+    def _learnt_done(self, g: _Group, ws: WireSlot, now: float) -> None:
+        """Say so when a record teaches this node that a part was performed."""
+        self._events.append(
+            TaskCompleted(f"{g.id}/{ws.index}", ws.assignee, float(ws.values.get("time", now)))
+        )
 
     def _carry_performed(self, g: _Group, now: float) -> None:
         """Mark done the tasks of a new version identical to ones already performed.
@@ -1944,6 +1964,7 @@ class Node:
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
         self._send(sol)
         self._set_timer(("reply_by", r.rid), r.reply_by)
+        self._set_timer(("echo", r.rid), now + self.config.t_bid / 2)
         self._set_timer(("lead_status", r.rid), now + self.config.t_status)
         # The lead is one of the team: it bids on its own solicitation like everyone else.
         self._bid_on(sol, self.id, now)
@@ -2054,6 +2075,23 @@ class Node:
                 first = math.ceil(start / grid.time_step - 1e-9) * grid.time_step
                 out.append(Axis.time(first, min(hi, first + grid.time_horizon), grid.time_step))
         return tuple(out)
+
+    def _on_timer_echo(self, now: float, rid: int) -> None:
+        """Halfway to reply-by, repeat a solicitation too few vehicles have answered.
+
+        A coupled round needs a bid per task from distinct vehicles; one broadcast
+        lost to a few of them would leave it infeasible and back off for many
+        seconds.  Vehicles that already bid ignore the copy; no message when every
+        task can already be had (so none in a loss-free run of a big enough team).
+        """
+        r = self._rounds.get(rid)
+        g = self._groups.get(r.group) if r is not None else None
+        if r is None or g is None or r.state is not st.Lead.SOLICITING:
+            return
+        if len(r.bids) >= len(r.indices):
+            return
+        self.stats["solicit.repeated"] += 1
+        self._send(Solicitation(g.record(), r.indices, r.epoch, r.reply_by))
 
     def _on_timer_lead_status(self, now: float, rid: int) -> None:
         r = self._rounds.get(rid)
@@ -2369,6 +2407,7 @@ class Node:
 
     def _forget_round(self, r: _Round) -> None:
         self._cancel_timer(("reply_by", r.rid))
+        self._cancel_timer(("echo", r.rid))
         self._cancel_timer(("award", r.rid))
         self._cancel_timer(("lead_status", r.rid))
         if r.state in (st.Lead.DONE, st.Lead.ABANDONED):
@@ -2950,6 +2989,8 @@ class Node:
             # Performed by a vehicle this plan did not give the part to (one that missed
             # its release): the record says what was done, not what was planned.
             s.values = {"time": float(m.time)}
+            if m.heading is not None and math.isfinite(m.heading):
+                s.values["heading"] = float(m.heading) % 360.0
         s.done = True
         s.assignee = m.vehicle
         if s.peer is not st.Peer.CLOSED:
@@ -3008,7 +3049,17 @@ class Node:
             return
         self._answered[(group, idx)] = now
         vehicle = s.assignee or self.id
-        self._send(Complete(g.id, g.epoch, idx, s.epoch, vehicle, float(s.values.get("time", 0.0))))
+        self._send(
+            Complete(
+                g.id,
+                g.epoch,
+                idx,
+                s.epoch,
+                vehicle,
+                float(s.values.get("time", 0.0)),
+                s.values.get("heading"),
+            )
+        )
 
     def _answer_record(self, g: _Group, now: float) -> None:
         key = ("answer_record", g.id)

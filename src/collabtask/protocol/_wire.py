@@ -352,6 +352,9 @@ class Complete(Struct, tag=11, array_like=True, frozen=True):
     epoch: Epoch
     vehicle: Name
     time: Num
+    heading: Num | None = None
+    """The awarded approach heading, if the task has one: a node whose plan gave the part
+    to another vehicle still learns what was flown (older nodes omit it)."""
 
 
 class Retract(Struct, tag=12, array_like=True, frozen=True):

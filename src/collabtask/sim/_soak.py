@@ -233,7 +233,8 @@ def _ring(kind: str) -> tuple[float, float] | None:
 
 
 def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
-    """Duplicated tasks whose duplication a partition made unavoidable (module docstring)."""
+    """Duplicated tasks whose duplication was unavoidable: a partition, or no witness left
+    (module docstring)."""
     assigned: dict[tuple[str, str], float] = {}
     for e in report.events:
         if e.what == "assigned":
@@ -252,6 +253,10 @@ def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
                     continue
                 later_assign = max(assigned.get((task, a), ta), assigned.get((task, b), tb))
                 first_run = min(ta, tb)
+                if _no_witness(
+                    scenario, report, task, (a, ta) if ta <= tb else (b, tb), later_assign
+                ):
+                    ok = True
                 for p in scenario.network.partitions:
                     if not separated(p, a, b):
                         continue
@@ -259,6 +264,26 @@ def _unavoidable(scenario: Any, report: Any, grace: float) -> int:
                         ok = True
         count += ok
     return count
+
+
+def _no_witness(
+    scenario: Any, report: Any, task: str, first: tuple[str, float], until: float
+) -> bool:
+    """The first performer was lost before any other node learnt of its performance.
+
+    Every copy of its completion report was lost and it went down (before
+    ``until``, the later assignment) before it could answer an ask: nobody is
+    left who knows -- the paper's Claim 2 needs the assignee to get a word out
+    -- so the task is rightly performed again.  A node that learns of a
+    performance, by a report or a record, raises ``TaskCompleted``; the log keeps it.
+    """
+    vehicle, at = first
+    if not any(f.vehicle == vehicle and at <= f.time < until for f in scenario.faults):
+        return False
+    return not any(
+        e.what == "TaskCompleted" and e.task == task and e.node != vehicle and at <= e.time < until
+        for e in report.events
+    )
 
 
 def run_seed(
