@@ -299,3 +299,32 @@ def test_a_duplicate_across_a_lasting_partition_is_unavoidable() -> None:
     )
     assert _unavoidable(scenario(58.0), report, 5.0) == 1  # healed within t_status
     assert _unavoidable(scenario(50.0), report, 5.0) == 0  # 10 s to resolve it
+
+
+def test_a_duplicate_after_a_performer_lost_before_anyone_learnt_of_it_is_unavoidable() -> None:
+    from types import SimpleNamespace
+
+    from collabtask.sim import Execution, Fault, LogEntry, Network
+    from collabtask.sim._soak import _unavoidable
+
+    def report(witness: bool) -> SimpleNamespace:
+        events = [
+            LogEntry(2.0, "v1", "assigned", "op1#1/0", ""),
+            LogEntry(60.0, "v1", "TaskCompleted", "op1#1/0", ""),
+            LogEntry(100.0, "v2", "assigned", "op1#1/0", ""),
+        ]
+        if witness:
+            events.insert(2, LogEntry(60.1, "v3", "TaskCompleted", "op1#1/0", ""))
+        return SimpleNamespace(
+            events=events,
+            executions=[
+                Execution(task="op1#1/0", vehicle="v1", time=60.0, incarnation=1),
+                Execution(task="op1#1/0", vehicle="v2", time=130.0, incarnation=1),
+            ],
+        )
+
+    lost = SimpleNamespace(network=Network(), faults=(Fault(type="lost", vehicle="v1", time=64.0),))
+    alive = SimpleNamespace(network=Network(), faults=())
+    assert _unavoidable(lost, report(witness=False), 5.0) == 1  # nobody left who knew
+    assert _unavoidable(lost, report(witness=True), 5.0) == 0  # v3 knew: should have said
+    assert _unavoidable(alive, report(witness=False), 5.0) == 0  # v1 could have answered

@@ -278,7 +278,8 @@ def _no_witness(
     performance, by a report or a record, raises ``TaskCompleted``; the log keeps it.
     """
     vehicle, at = first
-    if not any(f.vehicle == vehicle and at <= f.time < until for f in scenario.faults):
+    faults = getattr(scenario, "faults", ())
+    if not any(f.vehicle == vehicle and at <= f.time < until for f in faults):
         return False
     return not any(
         e.what == "TaskCompleted" and e.task == task and e.node != vehicle and at <= e.time < until
