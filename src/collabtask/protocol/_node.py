@@ -162,6 +162,10 @@ COMPLETION_ASKS = 3
 """Asks for a completion report nobody heard, before waiting for t_peer."""
 MAX_UNCONFIRMED_RETRACTS = 1024
 """Retractions awaiting a second witness (unauthenticated teams) a node remembers."""
+MAX_PLAN_JUMP = 64
+"""How many re-plans ahead of ours a record's plan may be (each takes a lost part)."""
+MAX_SENDERS_HEARD = 4096
+"""Envelope senders a node remembers having heard (unauthenticated teams)."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
@@ -557,6 +561,8 @@ class Node:
         self._tombstones: set[str] = set()
         self._retract_answered: dict[str, float] = {}
         self._retract_witnesses: dict[str, set[str]] = {}
+        self._senders_heard: set[str] = set()
+        """Envelope senders heard (unauthenticated teams: a plan's planner must be one)."""
         """Unauthenticated relays of a retraction not yet believed: group -> senders."""
         self._injected: dict[str, _Injector] = {}
         self._claims: dict[tuple[str, int], _Claim] = {}
@@ -813,6 +819,8 @@ class Node:
             self.stats["drop.rate_limited"] += 1
             return
         self._from = env.sender
+        if len(self._senders_heard) < MAX_SENDERS_HEARD:
+            self._senders_heard.add(env.sender)
         try:
             self._dispatch(env.body, env.sender, now)
         except RemoteProtocolError as exc:
@@ -1400,6 +1408,18 @@ class Node:
         if rec.lead and not g.lead:
             g.lead = rec.lead
         order = plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
+        if order > 0 and (
+            rec.plan > g.plan + MAX_PLAN_JUMP
+            or (
+                self.authenticator is None
+                and rec.planner != self.id
+                and rec.planner not in self._senders_heard
+            )
+        ):
+            # A plan that jumps far ahead, or (without keys, where a record's names
+            # cost nothing) made by a node nobody has heard: a forgery or a bit-flip,
+            # which taken whole would discard the team's real plan.
+            raise RemoteProtocolError("implausible", f"plan {rec.plan} by {rec.planner!r}")
         if order > 0:
             self._adopt_plan(g, rec, now)
         elif order < 0:

@@ -273,14 +273,17 @@ class HostileSimulation(Simulation):
     def _mutated(self, index: int, sender: str, now: float, rng: random.Random) -> bytes | None:
         if not self._captured:
             return None
-        try:
-            env = decode(rng.choice([d for _, d in self._captured[-256:]]))
-            fresh = msgspec.structs.replace(
-                env, sender=sender, seq=self._next_seq(index), sent_at=now, auth=b""
-            )
-            return mutate(encode(fresh), rng)
-        except (_WireError, ValueError):
-            return None
+        recent = [d for _, d in self._captured[-256:]]
+        for _ in range(4):  # a capture that no longer encodes under the new id: take another
+            try:
+                env = decode(rng.choice(recent))
+                fresh = msgspec.structs.replace(
+                    env, sender=sender, seq=self._next_seq(index), sent_at=now, auth=b""
+                )
+                return mutate(encode(fresh), rng)
+            except (_WireError, ValueError):
+                continue
+        return None
 
     def _spoof_body(self, rng: random.Random) -> Message | None:
         if not self._captured:
