@@ -164,8 +164,6 @@ MAX_UNCONFIRMED_RETRACTS = 1024
 """Retractions awaiting a second witness (unauthenticated teams) a node remembers."""
 MAX_PLAN_JUMP = 64
 """How many re-plans ahead of ours a record's plan may be (each takes a lost part)."""
-MAX_SENDERS_HEARD = 4096
-"""Envelope senders a node remembers having heard (unauthenticated teams)."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
@@ -561,8 +559,6 @@ class Node:
         self._tombstones: set[str] = set()
         self._retract_answered: dict[str, float] = {}
         self._retract_witnesses: dict[str, set[str]] = {}
-        self._senders_heard: set[str] = set()
-        """Envelope senders heard (unauthenticated teams: a plan's planner must be one)."""
         """Unauthenticated relays of a retraction not yet believed: group -> senders."""
         self._injected: dict[str, _Injector] = {}
         self._claims: dict[tuple[str, int], _Claim] = {}
@@ -819,8 +815,6 @@ class Node:
             self.stats["drop.rate_limited"] += 1
             return
         self._from = env.sender
-        if len(self._senders_heard) < MAX_SENDERS_HEARD:
-            self._senders_heard.add(env.sender)
         try:
             self._dispatch(env.body, env.sender, now)
         except RemoteProtocolError as exc:
@@ -1408,21 +1402,25 @@ class Node:
         if rec.lead and not g.lead:
             g.lead = rec.lead
         order = plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
-        if order > 0 and (
-            rec.plan > g.plan + MAX_PLAN_JUMP
-            or (
-                self.authenticator is None
-                and rec.planner != self.id
-                and rec.planner not in self._senders_heard
-            )
-        ):
-            # A plan that jumps far ahead, or (without keys, where a record's names
-            # cost nothing) made by a node nobody has heard: a forgery or a bit-flip,
-            # which taken whole would discard the team's real plan.
+        if order > 0 and rec.plan > g.plan + MAX_PLAN_JUMP:
+            # A plan far ahead of ours (each re-plan takes a lost part): a forgery or a
+            # bit-flip, which taken whole would discard the team's real plan.
             raise RemoteProtocolError("implausible", f"plan {rec.plan} by {rec.planner!r}")
+        if (
+            order > 0
+            and self.authenticator is None
+            and self._from not in (rec.planner, *(ws.assignee for ws in rec.slots))
+        ):
+            # Without keys a record's names cost nothing: a newer plan is taken from its
+            # planner or one of its assignees (their own reports carry it after a heal),
+            # not from any relay -- a flipped count in a relayed copy would otherwise
+            # discard the team's real plan.  Only what it says was performed is taken.
+            self.stats["plan.not_from_its_makers"] += 1
+            self._learn_performed(g, rec)
+            order = -2
         if order > 0:
             self._adopt_plan(g, rec, now)
-        elif order < 0:
+        elif order == -1:
             # A plan that lost (the sender was cut off while the group was re-planned, or
             # two leads re-planned it at once): none of its assignments are taken, only
             # what it knows was performed; the sender is told of the plan that won.
@@ -1446,7 +1444,18 @@ class Node:
                 g.tasks[ws.index] = rec.tasks[ws.index]
                 s.last_heard = now
             elif ws.epoch == s.epoch:
-                if ws.assignee and s.assignee and ws.assignee != s.assignee:
+                if (
+                    ws.assignee
+                    and s.assignee
+                    and ws.assignee != s.assignee
+                    and self.authenticator is None
+                    and self._from not in (ws.assignee, rec.planner, s.assignee)
+                ):
+                    # Without keys, a relayed copy naming another assignee at our epoch is
+                    # as likely a flipped name as news: only the vehicles concerned and
+                    # the planner are believed.
+                    self.stats["plan.not_from_its_makers"] += 1
+                elif ws.assignee and s.assignee and ws.assignee != s.assignee:
                     # Two assignees for one task (partition recovery, Claim 2).
                     winner = min(ws.assignee, s.assignee)
                     self.stats["duplicate.resolved"] += 1
