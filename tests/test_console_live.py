@@ -202,7 +202,12 @@ def _mission_through_the_console(team: LiveTeam) -> None:
     status, body = team.post("/api/control", {"paused": True})
     assert status == 400 and "wall clock" in body["error"]
 
-    status, body = team.post("/api/inject", {"template": "three-phase", "x": 0.0, "y": 0.0})
+    inject = {"template": "three-phase", "x": 0.0, "y": 0.0}
+    status, body = team.post("/api/inject", inject)
+    opening = time.monotonic() + 30.0  # a loaded machine may take a while to open Zenoh
+    while status == 409 and "not open yet" in body.get("error", "") and time.monotonic() < opening:
+        time.sleep(0.2)
+        status, body = team.post("/api/inject", inject)
     assert status == 200, body
     group = body["group"]
     assert group.startswith("console#")
