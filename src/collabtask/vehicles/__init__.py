@@ -6,7 +6,15 @@ strategies chosen by name from :data:`ESTIMATORS`; kinds are data
 """
 
 from ._bidder import Preferences, VehicleBidder, VehicleState
-from ._dubins import WORDS, DubinsPath, dubins_lengths, dubins_path, sample_path
+from ._catalog import load_vehicle_kinds, vehicle_kind
+from ._dubins import (
+    WORDS,
+    DubinsPath,
+    dubins_lengths,
+    dubins_lengths_from,
+    dubins_path,
+    sample_path,
+)
 from ._estimators import (
     ESTIMATORS,
     Approach,
@@ -17,7 +25,7 @@ from ._estimators import (
     RotorcraftEstimator,
     get_estimator,
 )
-from ._kinds import VehicleKind, VehicleKindError, load_vehicle_kinds, vehicle_kind
+from ._kinds import VehicleKind, VehicleKindError
 from ._paper import PAPER_MAP_UNIT, PAPER_TARGET, paper_axes, paper_task, paper_vehicles
 
 __all__ = [
@@ -38,6 +46,7 @@ __all__ = [
     "VehicleKindError",
     "VehicleState",
     "dubins_lengths",
+    "dubins_lengths_from",
     "dubins_path",
     "get_estimator",
     "load_vehicle_kinds",

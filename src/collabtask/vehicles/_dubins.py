@@ -27,7 +27,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["WORDS", "DubinsPath", "dubins_lengths", "dubins_path", "sample_path"]
+__all__ = [
+    "WORDS",
+    "DubinsPath",
+    "dubins_lengths",
+    "dubins_lengths_from",
+    "dubins_path",
+    "sample_path",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -159,6 +166,28 @@ def dubins_lengths(
     t, p, q = _words(alpha, beta, d)
     total = t + p + q
     return np.asarray(np.nanmin(total, axis=0) * radius, dtype=np.float64)
+
+
+def dubins_lengths_from(
+    xs: FloatArray,
+    ys: FloatArray,
+    thetas: FloatArray,
+    goal: tuple[float, float, float],
+    radius: float,
+) -> FloatArray:
+    """Shortest path length (metres) from each start pose to one goal pose.
+
+    The transpose of :func:`dubins_lengths`: vectorised over the *starts*
+    ``(xs[i], ys[i], thetas[i])`` (radians) to ``goal`` ``(x, y, theta)``.  A
+    planner sampling many first legs to one target pose asks this once.
+    """
+    dx, dy = goal[0] - xs, goal[1] - ys
+    d = np.hypot(dx, dy) / radius
+    phi = np.where(d > 0, np.arctan2(dy, dx), 0.0)
+    alpha = np.mod(thetas - phi, _TWO_PI)
+    beta = np.mod(goal[2] - phi, _TWO_PI)
+    t, p, q = _words(alpha, beta, d)
+    return np.asarray(np.nanmin(t + p + q, axis=0) * radius, dtype=np.float64)
 
 
 def dubins_path(

@@ -15,7 +15,7 @@ from collabtask.costs import Axis
 from collabtask.tasks import ExecutableTask
 
 from ._bidder import VehicleState
-from ._kinds import vehicle_kind
+from ._catalog import vehicle_kind
 
 __all__ = ["PAPER_MAP_UNIT", "PAPER_TARGET", "paper_axes", "paper_task", "paper_vehicles"]
 
