@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collabtask.costs import Axis
-from collabtask.sim import FlightExecutor, Vehicle
+from collabtask.execution import BodyReport, Crossing, FlightExecutor, Mode, Vehicle
 from collabtask.tasks import ExecutableTask
 
 T_BID = 1.0  # NodeConfig.t_bid: the award comes this long after the bid
@@ -32,11 +32,12 @@ class FakeHost:
     def call_at(self, when: float, fn: Callable[[float], None]) -> None:
         heapq.heappush(self._heap, (max(when, self.now), next(self._seq), fn))
 
-    def perform(self, task_id: str, *, heading: float | None = None) -> None:
-        self.performed.append((task_id, self.now, heading))
-
-    def fail(self, task_id: str, reason: str) -> None:
-        self.failed.append((task_id, self.now, reason))
+    def report(self, report: BodyReport) -> None:
+        assert report.time == self.now
+        if isinstance(report, Crossing):
+            self.performed.append((report.task_id, report.time, report.heading))
+        else:
+            self.failed.append((report.task_id, report.time, report.reason))
 
     def run_until(self, until: float, stop: Callable[[], bool] = lambda: False) -> None:
         while self._heap and self._heap[0][0] <= until and not stop():
@@ -107,7 +108,7 @@ def test_flight_executor_reports_execution_failed_for_an_impossible_time() -> No
     host.run_until(60.0)
     assert [f[0] for f in host.failed] == ["task"]
     assert host.performed == []
-    assert ex.mode != "approach"
+    assert ex.mode is not Mode.APPROACH
 
 
 def test_a_fixed_wing_does_not_bid_a_crossing_its_planner_cannot_fly() -> None:

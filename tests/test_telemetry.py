@@ -15,8 +15,8 @@ import msgspec
 import pytest
 
 from _harness import Net
+from collabtask.execution import BodyReport, FlightExecutor, StaticExecutor, Vehicle
 from collabtask.net import console_binding
-from collabtask.net._node_cli import _fix_source
 from collabtask.protocol import (
     PROTOCOL_VERSION,
     Envelope,
@@ -30,8 +30,6 @@ from collabtask.protocol import (
     encode,
 )
 from collabtask.protocol._wire import MAX_TALLY, REFUSAL_LENGTH
-from collabtask.sim import Vehicle
-from collabtask.sim._flight import FlightExecutor
 
 FIX = VehicleFix("ucav", 1234.56, -50.0, 370.0, 180.0, 812.3456, 1000.0)
 
@@ -115,17 +113,14 @@ class _Host:
     def call_at(self, when: float, fn: Callable[[float], None]) -> None:
         pass
 
-    def perform(self, task_id: str, *, heading: float | None = None) -> None:
-        pass
-
-    def fail(self, task_id: str, reason: str) -> None:
+    def report(self, report: BodyReport) -> None:
         pass
 
 
 def test_a_flying_executor_reports_where_it_has_flown_and_the_fuel_it_burnt() -> None:
     host = _Host()
     executor = FlightExecutor(Vehicle(id="f1", kind="ucav", at=(0.0, 0.0, 90.0)), host)
-    fix: Callable[[], VehicleFix] = _fix_source(executor, "ucav", (0.0, 0.0, 90.0))
+    fix: Callable[[], VehicleFix] = executor.fix
     first = fix()
     assert (first.x, first.y, first.heading) == (0.0, 0.0, 90.0)
     assert first.speed > 0  # a fixed wing starts en route
@@ -137,8 +132,11 @@ def test_a_flying_executor_reports_where_it_has_flown_and_the_fuel_it_burnt() ->
 
 
 def test_a_static_executor_reports_its_start_pose() -> None:
-    fix: Callable[[], VehicleFix] = _fix_source(object(), "simple", (5.0, 6.0, 7.0))
-    assert fix() == VehicleFix("simple", 5.0, 6.0, 7.0)
+    host = _Host()
+    executor = StaticExecutor(Vehicle(id="s1", kind="simple", at=(5.0, 6.0, 7.0)), host)
+    assert executor.fix() == VehicleFix("simple", 5.0, 6.0, 7.0)
+    host.now = 30.0
+    assert executor.fix() == VehicleFix("simple", 5.0, 6.0, 7.0)
 
 
 def _live() -> Any:

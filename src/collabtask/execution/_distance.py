@@ -1,8 +1,8 @@
 """A simple distance-and-delay cost estimator for simulated vehicles.
 
-This is the stand-in Cost Estimator (paper Figure 2) the simulator uses when
-no richer estimator from :mod:`collabtask.vehicles` is available for a
-vehicle kind.  It keeps the shape of the paper's Figures 4 and 6: a
+This is the stand-in Cost Estimator (paper Figure 2) a body of kind ``"simple"`` bids with:
+no richer estimator from :mod:`collabtask.vehicles` is available for that
+kind.  It keeps the shape of the paper's Figures 4 and 6: a
 performance time earlier than the vehicle can reach the target is infeasible
 (``inf``, the "central tower"); at the earliest reachable time the cost is the
 travel time; every second of waiting after that adds ``wait_cost``.  The

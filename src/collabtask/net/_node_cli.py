@@ -1,8 +1,10 @@
 """``collabtask node``: one vehicle, its own process, on a real network.
 
-The vehicle's executor is the simulator's (:data:`collabtask.sim.EXECUTORS`
-by kind, else :class:`collabtask.sim.StaticExecutor`) driven on the wall
-clock, so a team of processes flies the demo on one machine.  SIGINT and
+The vehicle's body is a :mod:`collabtask.execution` executor (flying its
+kind's kinematics, :class:`~collabtask.execution.FlightExecutor`, or
+:data:`collabtask.execution.EXECUTORS` by kind, else
+:class:`~collabtask.execution.StaticExecutor`) driven on the wall clock, so a
+team of processes flies the demo on one machine.  SIGINT and
 SIGTERM stop it cleanly (last snapshot saved, sockets closed).
 """
 
@@ -93,66 +95,25 @@ async def _report_stats(node: Any, every: float) -> None:
         log.info("%s", stats_line(node.id, node.stats))
 
 
-def _flight_executor(*, landed_only: bool) -> Any:
-    """The simulator's flying executor, if this collabtask has it (else None).
-
-    ``landed_only``: only once ``collabtask.sim`` exports it (``auto``); an
-    explicit ``--executor flight`` also takes the work-in-progress module.
-    """
-    try:
-        from collabtask.sim import FlightExecutor  # type: ignore[attr-defined,unused-ignore]
-    except ImportError:
-        if landed_only:
-            return None
-        try:
-            from collabtask.sim._flight import FlightExecutor  # type: ignore[no-redef,unused-ignore]
-        except ImportError:
-            return None
-    return FlightExecutor
-
-
-def _fix_source(executor: Any, kind: str, at: tuple[float, float, float]) -> Any:
-    """Where the vehicle is now, as a :class:`collabtask.protocol.VehicleFix`.
-
-    A flying executor knows (its ``state`` and ``speed``); a static one never
-    moves from its start pose.
-    """
-    import math
-
-    from collabtask.protocol import VehicleFix
-
-    capacity = getattr(getattr(executor, "kind", None), "fuel_capacity", math.inf)
-    cap = capacity if math.isfinite(capacity) else None
-
-    def fix() -> VehicleFix:
-        state = getattr(executor, "state", None)
-        if state is None:
-            return VehicleFix(kind, at[0], at[1], at[2])
-        fuel = state.fuel if math.isfinite(state.fuel) else None
-        speed = float(getattr(executor, "speed", 0.0))
-        return VehicleFix(kind, state.x, state.y, state.heading, speed, fuel, cap)
-
-    return fix
-
-
-def _executor_factory(choice: str, kind: str, registered: Any) -> Any:
-    from collabtask.sim import SIMPLE_KIND, StaticExecutor
+def _executor_factory(choice: str, vehicle: Any) -> Any:
+    """The body of ``--executor``: ``flight`` and ``auto`` fly a packaged kind's
+    kinematics, ``static`` (and ``auto`` for kind ``"simple"``) performs by fiat."""
+    from collabtask.execution import SIMPLE_KIND, FlightExecutor, StaticExecutor, executor_factory
 
     from ._options import UsageError
 
     if choice == "static":
         return StaticExecutor
-    flight = _flight_executor(landed_only=choice == "auto")
+    if vehicle.kind != SIMPLE_KIND:
+        return FlightExecutor
     if choice == "flight":
-        if flight is None or kind == SIMPLE_KIND:
-            raise UsageError(f"--executor flight: not available for kind {kind!r}")
-        return flight
-    return flight if flight is not None and kind != SIMPLE_KIND else registered
+        raise UsageError(f"--executor flight: not available for kind {vehicle.kind!r}")
+    return executor_factory(vehicle)  # a body registered for "simple", else the static one
 
 
 async def _main(args: argparse.Namespace) -> int:
+    from collabtask.execution import Vehicle, known_kinds
     from collabtask.protocol import Node
-    from collabtask.sim import EXECUTORS, StaticExecutor, Vehicle, known_kinds
 
     from ._journal import Journal
     from ._options import (
@@ -206,7 +167,7 @@ async def _main(args: argparse.Namespace) -> int:
         journal.set_meta("kind", args.kind)
 
     vehicle = Vehicle(id=node_id, kind=args.kind, at=(at[0], at[1], at[2]), speed=speed)
-    factory = _executor_factory(args.executor, args.kind, EXECUTORS.get(args.kind, StaticExecutor))
+    factory = _executor_factory(args.executor, vehicle)
     host = RealTimeHost(clock, node_id)
     # The executor's bidder is the node's cost estimator: build the executor first.
     executor = factory(vehicle, host)
@@ -218,7 +179,7 @@ async def _main(args: argparse.Namespace) -> int:
         executor=executor,
         host=host,
         journal=journal,
-        fix=_fix_source(executor, args.kind, (at[0], at[1], at[2])),
+        fix=executor.fix,
     )
 
     stop = asyncio.Event()

@@ -33,8 +33,8 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping
-from typing import Any
 
+from collabtask.execution import BodyReport, Crossing, VehicleExecutor
 from collabtask.protocol import (
     Alert,
     Event,
@@ -74,10 +74,12 @@ class MissionClock:
 
 
 class RealTimeHost:
-    """The :class:`collabtask.sim.ExecutorHost` of a vehicle flying on the wall clock.
+    """The :class:`collabtask.execution.ExecutorHost` of a vehicle flying on the wall clock.
 
     Built before the node (the executor supplies the node's bidder); the
-    runtime binds :meth:`perform` to itself when it is constructed.
+    runtime binds the body's reports (:meth:`report`) to its
+    :meth:`NodeRuntime.perform` and :meth:`NodeRuntime.fail` when it is
+    constructed.
     """
 
     def __init__(self, clock: MissionClock, vehicle_id: str) -> None:
@@ -104,14 +106,15 @@ class RealTimeHost:
 
         loop.call_at(max(self._clock.loop_time(when), loop.time()), fire)
 
-    def perform(self, task_id: str, *, heading: float | None = None) -> None:
-        if self._alive and self._perform is not None:
-            self._perform(task_id, heading)
-
-    def fail(self, task_id: str, reason: str) -> None:
-        """The executor cannot perform ``task_id`` as assigned: the node re-offers it."""
-        if self._alive and self._fail is not None:
-            self._fail(task_id, reason)
+    def report(self, report: BodyReport) -> None:
+        """The body crossed a target, or cannot perform a task as assigned (a re-offer)."""
+        if not self._alive:
+            return
+        if isinstance(report, Crossing):
+            if self._perform is not None:
+                self._perform(report.task_id, report.heading)
+        elif self._fail is not None:
+            self._fail(report.task_id, report.reason)
 
     def stop(self) -> None:
         """The vehicle stops: its pending callbacks never run."""
@@ -127,7 +130,7 @@ class NodeRuntime:
         transport: Transport,
         clock: MissionClock,
         *,
-        executor: Any = None,
+        executor: VehicleExecutor | None = None,
         host: RealTimeHost | None = None,
         journal: Journal | None = None,
         snapshot_interval: float = 0.25,
@@ -147,8 +150,8 @@ class NodeRuntime:
         self.host = host if host is not None else RealTimeHost(clock, node.id)
         self.host._perform = self.perform
         self.host._fail = self.fail
-        self.executor: Any = executor
-        """A :class:`collabtask.sim.VehicleExecutor` (or None: a console)."""
+        self.executor = executor
+        """The vehicle's body (or None: a console)."""
         self._executed: dict[str, float] = journal.executed() if journal else {}
         self._timer: asyncio.TimerHandle | None = None
         self._timer_at: float | None = None

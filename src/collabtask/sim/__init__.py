@@ -1,24 +1,31 @@
 """The deterministic simulator: many CTM nodes on one virtual clock and a fake lossy network.
 
 See ``docs/simulator.md`` for the model and ``docs/scenarios.md`` for the
-scenario file format.
+scenario file format.  The vehicles' bodies (the flight and static executors,
+the executor registry, the :class:`Vehicle` specification) are
+:mod:`collabtask.execution`'s, re-exported here for scenarios built in code.
 """
 
-from ._bidder import DistanceDelayBidder
-from ._clock import Callback, ClockError, VirtualClock
-from ._engine import NodeFactory, NodeLike, Simulation, SimulationError, Tap, run
-from ._executor import (
+from collabtask.execution import (
     EXECUTORS,
     SIMPLE_KIND,
+    TICK,
+    DistanceDelayBidder,
     ExecutorFactory,
     ExecutorHost,
+    FlightExecutor,
+    Segment,
     StaticExecutor,
+    TrackPoint,
+    Vehicle,
     VehicleExecutor,
     default_bidder,
     known_kinds,
     vehicle_kind_of,
 )
-from ._flight import TICK, FlightExecutor, Segment, TrackPoint
+
+from ._clock import Callback, ClockError, VirtualClock
+from ._engine import NodeFactory, NodeLike, Simulation, SimulationError, Tap
 from ._network import NetworkModel
 from ._random import random_fault_scenario
 from ._report import (
@@ -33,6 +40,7 @@ from ._report import (
     Report,
     TaskCounts,
 )
+from ._run import run
 from ._scenario import (
     Fault,
     Injection,
@@ -43,7 +51,6 @@ from ._scenario import (
     Retraction,
     Scenario,
     ScenarioError,
-    Vehicle,
     load_scenario,
     parse_scenario,
     validate_scenario,

@@ -56,9 +56,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def demo_scenario(seed: int = 1) -> Scenario:
     """The paper's scenario as a :class:`~collabtask.sim.Scenario` (perfect radio, 10 ms delay)."""
+    from collabtask.execution import Vehicle
     from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 
-    from ._scenario import Injection, Network, Operator, Scenario, Vehicle
+    from ._scenario import Injection, Network, Operator, Scenario
 
     vehicles = tuple(
         Vehicle(id=name, kind="ucav", at=(s.x, s.y, s.heading))
@@ -364,7 +365,7 @@ def write_figures(result: DemoResult, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from ._flight import FlightExecutor
+    from collabtask.execution import FlightExecutor
 
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []

@@ -40,7 +40,6 @@ relaxed), never to decide whether the coupling held.
 from __future__ import annotations
 
 import dataclasses
-import math
 import random
 import time
 from collections.abc import Callable, Mapping
@@ -48,12 +47,19 @@ from typing import Any, Protocol, TypeVar
 
 import msgspec
 
+from collabtask.execution import (
+    EXECUTORS,
+    BodyReport,
+    Crossing,
+    ExecutorFactory,
+    GiveBack,
+    Vehicle,
+    VehicleExecutor,
+    executor_factory,
+)
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Alert,
-    Executing,
-    ExecutionFailed,
-    GridTooLarge,
     LinkRestored,
     Node,
     NodeConfig,
@@ -61,14 +67,12 @@ from collabtask.protocol import (
     TaskAssigned,
     TaskReleased,
     TaskRequest,
-    check_grid,
 )
 from collabtask.tasks import Bidder, TaskLibrary
 
 from ._clock import VirtualClock
+from ._config import node_config
 from ._coupling import judge_composite
-from ._executor import EXECUTORS, SIMPLE_KIND, ExecutorFactory, StaticExecutor, VehicleExecutor
-from ._flight import FlightExecutor
 from ._network import DROP_LOSS, NetworkModel
 from ._report import (
     Arrival,
@@ -81,11 +85,11 @@ from ._report import (
     Report,
     TaskCounts,
 )
-from ._scenario import Scenario, ScenarioError, Vehicle, validate_scenario
+from ._scenario import Scenario, validate_scenario
 
 T = TypeVar("T")
 
-__all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "Tap", "run"]
+__all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "Tap"]
 
 Tap = Callable[[float, str, "str | None", bytes], None]
 """Traffic tap: ``tap(now, sender, dest, data)`` for every datagram transmitted
@@ -196,15 +200,13 @@ class _Host:
         clock = self._sim.clock
         clock.call_at(max(when, clock.now), self._sim._executor_callback, self, fn)
 
-    def perform(self, task_id: str, *, heading: float | None = None) -> None:
+    def report(self, report: BodyReport) -> None:
         if not self.alive:
             return
-        self._sim._perform(self._slot, task_id, heading)
-
-    def fail(self, task_id: str, reason: str) -> None:
-        if not self.alive:
-            return
-        self._sim._fail(self._slot, task_id, reason)
+        if isinstance(report, Crossing):
+            self._sim._perform(self._slot, report)
+        else:
+            self._sim._fail(self._slot, report)
 
 
 class Simulation:
@@ -318,7 +320,7 @@ class Simulation:
         bidder: Bidder | None = None
         if slot.vehicle is not None:
             slot.host = _Host(self, slot)
-            factory = self._executors.get(slot.vehicle.kind) or _default_executor(slot.vehicle)
+            factory = executor_factory(slot.vehicle, self._executors)
             slot.executor = factory(slot.vehicle, slot.host)
             self.vehicle_executors.append((slot.id, slot.incarnation, slot.executor))
             bidder = slot.executor.bidder
@@ -543,11 +545,12 @@ class Simulation:
         if host.alive:
             fn(self.clock.now)
 
-    def _perform(self, slot: _Slot, task_id: str, heading: float | None) -> None:
+    def _perform(self, slot: _Slot, crossing: Crossing) -> None:
         node = slot.node
         assert node is not None
         now = self.clock.now
-        node.report(Executing(task_id), now)
+        task_id, heading = crossing.task_id, crossing.heading
+        node.report(crossing.event, now)
         self.executions.append(
             Execution(task=task_id, vehicle=slot.id, time=now, incarnation=slot.incarnation)
         )
@@ -574,13 +577,13 @@ class Simulation:
         self._log(slot.id, "executed", task_id)
         self._pump(slot)
 
-    def _fail(self, slot: _Slot, task_id: str, reason: str) -> None:
+    def _fail(self, slot: _Slot, give_back: GiveBack) -> None:
         node = slot.node
         assert node is not None
-        slot.assigned.pop(task_id, None)
+        slot.assigned.pop(give_back.task_id, None)
         self.given_back += 1
-        node.report(ExecutionFailed(task_id, reason), self.clock.now)
-        self._log(slot.id, "execution failed", task_id, reason)
+        node.report(give_back.event, self.clock.now)
+        self._log(slot.id, "execution failed", give_back.task_id, give_back.reason)
         self._pump(slot)
 
     def _note_part(self, task_id: str) -> None:
@@ -759,110 +762,6 @@ def _award_record(node: object, task_id: str, epoch: int) -> tuple[str, tuple[Re
     return "", ()
 
 
-def _default_executor(vehicle: Vehicle) -> ExecutorFactory:
-    """Kind ``"simple"`` performs on time by fiat; every packaged kind flies its kinematics."""
-    return StaticExecutor if vehicle.kind == SIMPLE_KIND else FlightExecutor
-
-
-GRID_KEYS = ("time_horizon", "time_step", "heading_step", "lead_time")
-"""``[config]`` keys that set the bid grid (:class:`collabtask.tasks.GridSpec` fields)."""
-
-
-def node_config(
-    overrides: Mapping[str, float | int | bool | str | list[float]],
-    *,
-    source: str = "<scenario>",
-    library: TaskLibrary | None = None,
-    auth_overhead: int = 0,
-) -> NodeConfig:
-    """``NodeConfig()`` with a scenario's ``[config]`` overrides, checked field by field.
-
-    The grid keys (:data:`GRID_KEYS`) set ``NodeConfig.grid``; a grid on which
-    some template of ``library`` would need cost functions too large for one
-    bid datagram is refused (:func:`collabtask.protocol.check_grid`).
-    """
-    defaults = NodeConfig()
-    known = {f.name: f for f in dataclasses.fields(defaults)}
-    changes: dict[str, Any] = {}
-    grid: dict[str, float] = {}
-    for key, value in overrides.items():
-        path = f"{source}: config.{key}"
-        if key in GRID_KEYS:
-            if (
-                not isinstance(value, int | float)
-                or isinstance(value, bool)
-                or not math.isfinite(value)
-                or value < 0
-            ):
-                raise ScenarioError(f"{path}: expected a number >= 0, got {value!r}")
-            grid[key] = float(value)
-            continue
-        if key not in known:
-            settable = ", ".join(k for k, v in known.items() if _scalar(getattr(defaults, k)))
-            raise ScenarioError(
-                f"{path}: unknown NodeConfig field (known: {settable}, {', '.join(GRID_KEYS)}, area)"
-            )
-        if key == "area":
-            changes[key] = _area(value, path)
-            continue
-        if isinstance(value, list):
-            raise ScenarioError(f"{path}: expected a single value, got {value!r}")
-        current = getattr(defaults, key)
-        if not _scalar(current):
-            raise ScenarioError(f"{path}: cannot be set from a scenario file")
-        number = isinstance(value, int | float) and not isinstance(value, bool)
-        if isinstance(current, bool) or (current is None and isinstance(value, bool)):
-            if not isinstance(value, bool):
-                raise ScenarioError(f"{path}: expected true or false, got {value!r}")
-        elif isinstance(current, int | float) or current is None:
-            if not number or not math.isfinite(float(value)) or float(value) < 0:
-                raise ScenarioError(f"{path}: expected a number >= 0, got {value!r}")
-            if isinstance(current, int) and not float(value).is_integer():
-                raise ScenarioError(f"{path}: expected an integer, got {value!r}")
-            value = int(value) if isinstance(current, int) else float(value)
-        elif isinstance(current, str) and not isinstance(value, str):
-            raise ScenarioError(f"{path}: expected a string, got {value!r}")
-        changes[key] = value
-    if grid:
-        try:
-            changes["grid"] = dataclasses.replace(defaults.grid, **grid)
-        except ValueError as exc:
-            raise ScenarioError(f"{source}: config: {exc}") from None
-    try:
-        config = dataclasses.replace(defaults, **changes)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{source}: config: {exc}") from None
-    try:
-        check_grid(
-            config.grid,
-            library if library is not None else TaskLibrary.default(),
-            auth_overhead=auth_overhead,
-        )
-    except GridTooLarge as exc:
-        keys = ", ".join(f"config.{k}" for k in GRID_KEYS if k in grid) or "config"
-        raise ScenarioError(f"{source}: {keys}: {exc}") from None
-    return config
-
-
-def _area(value: object, path: str) -> tuple[float, float, float, float]:
-    """An operating area ``[xmin, ymin, xmax, ymax]`` (metres) from a scenario file."""
-    if not (
-        isinstance(value, list)
-        and len(value) == 4
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        and all(math.isfinite(v) for v in value)
-    ):
-        raise ScenarioError(f"{path}: expected [xmin, ymin, xmax, ymax] in metres, got {value!r}")
-    xmin, ymin, xmax, ymax = (float(v) for v in value)
-    if not (xmin < xmax and ymin < ymax):
-        raise ScenarioError(f"{path}: expected xmin < xmax and ymin < ymax, got {value!r}")
-    return xmin, ymin, xmax, ymax
-
-
-def _scalar(value: object) -> bool:
-    return value is None or isinstance(value, bool | int | float | str)
-
-
 def _values(values: Mapping[str, float]) -> str:
     return " ".join(f"{k}={v:g}" for k, v in values.items())
 
@@ -871,40 +770,3 @@ def _detail(ev: object) -> str:
     raw: Any = getattr(ev, "__dataclass_fields__", None) or getattr(ev, "__struct_fields__", ())
     fields: tuple[str, ...] = tuple(raw)
     return " ".join(f"{f}={getattr(ev, f)!r}" for f in fields if f not in ("task_id", "group"))
-
-
-def run(
-    scenario: Scenario,
-    seed: int | None = None,
-    *,
-    node_factory: NodeFactory | None = None,
-    executors: Mapping[str, ExecutorFactory] | None = None,
-    library: TaskLibrary | None = None,
-    log_events: bool = True,
-    tap: Tap | None = None,
-) -> Report:
-    """Run ``scenario`` with ``seed`` (default: the scenario's) and return its :class:`Report`.
-
-    Deterministic: the same scenario and seed give the same report (except
-    ``wall_time``).
-    """
-    if scenario.hostiles or scenario.security.auth:  # issue 8: attackers, authentication
-        from ._hostile import HostileSimulation
-
-        return HostileSimulation(
-            scenario,
-            seed,
-            node_factory=node_factory,
-            executors=executors,
-            library=library,
-            log_events=log_events,
-        ).run()
-    return Simulation(
-        scenario,
-        seed,
-        node_factory=node_factory,
-        executors=executors,
-        library=library,
-        log_events=log_events,
-        tap=tap,
-    ).run()

@@ -54,6 +54,7 @@ from typing import Any
 
 import msgspec
 
+from collabtask.execution import Vehicle
 from collabtask.protocol import (
     PROTOCOL_VERSION,
     AwardAck,
@@ -77,7 +78,16 @@ from collabtask.tasks import Bidder, TaskLibrary
 
 from ._engine import NodeFactory, NodeLike, Simulation
 from ._report import Report
-from ._scenario import Hostile, Scenario, ScenarioError
+from ._scenario import (
+    Hostile,
+    Injection,
+    Modification,
+    Network,
+    Operator,
+    Retraction,
+    Scenario,
+    ScenarioError,
+)
 
 __all__ = [
     "HostileCounts",
@@ -501,7 +511,6 @@ def capture_corpus(
     from one sender at one instant, and must reach the handlers, not the bucket.
     """
     from collabtask.protocol import Award, Challenge, Status
-    from collabtask.sim import Injection, Modification, Network, Operator, Retraction, Vehicle
 
     if scenario is None:
         scenario = Scenario(

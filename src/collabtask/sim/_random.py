@@ -35,9 +35,10 @@ import random
 from collections.abc import Mapping
 from typing import Literal
 
+from collabtask.execution import Vehicle
 from collabtask.tasks import TaskLibrary
 
-from ._scenario import Fault, Injection, Network, Operator, Partition, Scenario, Vehicle
+from ._scenario import Fault, Injection, Network, Operator, Partition, Scenario
 
 __all__ = ["random_fault_scenario"]
 

@@ -34,6 +34,7 @@ from typing import Annotated, Any, Literal
 
 import msgspec
 
+from collabtask.execution import Vehicle, known_kinds
 from collabtask.tasks import TaskLibrary
 
 __all__ = [
@@ -46,7 +47,6 @@ __all__ = [
     "Retraction",
     "Scenario",
     "ScenarioError",
-    "Vehicle",
     "load_scenario",
     "parse_scenario",
     "validate_scenario",
@@ -86,26 +86,6 @@ class Network(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=T
     jitter: NonNegative = 0.0
     """Each copy's delay is ``delay + uniform(0, jitter)`` (copies may reorder)."""
     partitions: tuple[Partition, ...] = ()
-
-
-class Vehicle(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
-    """One vehicle: a CTM node with a cost estimator and an executor."""
-
-    id: NodeId
-    kind: str = "fixed-wing"
-    """Vehicle kind (chooses the estimator and the executor)."""
-    at: tuple[float, float, float]
-    """Start state: x (m), y (m), heading (degrees, 0 = +x, counter-clockwise)."""
-    speed: Annotated[float, msgspec.Meta(gt=0.0)] | None = None
-    """Cruise speed (m/s); ``None`` takes the kind's default."""
-    fuel: NonNegative | None = None
-    """Fuel (arbitrary units); ``None`` = unlimited."""
-    payload: dict[str, NonNegative] = {}
-    """Consumables on board, e.g. ``{retardant = 2}``."""
-    capabilities: tuple[str, ...] | None = None
-    """Capabilities; ``None`` takes the kind's default."""
-    start: NonNegative = 0.0
-    """Mission time (s) the vehicle joins (late joiners, reinforcements)."""
 
 
 class Operator(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -345,8 +325,6 @@ def validate_scenario(
         v = getattr(net, name)
         if not math.isfinite(v) or v < 0:
             raise ScenarioError(f"{source}: network.{name}: expected seconds >= 0, got {v}")
-
-    from ._executor import known_kinds  # late: the executor module imports this one
 
     kinds = known_kinds()
     ids: dict[str, str] = {}
