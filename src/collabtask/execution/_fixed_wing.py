@@ -117,7 +117,7 @@ class FixedWingFlight(FlightModel):
             speed = self.vmin
             dwell = job.task.duration
             return [Segment("S", speed * dwell)], speed, dwell
-        speed = max(motion.speed, self.vmin, 0.0)
+        speed = max(motion.speed, self.vmin)
         length = self.corridor(speed, job.task.duration, self.radius)
         # It flies on straight after its egress (its idle hold), and its bids
         # during the egress assume so: one straight.

@@ -33,14 +33,10 @@ class RotorcraftFlight(FlightModel):
 
     def __init__(self, kind: VehicleKind, *, reaction: float) -> None:
         super().__init__(kind, reaction=reaction)
-        self.vmax = self._top_speed(kind)
+        self.vmax = kind.max_speed
         self.vmin = 0.0
         # Multirotors change speed faster (relative to their range) than jets.
         self.accel = 0.5 * kind.max_speed
-
-    @staticmethod
-    def _top_speed(kind: VehicleKind) -> float:
-        return kind.max_speed / 1.0
 
     @property
     def start_speed(self) -> float:
@@ -139,9 +135,9 @@ class GroundFlight(RotorcraftFlight):
 
     name: ClassVar[str] = "ground"
 
-    @staticmethod
-    def _top_speed(kind: VehicleKind) -> float:
-        return kind.max_speed / kind.detour_factor
+    def __init__(self, kind: VehicleKind, *, reaction: float) -> None:
+        super().__init__(kind, reaction=reaction)
+        self.vmax = kind.max_speed / kind.detour_factor  # its road speed along the line
 
     @property
     def run_in(self) -> float:
