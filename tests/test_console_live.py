@@ -28,7 +28,6 @@ from typing import Any
 import pytest
 
 from collabtask.console import ConsoleError, Traffic, open_live_binding
-from collabtask.net import console_binding
 from collabtask.net._team_cli import positions
 from collabtask.protocol import TaskRequest, decode
 
@@ -298,7 +297,7 @@ def test_bad_live_options_raise_a_console_error_naming_them(
     transport: str, options: dict[str, Any], message: str
 ) -> None:
     with pytest.raises(ConsoleError, match=message):
-        console_binding(transport, node_id="console", **options)
+        open_live_binding(transport, console_id="console", **options)
 
 
 def test_live_binding_hears_its_own_inject_once_and_cannot_draw_silent_vehicles() -> None:
@@ -306,7 +305,7 @@ def test_live_binding_hears_its_own_inject_once_and_cannot_draw_silent_vehicles(
     group_addr = f"239.255.{random.randint(1, 254)}.11"
 
     async def scenario() -> tuple[list[Traffic], int, str]:
-        b = console_binding("udp", node_id="console", group=group_addr, port=port)
+        b = open_live_binding("udp", console_id="console", group=group_addr, port=port)
         runner = asyncio.create_task(b.run())
         while not b.running:
             await asyncio.sleep(0.01)

@@ -15,7 +15,7 @@ import msgspec
 import pytest
 
 from _harness import Net
-from collabtask.net import console_binding
+from collabtask.console import open_live_binding
 from collabtask.net._node_cli import _fix_source
 from collabtask.protocol import (
     PROTOCOL_VERSION,
@@ -142,7 +142,7 @@ def test_a_static_executor_reports_its_start_pose() -> None:
 
 
 def _live() -> Any:
-    return console_binding("udp", node_id="console", port=40000)
+    return open_live_binding("udp", console_id="console", port=40000)
 
 
 def test_the_live_console_draws_a_vehicle_where_its_telemetry_says_until_it_goes_quiet() -> None:

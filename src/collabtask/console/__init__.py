@@ -13,9 +13,9 @@ from ._binding import (
     ConsoleError,
     SimBinding,
     Traffic,
-    open_live_binding,
 )
 from ._cli import DEFAULT_PORT
+from ._live import TRANSPORTS, LiveBinding, open_live_binding
 from ._motion import DisplayTrack, VehicleView
 from ._world import MESSAGE_TYPES, TASK_STATES, World
 
@@ -24,10 +24,12 @@ __all__ = [
     "DEFAULT_PORT",
     "MESSAGE_TYPES",
     "TASK_STATES",
+    "TRANSPORTS",
     "Binding",
     "Console",
     "ConsoleError",
     "DisplayTrack",
+    "LiveBinding",
     "SimBinding",
     "Traffic",
     "VehicleView",

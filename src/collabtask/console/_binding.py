@@ -28,22 +28,23 @@ for a console radio hearing every transmission on the channel (a sniffer
 with perfect reception: the simulated links may still drop the copies that
 the *vehicles* should have received).
 
-The live binding (``--transport udp|zenoh``) needs the network runtimes of
-:mod:`collabtask.net`; :func:`open_live_binding` fails with a clear
-:class:`ConsoleError` while they are absent.
+The live binding (``--transport udp|zenoh``) is
+:class:`collabtask.console.LiveBinding`, an operator node driven by
+:mod:`collabtask.net`'s runtime on the wall clock (``_live.py``).
 """
 
 from __future__ import annotations
 
 import asyncio
 import dataclasses
-import importlib
 import math
 import random
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
+
+import msgspec
 
 from collabtask.protocol import (
     Event,
@@ -67,7 +68,6 @@ __all__ = [
     "ConsoleError",
     "SimBinding",
     "Traffic",
-    "open_live_binding",
 ]
 
 DEFAULT_CONSOLE_ID = "console"
@@ -224,7 +224,9 @@ class SimBinding:
         if console_id not in {o.id for o in scenario.operators}:
             if console_id in {v.id for v in scenario.vehicles}:
                 raise ConsoleError(f"{source}: console id {console_id!r} is a vehicle's id")
-            scenario = replace_operators(scenario, (*scenario.operators, Operator(id=console_id)))
+            scenario = msgspec.structs.replace(
+                scenario, operators=(*scenario.operators, Operator(id=console_id))
+            )
         self.node_id = console_id
         self.title = scenario.name
         self.tick = tick
@@ -352,45 +354,3 @@ class SimBinding:
         traffic, self._traffic = self._traffic, []
         events, self._events = self._events, []
         return traffic, events
-
-
-def replace_operators(scenario: Scenario, operators: tuple[Operator, ...]) -> Scenario:
-    """``scenario`` with another operator list (scenarios are frozen structs)."""
-    import msgspec
-
-    return msgspec.structs.replace(scenario, operators=operators)
-
-
-# --------------------------------------------------------------------------
-# Live binding
-
-
-TRANSPORTS = ("udp", "zenoh")
-
-
-def open_live_binding(
-    transport: str, *, console_id: str = DEFAULT_CONSOLE_ID, **options: Any
-) -> Binding:
-    """Bind to a live team over ``transport`` through :mod:`collabtask.net`.
-
-    The runtime must expose ``collabtask.net.console_binding(transport,
-    node_id=..., **options) -> Binding``; until it does, this raises
-    :class:`ConsoleError` naming what is missing.
-    """
-    if transport not in TRANSPORTS:
-        raise ConsoleError(f"unknown transport {transport!r} (known: {', '.join(TRANSPORTS)})")
-    try:
-        net = importlib.import_module("collabtask.net")
-    except ImportError as exc:  # pragma: no cover - the package ships with collabtask
-        raise ConsoleError(
-            f"--transport {transport}: collabtask.net cannot be imported: {exc}"
-        ) from None
-    factory = getattr(net, "console_binding", None)
-    if factory is None:
-        raise ConsoleError(
-            f"--transport {transport}: this build of collabtask has no live network runtime "
-            "(collabtask.net.console_binding is missing); use --scenario FILE to run the "
-            "console on a simulated team"
-        )
-    binding: Binding = factory(transport, node_id=console_id, **options)
-    return binding

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from collabtask._argtypes import seed
 
@@ -72,7 +72,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _configure_live(parser: argparse.ArgumentParser) -> None:
     """A live team's network, named as ``collabtask node``'s options (``--port`` is the web
     server's here, so the multicast port is ``--udp-port``)."""
-    from collabtask.net import DEFAULT_GROUP
+    from collabtask.net import DEFAULT_GROUP, add_security_args
     from collabtask.net import DEFAULT_PORT as UDP_PORT
 
     g = parser.add_argument_group("live team (with --transport)")
@@ -90,16 +90,14 @@ def _configure_live(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--scout", metavar="IFACE", help="zenoh multicast scouting interface")
     g.add_argument("--epoch", help="the team's epoch, a UNIX time (default: now)")
-    g.add_argument("--identity", metavar="PATH", help="the console's identity key file (ID.key)")
-    g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
-    g.add_argument(
-        "--insecure",
-        action="store_true",
-        help="live team without authentication: send unsigned, accept anything",
+    add_security_args(
+        g,
+        member="the console",
+        insecure_help="live team without authentication: send unsigned, accept anything",
     )
 
 
-def _live_options(args: argparse.Namespace) -> dict[str, object]:
+def _live_options(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "group": args.group,
         "port": args.udp_port,
@@ -120,34 +118,22 @@ def _live_identity(args: argparse.Namespace, prog: str) -> tuple[str, Authentica
     Raises ``ValueError`` (``collabtask.net.UsageError``) with one line that
     says how to get keys or to pass ``--insecure``.
     """
-    from collabtask.net import authenticate, identity_id
+    from collabtask.net import authenticator_from_args, identity_id
 
     from ._binding import DEFAULT_CONSOLE_ID
 
     console_id: str = args.id or DEFAULT_CONSOLE_ID
     if args.id is None and args.identity is not None and not args.insecure:
         console_id = identity_id(args.identity)
-    auth = authenticate(
-        console_id,
-        identity=args.identity,
-        roster=args.roster,
-        insecure=args.insecure,
-        prog=prog,
-    )
-    return console_id, auth
+    return console_id, authenticator_from_args(args, console_id, prog)
 
 
 def run(args: argparse.Namespace) -> int:
     from collabtask.sim import ScenarioError, load_scenario
 
     from ._app import create_app
-    from ._binding import (
-        DEFAULT_CONSOLE_ID,
-        Binding,
-        ConsoleError,
-        SimBinding,
-        open_live_binding,
-    )
+    from ._binding import DEFAULT_CONSOLE_ID, Binding, ConsoleError, SimBinding
+    from ._live import open_live_binding
 
     prog = "collabtask console"
     try:

@@ -7,38 +7,29 @@ a SQLite journal that lets a killed node resume its duties.  See
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
 from ._journal import SCHEMA_VERSION, Journal, JournalError, duties
-from ._options import INSECURE_WARNING, UsageError, authenticate, identity_id
+from ._options import (
+    INSECURE_WARNING,
+    UsageError,
+    add_security_args,
+    authenticate,
+    authenticator_from_args,
+    identity_id,
+)
 from ._runtime import MissionClock, NodeRuntime, RealTimeHost
 from ._transport import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
     MemoryBus,
+    Receiver,
     Transport,
     TransportError,
     UdpConfig,
     UdpMulticast,
     ZenohConfig,
     ZenohTransport,
+    endpoints,
 )
-
-if TYPE_CHECKING:
-    from ._console import LiveBinding
-
-
-def console_binding(transport: str, *, node_id: str, **options: Any) -> LiveBinding:
-    """The operator console's binding to a live team (``collabtask console --transport``).
-
-    Imported on first use, so that ``collabtask.net`` does not pull in the
-    web console's dependencies; see :func:`collabtask.net._console.console_binding`
-    for the options.
-    """
-    from ._console import console_binding as make
-
-    return make(transport, node_id=node_id, **options)
-
 
 __all__ = [
     "DEFAULT_GROUP",
@@ -51,6 +42,7 @@ __all__ = [
     "MissionClock",
     "NodeRuntime",
     "RealTimeHost",
+    "Receiver",
     "Transport",
     "TransportError",
     "UdpConfig",
@@ -58,8 +50,10 @@ __all__ = [
     "UsageError",
     "ZenohConfig",
     "ZenohTransport",
+    "add_security_args",
     "authenticate",
-    "console_binding",
+    "authenticator_from_args",
     "duties",
+    "endpoints",
     "identity_id",
 ]

@@ -168,16 +168,28 @@ def transport_from_args(args: argparse.Namespace, node_id: str) -> Transport:
         raise UsageError(str(exc)) from None
 
 
-def add_security_args(p: argparse.ArgumentParser) -> None:
-    """Ed25519 message authentication, on by default (``collabtask keys`` makes the files)."""
-    g = p.add_argument_group("authentication (required unless --insecure)")
-    g.add_argument("--identity", metavar="PATH", help="this node's identity key file (ID.key)")
-    g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
-    g.add_argument(
-        "--insecure",
-        action="store_true",
-        help="run without authentication: send unsigned, accept anything (trusted networks only)",
+def add_security_args(
+    p: argparse.ArgumentParser | argparse._ArgumentGroup,
+    *,
+    member: str = "this node",
+    insecure_help: str = (
+        "run without authentication: send unsigned, accept anything (trusted networks only)"
+    ),
+) -> None:
+    """Ed25519 message authentication, on by default (``collabtask keys`` makes the files).
+
+    Given a parser, the options get their own group; given a group (the
+    console's "live team" options), they join it.  ``member`` and
+    ``insecure_help`` word the help for the command (``the console``).
+    """
+    g = (
+        p.add_argument_group("authentication (required unless --insecure)")
+        if isinstance(p, argparse.ArgumentParser)
+        else p
     )
+    g.add_argument("--identity", metavar="PATH", help=f"{member}'s identity key file (ID.key)")
+    g.add_argument("--roster", metavar="PATH", help="the team roster (members' public keys)")
+    g.add_argument("--insecure", action="store_true", help=insecure_help)
 
 
 INSECURE_WARNING = "warning: --insecure: messages are neither signed nor checked"

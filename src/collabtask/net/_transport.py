@@ -307,9 +307,21 @@ def zenoh_config(
 
 
 class ZenohTransport:
-    """Publishes and subscribes on the team's key-expression namespace."""
+    """Publishes and subscribes on the team's key-expression namespace.
 
-    def __init__(self, node_id: str, config: ZenohConfig | None = None) -> None:
+    ``overhear``, when given, also receives every message directed to
+    another member (``collabtask/<team>/to/*``): a listener only, for an
+    observer such as the operator console's timeline; those messages never
+    reach the receiver, so the node still sees only what is addressed to it.
+    """
+
+    def __init__(
+        self,
+        node_id: str,
+        config: ZenohConfig | None = None,
+        *,
+        overhear: Receiver | None = None,
+    ) -> None:
         if not _SEGMENT.match(node_id):
             raise TransportError(
                 f"zenoh: node id {node_id!r} must be letters, digits, '_', '.', '-'"
@@ -320,6 +332,7 @@ class ZenohTransport:
         self._subs: list[Any] = []
         self._pubs: dict[str | None, Any] = {}
         self._open = False
+        self._overhear = overhear
         self.sent = 0
 
     def _zconfig(self) -> Any:
@@ -348,6 +361,8 @@ class ZenohTransport:
 
         for key in (self.config.key(None), self.config.key(self.node_id)):
             self._subs.append(self._session.declare_subscriber(key, on_sample))
+        if self._overhear is not None:
+            self._listen_to_others(loop, self._overhear)
         self._pubs[None] = self._session.declare_publisher(self.config.key(None))
         log.info(
             "zenoh %s on collabtask/%s (listen %s, connect %s)",
@@ -355,6 +370,21 @@ class ZenohTransport:
             self.config.team,
             ",".join(self.config.listen) or "-",
             ",".join(self.config.connect) or "-",
+        )
+
+    def _listen_to_others(self, loop: asyncio.AbstractEventLoop, overhear: Receiver) -> None:
+        own = self.config.key(self.node_id)
+
+        def on_sample(sample: Any) -> None:
+            if str(sample.key_expr) == own:
+                return  # already delivered to the receiver by the ordinary subscriber
+            data = sample.payload.to_bytes()
+            if self._open:
+                with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                    loop.call_soon_threadsafe(self._deliver, overhear, data)
+
+        self._subs.append(
+            self._session.declare_subscriber(f"collabtask/{self.config.team}/to/*", on_sample)
         )
 
     def _deliver(self, receiver: Receiver, data: bytes) -> None:

@@ -1,4 +1,4 @@
-"""The operator console bound to a live team: :func:`console_binding`.
+"""The operator console bound to a live team: :func:`open_live_binding`.
 
 Theory of operation
 -------------------
@@ -21,8 +21,8 @@ datagram the console's socket delivers reaches :attr:`NodeRuntime.taps`
   broadcasts included (multicast loop);
 * over Zenoh directed messages travel on ``collabtask/<team>/to/<id>`` and are
   routed only towards their addressee, so the console also subscribes to
-  ``collabtask/<team>/to/*`` as a listener only: those samples go to the
-  timeline, never to the node;
+  ``collabtask/<team>/to/*`` as a listener only (:class:`ZenohTransport`'s
+  ``overhear``): those samples go to the timeline, never to the node;
 * what the console itself sends is recorded as it is sent (a transport need
   not echo it back).
 
@@ -51,7 +51,6 @@ those controls.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import logging
 import math
 import random
@@ -60,33 +59,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from collabtask.console import ConsoleError, Traffic, VehicleView
-from collabtask.protocol import (
-    Authenticator,
-    Event,
-    GroupRecord,
-    Node,
-    NodeConfig,
-    TaskRequest,
-    VehicleSeen,
-)
-from collabtask.protocol._wire import (
-    Award,
-    AwardAck,
-    Bid,
-    BidAck,
-    Complete,
-    Solicitation,
-    Status,
-    WireError,
-    decode,
-)
-from collabtask.tasks import TaskLibrary
-
-from ._runtime import MissionClock, NodeRuntime
-from ._transport import (
+from collabtask.net import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
+    MissionClock,
+    NodeRuntime,
     Receiver,
     Transport,
     TransportError,
@@ -96,10 +73,35 @@ from ._transport import (
     ZenohTransport,
     endpoints,
 )
+from collabtask.protocol import (
+    Authenticator,
+    Award,
+    AwardAck,
+    Bid,
+    BidAck,
+    Complete,
+    Event,
+    GroupRecord,
+    Node,
+    NodeConfig,
+    Solicitation,
+    Status,
+    TaskRequest,
+    VehicleSeen,
+    WireError,
+    decode,
+)
+from collabtask.tasks import TaskLibrary
 
-__all__ = ["LiveBinding", "console_binding"]
+from ._binding import DEFAULT_CONSOLE_ID, ConsoleError, Traffic
+from ._motion import VehicleView
+
+__all__ = ["TRANSPORTS", "LiveBinding", "open_live_binding"]
 
 log = logging.getLogger("collabtask.net")
+
+TRANSPORTS = ("udp", "zenoh")
+"""The networks a live binding can join."""
 
 _SEEN_MAX = 8192
 """Envelopes remembered for de-duplication (a few minutes of a busy team)."""
@@ -132,37 +134,6 @@ class _RecordingTransport:
 
     async def close(self) -> None:
         await self.inner.close()
-
-
-class _ListeningZenoh(ZenohTransport):
-    """Zenoh for a console: also listens (timeline only) to messages directed to others."""
-
-    def __init__(
-        self, node_id: str, config: ZenohConfig, overheard: Callable[[bytes], None]
-    ) -> None:
-        super().__init__(node_id, config)
-        self._overheard = overheard
-
-    async def start(self, receiver: Receiver) -> None:
-        await super().start(receiver)
-        loop = asyncio.get_running_loop()
-        own = self.config.key(self.node_id)
-
-        def on_sample(sample: Any) -> None:
-            if str(sample.key_expr) == own:
-                return  # already delivered to the node by the ordinary subscriber
-            data = sample.payload.to_bytes()
-            if self._open:
-                with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
-                    loop.call_soon_threadsafe(self._overhear, data)
-
-        self._subs.append(
-            self._session.declare_subscriber(f"collabtask/{self.config.team}/to/*", on_sample)
-        )
-
-    def _overhear(self, data: bytes) -> None:
-        if self._open:
-            self._overheard(data)
 
 
 @dataclass(slots=True)
@@ -450,10 +421,10 @@ def _epoch_option(value: object) -> float | None:
     return e
 
 
-def console_binding(
+def open_live_binding(
     transport: str,
     *,
-    node_id: str,
+    console_id: str = DEFAULT_CONSOLE_ID,
     group: str = DEFAULT_GROUP,
     port: int | str = DEFAULT_PORT,
     interface: str = "127.0.0.1",
@@ -469,9 +440,9 @@ def console_binding(
     authenticator: Authenticator | None = None,
     rng: random.Random | None = None,
 ) -> LiveBinding:
-    """A console binding to a live team over ``"udp"`` or ``"zenoh"``.
+    """A console binding to a live team over ``"udp"`` or ``"zenoh"`` (``--transport``).
 
-    The options are ``collabtask node``'s (:mod:`collabtask.net._options`):
+    The options are ``collabtask node``'s (``collabtask node --help``):
     ``group``/``port``/``interface``/``ttl`` for UDP multicast,
     ``team``/``zenoh_mode``/``listen``/``connect``/``scout`` for Zenoh, and
     the team's ``epoch`` (UNIX time; default now), which every member must
@@ -481,6 +452,9 @@ def console_binding(
     the server's loop.  Raises :class:`~collabtask.console.ConsoleError`
     naming the bad option.
     """
+    if transport not in TRANSPORTS:
+        raise ConsoleError(f"unknown transport {transport!r} (known: {', '.join(TRANSPORTS)})")
+    node_id = console_id
     if not node_id or len(node_id) > 64:
         raise ConsoleError(f"--id: expected 1..64 characters, got {node_id!r}")
     clock = MissionClock(_epoch_option(epoch))
@@ -509,7 +483,7 @@ def console_binding(
             )
             net = UdpMulticast(cfg)
             title = f"live team, udp {cfg.group}:{cfg.port} on {cfg.interface}"
-        elif transport == "zenoh":
+        else:
             zcfg = ZenohConfig(
                 team=team,
                 mode=zenoh_mode,
@@ -517,10 +491,8 @@ def console_binding(
                 connect=endpoints(connect),
                 scouting_interface=scout,
             )
-            net = _ListeningZenoh(node_id, zcfg, overheard)
+            net = ZenohTransport(node_id, zcfg, overhear=overheard)
             title = f"live team, zenoh collabtask/{zcfg.team} ({zcfg.mode})"
-        else:
-            raise ConsoleError(f"unknown transport {transport!r} (known: udp, zenoh)")
     except TransportError as exc:
         raise ConsoleError(str(exc)) from None
     binding = LiveBinding(node, net, clock, library=library, title=title)
