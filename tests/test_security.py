@@ -10,6 +10,7 @@ import msgspec
 import pytest
 
 from collabtask import cli
+from collabtask.net import save_identity
 from collabtask.protocol import (
     MAX_DATAGRAM,
     PROTOCOL_VERSION,
@@ -26,11 +27,13 @@ from collabtask.protocol import (
     RosterError,
     TaskRequest,
     decode,
+    decode_key,
     encode,
+    encode_key,
     load_identity,
     load_roster,
 )
-from collabtask.protocol._security import decode_key, encode_key, parse_roster
+from collabtask.protocol._security import parse_roster
 from collabtask.protocol._wire import WireCost
 
 V1 = Identity.from_seed("v1", "test")
@@ -193,12 +196,12 @@ def test_signed_three_task_grid16_bid_on_the_papers_grid_fits_one_datagram() -> 
 def test_key_file_round_trip_and_mode(tmp_path: Path) -> None:
     ident = Identity.generate("v7")
     path = tmp_path / "v7.key"
-    ident.save(path)
+    save_identity(ident, path)
     assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
     again = load_identity(path)
     assert again.node_id == "v7" and again.public_key == ident.public_key
     with pytest.raises(FileExistsError):
-        ident.save(path)
+        save_identity(ident, path)
 
 
 def test_key_parsing_accepts_base64_and_hex() -> None:

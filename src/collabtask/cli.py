@@ -26,11 +26,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "team": ("collabtask.net._team_cli", "start a local team of vehicle processes"),
     "router": ("collabtask.net._router_cli", "route a Zenoh team across networks"),
     "console": ("collabtask.console._cli", "serve the web operator console"),
-    "keys": ("collabtask.protocol._keys_cli", "generate identity keys and rosters"),
+    "keys": ("collabtask.net._keys_cli", "generate identity keys and rosters"),
 }
 
 PLOTS: dict[str, tuple[str, str]] = {
-    "costs": ("collabtask.vehicles._plot", "cost surfaces in the style of the paper's Figures 4-6"),
+    "costs": ("collabtask.plots.costs", "cost surfaces in the style of the paper's Figures 4-6"),
 }
 
 BENCHES: dict[str, tuple[str, str]] = {

@@ -23,7 +23,7 @@ import statistics
 import time
 from typing import Any
 
-from collabtask._argtypes import positive_int
+from collabtask.argtypes import positive_int
 
 __all__ = ["configure", "run"]
 

@@ -45,7 +45,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from collabtask.net._options import UsageError, fail, parse_floats
+    from collabtask.net import UsageError, fail, parse_floats
 
     try:
         runs = int(parse_floats(args.runs, 1, "--runs", "N")[0])
@@ -158,8 +158,8 @@ async def _mission(
         UdpMulticast,
         ZenohConfig,
         ZenohTransport,
+        positions,
     )
-    from collabtask.net._team_cli import positions
     from collabtask.protocol import (
         AwardAck,
         Ed25519Authenticator,
@@ -254,7 +254,7 @@ def _replay(mission: Traffic, statuses: Traffic, *, auth: bool) -> dict[str, dic
     computed here: the expensive messages).  ``status``: the assignees' status
     reports, replayed after the mission traffic (the steady state).
     """
-    from collabtask.net._team_cli import positions
+    from collabtask.net import positions
     from collabtask.protocol import Ed25519Authenticator, Node, NodeConfig
     from collabtask.sim import Vehicle, default_bidder
 

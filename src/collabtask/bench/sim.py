@@ -18,7 +18,7 @@ import json
 import random
 from typing import Any
 
-from collabtask._argtypes import positive
+from collabtask.argtypes import positive
 
 __all__ = ["bench_scenario", "configure", "run"]
 

@@ -14,7 +14,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING, Any
 
-from collabtask._argtypes import seed
+from collabtask.argtypes import seed
 
 if TYPE_CHECKING:
     from collabtask.protocol import Authenticator

@@ -62,11 +62,13 @@ from collabtask.protocol import (
     TaskOffer,
     TaskReleased,
     Telemetry,
+    WireConstraint,
     WireError,
+    WireSlot,
+    axes_from_wire,
     decode,
     plan_order,
 )
-from collabtask.protocol._wire import WireConstraint, WireSlot, axes_from_wire
 
 from ._binding import Traffic
 from ._motion import VehicleView

@@ -8,15 +8,19 @@ a SQLite journal that lets a killed node resume its duties.  See
 from __future__ import annotations
 
 from ._journal import SCHEMA_VERSION, Journal, JournalError, duties
+from ._keys_cli import save_identity
 from ._options import (
     INSECURE_WARNING,
     UsageError,
     add_security_args,
     authenticate,
     authenticator_from_args,
+    fail,
     identity_id,
+    parse_floats,
 )
 from ._runtime import MissionClock, NodeRuntime, RealTimeHost
+from ._team_cli import positions
 from ._transport import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
@@ -55,5 +59,9 @@ __all__ = [
     "authenticator_from_args",
     "duties",
     "endpoints",
+    "fail",
     "identity_id",
+    "parse_floats",
+    "positions",
+    "save_identity",
 ]

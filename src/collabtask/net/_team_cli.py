@@ -87,6 +87,8 @@ def make_keys(keys: Path, members: list[str], team: str) -> Path:
     """Identity files ``keys/<id>.key`` (kept if present) and ``keys/roster.toml`` of them all."""
     from collabtask.protocol import Identity, KeyFileError, Roster, load_identity
 
+    from ._keys_cli import save_identity
+
     keys.mkdir(parents=True, exist_ok=True)
     public: dict[str, bytes] = {}
     for m in members:
@@ -97,7 +99,7 @@ def make_keys(keys: Path, members: list[str], team: str) -> Path:
                 raise KeyFileError(f"{path}: id: {ident.node_id!r}'s key, expected {m!r}'s")
         else:
             ident = Identity.generate(m)
-            ident.save(path)
+            save_identity(ident, path)
         public[m] = ident.public_key
     roster = keys / "roster.toml"
     roster.write_text(Roster(team, public, frozenset()).to_toml(), encoding="utf-8")

@@ -44,7 +44,6 @@ import base64
 import binascii
 import hashlib
 import heapq
-import os
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -146,13 +145,6 @@ class Identity:
             f'public_key = "{encode_key(self.public_key)}"\n'
         )
 
-    def save(self, path: str | Path) -> None:
-        """Write the key file readable by its owner only (0600), refusing to overwrite."""
-        p = Path(path)
-        fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(self.to_toml())
-
 
 def _toml_escape(text: str) -> str:
     return text.replace("\\", "\\\\").replace('"', '\\"')
@@ -187,7 +179,7 @@ def _key_field(source: str, where: str, value: object, error: type[ValueError]) 
 
 
 def load_identity(path: str | Path) -> Identity:
-    """Read a private key file written by :meth:`Identity.save` (``collabtask keys gen``)."""
+    """Read a private key file written by ``collabtask keys gen`` (:func:`collabtask.net.save_identity`)."""
     p = Path(path)
     data = _read_toml(p, KeyFileError)
     src = str(p)

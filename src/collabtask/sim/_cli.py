@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from collabtask._argtypes import seed
+from collabtask.argtypes import seed
 
 __all__ = ["configure", "run"]
 

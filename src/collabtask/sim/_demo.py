@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from collabtask._argtypes import seed
+from collabtask.argtypes import seed
 
 if TYPE_CHECKING:
     from collabtask.costs import Axis, CostFunction

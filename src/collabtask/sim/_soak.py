@@ -48,7 +48,7 @@ from typing import Any, NamedTuple
 
 import msgspec
 
-from collabtask._argtypes import positive_int, probability
+from collabtask.argtypes import positive_int, probability
 
 from ._coupling import separated
 

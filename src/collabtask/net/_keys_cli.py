@@ -5,15 +5,34 @@
 public key.  ``keys roster --team NAME KEYFILE... --out roster.toml
 [--revoke KEYFILE|KEY ...]`` builds a roster from key files (``.pub`` or
 ``.key``); a revoked entry is a key file or a base64/hex public key.
+
+The keys and rosters themselves are :mod:`collabtask.protocol`'s, which
+reads key files but writes none (it is sans-IO): files are written here, in
+the command-line layer.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-__all__ = ["configure", "run"]
+if TYPE_CHECKING:
+    from collabtask.protocol import Identity
+
+__all__ = ["configure", "run", "save_identity"]
+
+
+def save_identity(identity: Identity, path: str | Path) -> None:
+    """Write ``identity``'s key file readable by its owner only (0600), refusing to overwrite.
+
+    Raises ``FileExistsError`` if ``path`` exists.
+    """
+    fd = os.open(Path(path), os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(identity.to_toml())
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -39,7 +58,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ._security import KeyFileError, RosterError
+    from collabtask.protocol import KeyFileError, RosterError
 
     try:
         if args.keys_command == "gen":
@@ -51,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _gen(args: argparse.Namespace) -> int:
-    from ._security import Identity, encode_key
+    from collabtask.protocol import Identity, encode_key
 
     node_id: str = args.node_id
     if not 1 <= len(node_id) <= 64 or "/" in node_id or node_id.startswith("."):
@@ -66,7 +85,7 @@ def _gen(args: argparse.Namespace) -> int:
     key_path, pub_path = out / f"{node_id}.key", out / f"{node_id}.pub"
     ident = Identity.generate(node_id)
     try:
-        ident.save(key_path)
+        save_identity(ident, key_path)
     except FileExistsError:
         print(f"collabtask keys: error: {key_path}: exists; not overwriting", file=sys.stderr)
         return 2
@@ -81,7 +100,7 @@ def _gen(args: argparse.Namespace) -> int:
 
 
 def _roster(args: argparse.Namespace) -> int:
-    from ._security import KeyFileError, Roster, decode_key, load_public_key_file
+    from collabtask.protocol import KeyFileError, Roster, decode_key, load_public_key_file
 
     members: dict[str, bytes] = {}
     for path in args.keyfiles:

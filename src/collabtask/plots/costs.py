@@ -108,8 +108,13 @@ def _build(args: argparse.Namespace) -> tuple[dict[str, Any], Any, str]:
     """Bidders by vehicle id, the task, and a title for the figures."""
     from collabtask.costs import Axis
     from collabtask.tasks import ExecutableTask, TaskLanguageError, TaskLibrary
-
-    from . import PAPER_TARGET, VehicleBidder, VehicleState, paper_vehicles, vehicle_kind
+    from collabtask.vehicles import (
+        PAPER_TARGET,
+        VehicleBidder,
+        VehicleState,
+        paper_vehicles,
+        vehicle_kind,
+    )
 
     for name in ("t_max", "t_step", "h_step"):
         v = getattr(args, name)
