@@ -15,13 +15,24 @@ only what the plan states is judged.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 from ._model import Constraint, DistinctVehicles, HeadingSeparation, TimeOffset, TimeWindow
 
-__all__ = ["Placed", "Placement", "Violation", "coupling_violations", "heading_gap"]
+__all__ = [
+    "Placed",
+    "Placement",
+    "Violation",
+    "coupling_violations",
+    "heading_gap",
+    "temporally_consistent",
+]
+
+_CONSISTENCY_SLACK = 1e-9
+"""Rounding tolerated on a cycle of the temporal network (seconds)."""
 
 
 class Placed(Protocol):
@@ -163,3 +174,39 @@ def coupling_violations(
                         )
                     )
     return out
+
+
+def temporally_consistent(n: int, constraints: Sequence[Constraint]) -> bool:
+    """Whether some performance times satisfy every offset and window of ``n`` tasks.
+
+    A template whose couplings fail this can never be planned: the task
+    library refuses it when it loads (no plan would pass
+    :func:`coupling_violations`).
+
+    The offsets and windows form a simple temporal network (difference
+    constraints ``t_b - t_a <= w``); they are consistent iff its distance
+    graph has no negative cycle (Floyd-Warshall; node ``n`` is the injection
+    instant, origin of the relative windows).
+    """
+    size = n + 1
+    d = [[0.0 if i == j else math.inf for j in range(size)] for i in range(size)]
+
+    def edge(a: int, b: int, w: float) -> None:  # t_b - t_a <= w
+        d[a][b] = min(d[a][b], w)
+
+    for c in constraints:
+        if isinstance(c, TimeOffset):
+            edge(c.first, c.second, c.hi)
+            edge(c.second, c.first, -c.lo)
+        elif isinstance(c, TimeWindow):
+            edge(n, c.task, c.hi)
+            edge(c.task, n, -c.lo)
+    for k in range(size):
+        for i in range(size):
+            dik = d[i][k]
+            if dik == math.inf:
+                continue
+            for j in range(size):
+                if dik + d[k][j] < d[i][j]:
+                    d[i][j] = dik + d[k][j]
+    return all(d[i][i] >= -_CONSISTENCY_SLACK for i in range(size))

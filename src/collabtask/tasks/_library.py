@@ -45,6 +45,7 @@ from typing import Any, TypeVar
 
 from collabtask.costs import Axis
 
+from ._coupling import temporally_consistent
 from ._errors import TaskLanguageError
 from ._model import (
     Constraint,
@@ -658,7 +659,7 @@ def _build_template(
         constraints += [TimeWindow(i, 0.0, spec.deadline) for i in range(len(spec.roles))]
     if len(problems) > before:
         return None
-    if not _temporally_consistent(len(spec.roles), constraints):
+    if not temporally_consistent(len(spec.roles), constraints):
         problems.append(
             f"{where} coupling: the time offsets and windows contradict each other "
             "(no performance times satisfy all of them)"
@@ -768,35 +769,3 @@ def _build_coupling(
     if idx is None or len(problems) > before:
         return []
     return [TimeWindow(i, float(c.lo), float(c.hi)) for i in idx]
-
-
-def _temporally_consistent(n: int, constraints: Sequence[Constraint]) -> bool:
-    """Whether some performance times satisfy every offset and window.
-
-    The offsets and windows form a simple temporal network (difference
-    constraints ``t_b - t_a <= w``); they are consistent iff its distance
-    graph has no negative cycle (Floyd-Warshall; node ``n`` is the injection
-    instant, origin of the relative windows).
-    """
-    size = n + 1
-    d = [[0.0 if i == j else math.inf for j in range(size)] for i in range(size)]
-
-    def edge(a: int, b: int, w: float) -> None:  # t_b - t_a <= w
-        d[a][b] = min(d[a][b], w)
-
-    for c in constraints:
-        if isinstance(c, TimeOffset):
-            edge(c.first, c.second, c.hi)
-            edge(c.second, c.first, -c.lo)
-        elif isinstance(c, TimeWindow):
-            edge(n, c.task, c.hi)
-            edge(c.task, n, -c.lo)
-    for k in range(size):
-        for i in range(size):
-            dik = d[i][k]
-            if dik == math.inf:
-                continue
-            for j in range(size):
-                if dik + d[k][j] < d[i][j]:
-                    d[i][j] = dik + d[k][j]
-    return all(d[i][i] >= -_EPS for i in range(size))
