@@ -148,9 +148,22 @@ def test_soak_json_summary_counts_the_coupling(capsys: pytest.CaptureFixture[str
     assert out["violated"] == sum(r.violated for r in results)
     assert out["violated_unavoidable"] == sum(r.violated_unavoidable for r in results)
     assert 0 <= out["violated_unavoidable"] <= out["violated"] <= out["injected"] // 3
-    expected = [r.seed for r in results if r.failed]
-    assert out["failures"] == expected
-    assert code == (1 if expected else 0)
+    assert not any(r.failed for r in results)
+    assert out["failures"] == [] and code == 0
+
+
+def test_a_failing_seed_is_listed_and_makes_the_exit_code_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Seed 2 with --loss 1 draws 90% loss per copy: no task gets through (a real failure,
+    # not a stub), and the soak must say so in its summary, its files and its exit code.
+    argv = ["soak", "--seeds", "1", "--first", "2", "--loss", "1", "--jobs", "1", "--json"]
+    code = cli.main([*argv, "--save-failures", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert out["lost"] > 0 and out["failures"] == [2]
+    assert code == 1
+    saved = load_scenario(tmp_path / "soak-2.toml")
+    assert saved == soak_scenario(2, loss=1.0)
 
 
 def test_soak_warns_it_runs_without_authentication(capsys: pytest.CaptureFixture[str]) -> None:
@@ -192,12 +205,9 @@ def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(
     out = json.loads(capsys.readouterr().out)
     assert out["lost"] == 0 and out["duplicated"] == out["duplicated_unavoidable"]
     assert out["given_back"] <= out["injected"] // 10
-    # Nothing fails but the coupling (issue 11: measured here, fixed in the protocol).
-    for seed in out["failures"]:
-        r = run_seed(seed, 0.3, 6, "three-phase", "ucav")
-        assert (r.lost, r.semantic_drops, r.error) == (0, 0, "")
-        assert r.violated > r.violated_unavoidable
-    assert code == (1 if out["failures"] else 0)
+    # The coupling holds too where it can (issue 11: measured here, fixed in the protocol).
+    assert out["violated"] == out["violated_unavoidable"]
+    assert out["failures"] == [] and code == 0
 
 
 def test_soak_seed_2828_a_completion_nobody_heard_is_not_redone() -> None:
