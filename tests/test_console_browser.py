@@ -7,6 +7,7 @@ every test sees the same mission regardless of machine speed.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import socket
@@ -226,8 +227,13 @@ def test_cost_heatmap_per_bidder_with_the_chosen_point(browser: Any, serve: Any)
     winner = page.get_attribute(".heatmap.winner", "data-bidder")
     assert winner == slot.assignee
     # One cell per (time, heading) sample and exactly one marked chosen point on the winner.
-    cells = page.locator(".heatmap.winner rect:not(.chosen)").count()
-    assert cells == 21 * 8 or cells > 8
+    axes = page.evaluate(
+        "async (id) => (await (await fetch(`/api/costs?task=${encodeURIComponent(id)}`)).json()).axes",
+        f"{group}/0",
+    )
+    samples = math.prod(int(a["count"]) for a in axes)
+    assert samples > 8  # a time axis and a heading axis
+    assert page.locator(".heatmap.winner rect:not(.chosen)").count() == samples
     assert page.locator(".heatmap.winner rect.chosen").count() == 1
     assert page.locator(".heatmap:not(.winner) rect.chosen").count() == 0
     assert page.errors == []

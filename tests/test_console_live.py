@@ -28,7 +28,7 @@ from typing import Any
 import pytest
 
 from collabtask.console import ConsoleError, Traffic, open_live_binding
-from collabtask.net._team_cli import positions
+from collabtask.net import positions
 from collabtask.protocol import TaskRequest, decode
 
 FAST = [

@@ -26,9 +26,10 @@ import msgspec
 import pytest
 
 from collabtask.cli import main
-from collabtask.net._team_cli import positions
+from collabtask.net import positions
+from collabtask.protocol import GroupRecord
 from collabtask.protocol._node import _Snapshot
-from collabtask.protocol._wire import GroupRecord, constraint_from_wire
+from collabtask.protocol._wire import constraint_from_wire
 from collabtask.tasks import Placement, coupling_violations
 
 FAST = [

@@ -17,8 +17,8 @@ from collabtask.net import (
     UdpMulticast,
     ZenohConfig,
     ZenohTransport,
+    endpoints,
 )
-from collabtask.net._transport import endpoints
 
 
 def test_mission_time_counts_from_the_epoch_and_maps_to_loop_time() -> None:

@@ -268,6 +268,12 @@ class TeamMachine(RuleBasedStateMachine):
                         f"duplicate not explained by a partition: {a} {b}"
                     )
 
+    def assert_invariants(self) -> None:
+        """Every invariant above, as Hypothesis checks them after each step."""
+        self.honest_traffic_is_never_rejected_as_nonsense()
+        self.no_node_ever_hits_an_internal_error()
+        self.a_task_is_performed_twice_only_across_a_partition()
+
     def _unavoidable(self, a: Run, b: Run) -> bool:
         """Whether the second performance could not have been prevented (``a`` is the earlier).
 
@@ -330,8 +336,7 @@ class TeamMachine(RuleBasedStateMachine):
         while len(self._alive()) < 4:
             self._spawn(f"v{len(self.net.nodes)}")
         self.net.run_until(self.net.now + 400.0)
-        self.a_task_is_performed_twice_only_across_a_partition()
-        self.honest_traffic_is_never_rejected_as_nonsense()
+        self.assert_invariants()
         performed = {(r.task, r.location) for r in self.net.runs}
         missing = [
             f"{gid}/{i} at {where}"
@@ -392,6 +397,8 @@ def _replay(steps: str, *, n: int = 2, seed: int = 7498) -> ThreePhaseTeamMachin
         name, _, arg = line.strip().partition(" ")
         kwargs = eval(f"dict({arg})")
         getattr(machine, name)(**kwargs)
+        # A replay is a test only if it checks what the machine's run checked.
+        machine.assert_invariants()
     machine.teardown()
     return machine
 

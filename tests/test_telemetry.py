@@ -267,7 +267,7 @@ def test_telemetry_without_the_tally_still_decodes_and_an_older_node_reads_the_n
 
 
 def test_the_live_console_shows_each_vehicles_tally_from_its_telemetry() -> None:
-    from collabtask.console._world import World
+    from collabtask.console import World
 
     b = _live()
     now = b.clock.now()
@@ -292,8 +292,7 @@ def test_the_live_console_shows_each_vehicles_tally_from_its_telemetry() -> None
 
 
 def test_a_vehicle_drawn_from_reports_alone_has_no_tally() -> None:
-    from collabtask.console import VehicleView
-    from collabtask.console._world import World
+    from collabtask.console import VehicleView, World
 
     view = VehicleView("v1", "unknown", 0.0, 0.0, 0.0, None, None, True, (), "", True)
     (shown,) = World("console").snapshot(now=0.0, vehicles=[view])["vehicles"]
