@@ -15,8 +15,8 @@ import msgspec
 import pytest
 
 from _harness import Net
+from collabtask.console import open_live_binding
 from collabtask.execution import BodyReport, FlightExecutor, StaticExecutor, Vehicle
-from collabtask.net import console_binding
 from collabtask.protocol import (
     PROTOCOL_VERSION,
     Envelope,
@@ -140,7 +140,7 @@ def test_a_static_executor_reports_its_start_pose() -> None:
 
 
 def _live() -> Any:
-    return console_binding("udp", node_id="console", port=40000)
+    return open_live_binding("udp", console_id="console", port=40000)
 
 
 def test_the_live_console_draws_a_vehicle_where_its_telemetry_says_until_it_goes_quiet() -> None:
@@ -265,7 +265,7 @@ def test_telemetry_without_the_tally_still_decodes_and_an_older_node_reads_the_n
 
 
 def test_the_live_console_shows_each_vehicles_tally_from_its_telemetry() -> None:
-    from collabtask.console._world import World
+    from collabtask.console import World
 
     b = _live()
     now = b.clock.now()
@@ -290,8 +290,7 @@ def test_the_live_console_shows_each_vehicles_tally_from_its_telemetry() -> None
 
 
 def test_a_vehicle_drawn_from_reports_alone_has_no_tally() -> None:
-    from collabtask.console import VehicleView
-    from collabtask.console._world import World
+    from collabtask.console import VehicleView, World
 
     view = VehicleView("v1", "unknown", 0.0, 0.0, 0.0, None, None, True, (), "", True)
     (shown,) = World("console").snapshot(now=0.0, vehicles=[view])["vehicles"]
