@@ -1,0 +1,233 @@
+"""The injector: offer, modify, retract."""
+
+from __future__ import annotations
+
+from . import _state as st
+from ._assignee import AssigneeRole
+from ._claim import ClaimRole
+from ._context import MAX_UNCONFIRMED_RETRACTS, MAX_VERSION, Context, RemoteProtocolError
+from ._events import (
+    LeadAcknowledged,
+    TaskRequest,
+)
+from ._knowledge import _Group, _Injector
+from ._lead import LeadRole
+from ._monitor import MonitorRole
+from ._wire import (
+    ClaimLead,
+    Modify,
+    Retract,
+    TaskOffer,
+    WireRequest,
+    compact,
+    compact_map,
+)
+
+
+class InjectorRole:
+    def __init__(
+        self,
+        ctx: Context,
+        *,
+        assignee: AssigneeRole,
+        lead: LeadRole,
+        claim: ClaimRole,
+        monitor: MonitorRole,
+    ) -> None:
+        self.ctx = ctx
+        self.assignee = assignee
+        self.lead = lead
+        self.claim = claim
+        self.monitor = monitor
+
+    def inject(self, request: TaskRequest, now: float) -> str:
+        """Figure 1a: transmit a new task; returns its (composite) task id."""
+        self.ctx.now = now
+        self.ctx.check_request(request, now)
+        self.ctx.n_injected += 1
+        group = f"{self.ctx.id}#{self.ctx.boot:04x}.{self.ctx.n_injected}"
+        wreq = WireRequest(
+            template=request.template,
+            x=compact(float(request.location[0])),
+            y=compact(float(request.location[1])),
+            params=compact_map(request.params),
+            version=0,
+            issuer=self.ctx.id,
+        )
+        inj = _Injector(group, wreq, interval=self.ctx.config.t_retry)
+        self.ctx.injected[group] = inj
+        self.monitor.schedule_monitor(
+            self.ctx.groups.setdefault(group, _Group(group, wreq, lead_heard=now))
+        )
+        self.ctx.send(TaskOffer(group, wreq))
+        self.ctx.set_timer(("offer", group), now + inj.interval)
+        return group
+
+    def retract(self, group: str, now: float) -> None:
+        """Withdraw a task at any stage (offered, being bid, assigned, about to execute)."""
+        self.ctx.now = now
+        group = group.split("/")[0]
+        inj = self.ctx.injected.get(group)
+        if inj is not None and inj.state is not st.Injector.RETRACTED:
+            inj.state = st.advance(st.INJECTOR, inj.state, "retract")
+        self.apply_retract(group)
+        self.ctx.send(Retract(group))
+        # Repeat a few times: a retraction must reach the assignee even over lossy links;
+        # afterwards every node holding the tombstone answers stale reports with it.
+        self.ctx.set_timer(("retract", group, 1), now + self.ctx.config.t_retry)
+
+    def modify(self, group: str, request: TaskRequest, now: float) -> None:
+        """Change a task underway: the group is re-offered at a new version (and group epoch)."""
+        self.ctx.now = now
+        group = group.split("/")[0]
+        if group in self.ctx.tombstones:
+            raise st.LocalProtocolError(f"task {group} was retracted")
+        self.ctx.check_request(request, now)
+        g = self.ctx.groups.get(group)
+        old = g.latest() if g else None
+        version = (old.version if old else 0) + 1
+        if version >= MAX_VERSION:
+            raise st.LocalProtocolError(
+                f"task {group} was modified {MAX_VERSION - 1} times already"
+            )
+        wreq = WireRequest(
+            template=request.template,
+            x=compact(float(request.location[0])),
+            y=compact(float(request.location[1])),
+            params=compact_map(request.params),
+            version=version,
+            issuer=old.issuer if old else self.ctx.id,
+        )
+        inj = self.ctx.injected.get(group)
+        if inj is None:
+            inj = _Injector(group, wreq)
+            self.ctx.injected[group] = inj
+        else:
+            inj.state = st.advance(st.INJECTOR, inj.state, "modify")
+        inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.ctx.config.t_retry, ""
+        if g is None:
+            g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now)
+        self.ctx.ports.learn_version(g, wreq, now)
+        self.ctx.send(Modify(group, wreq))
+        self.ctx.set_timer(("offer", group), now + inj.interval)
+
+    def injector_learns(self, g: _Group) -> None:
+        """An injector still offering stops once any record shows its version led.
+
+        Its acknowledgement answers a claim; but a lead may have claimed while the
+        injector was cut off and be lost since, and then only records tell it.
+        """
+        inj = self.ctx.injected.get(g.id)
+        if (
+            inj is not None
+            and inj.state is st.Injector.OFFERING
+            and g.request.version == inj.request.version
+            and (g.slots or g.lead)
+        ):
+            inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
+            inj.lead = g.lead
+            self.ctx.cancel_timer(("offer", g.id))
+            self.ctx.events.append(LeadAcknowledged(g.id, g.lead))
+
+    def on_TaskOffer(self, m: TaskOffer, sender: str, now: float) -> None:
+        if self.ctx.answer_tombstone(m.group, now):
+            return
+        self.ctx.check_origin(m.group, m.request)
+        if sender != m.request.issuer:
+            # Only the injector offers (inject, _on_timer_offer): anyone else's offer
+            # is a replay or forgery under another id.
+            raise RemoteProtocolError("bad_issuer", f"offer of {m.group!r} from {sender!r}")
+        self.ctx.check_remote_request(m.request, now)
+        g = self.ctx.groups.get(m.group)
+        if g is None:
+            self.ctx.admit(m.group, m.request)
+            g = self.ctx.groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            self.monitor.schedule_monitor(g)
+        elif g.lead or g.slots:
+            # Already led: the injector missed our part of the handshake.  The lead
+            # (only) repeats its claim so the injector can acknowledge it.
+            if g.lead == self.ctx.id:
+                self.ctx.send(ClaimLead(m.group, g.epoch, -1, g.record()))
+            return
+        self.claim.offer_claim(g, now)
+
+    def on_Modify(self, m: Modify, sender: str, now: float) -> None:
+        if self.ctx.answer_tombstone(m.group, now):
+            return
+        self.ctx.check_origin(m.group, m.request)
+        self.ctx.check_remote_request(m.request, now)
+        g = self.ctx.groups.get(m.group)
+        if g is None:
+            self.ctx.admit(m.group, m.request)
+            g = self.ctx.groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            self.claim.offer_claim(g, now)
+            return
+        if m.request.version <= g.latest().version:
+            if m.request.version == g.latest().version:
+                self.ctx.cancel_timer(("answer_version", g.id))  # someone else told them
+                if g.pending is None and g.slots and g.lead != self.ctx.id:
+                    # Already decomposed and led: the sender (a console whose Modify
+                    # went out before it was cut off) learns how far it got.
+                    self.monitor.answer_record(g, now)
+            # Already known.  If this node leads the new version, repeat the claim.
+            led = g.request.version == m.request.version and g.lead == self.ctx.id
+            if led and self.ctx.claims.get((g.id, -1)) is None:
+                self.ctx.send(ClaimLead(m.group, g.epoch, -1, g.record()))
+            return
+        self.ctx.ports.learn_version(g, m.request, now)
+        self.claim.offer_claim(g, now)
+
+    def on_timer_offer(self, now: float, group: str) -> None:
+        inj = self.ctx.injected.get(group)
+        if inj is None or inj.state is not st.Injector.OFFERING:
+            return
+        g = self.ctx.groups.get(group)
+        if inj.modify:
+            self.ctx.send(Modify(group, inj.request))
+        else:
+            self.ctx.send(TaskOffer(group, inj.request))
+        if g is not None:
+            g.lead_heard = now
+        inj.interval = min(inj.interval * 1.5, 5.0)
+        self.ctx.set_timer(("offer", group), now + inj.interval)
+
+    def on_timer_retract(self, now: float, group: str, n: int) -> None:
+        self.ctx.send(Retract(group))
+        if n < 3:
+            self.ctx.set_timer(("retract", group, n + 1), now + self.ctx.config.t_retry * (2**n))
+
+    def on_Retract(self, m: Retract, sender: str, now: float) -> None:
+        if m.group in self.ctx.tombstones:
+            return
+        issuer = m.group.partition("#")[0]
+        if self.ctx.authenticator is None and sender != issuer:
+            # Unauthenticated, anyone can claim any id: a retraction is believed from its
+            # issuer, or relayed by two different nodes (every node holding the tombstone
+            # answers a report of the task with it), never from one sender alone.
+            if len(self.ctx.retract_witnesses) >= MAX_UNCONFIRMED_RETRACTS:
+                self.ctx.retract_witnesses.clear()  # a flood of them: start counting afresh
+            heard = self.ctx.retract_witnesses.setdefault(m.group, set())
+            heard.add(sender)
+            if len(heard) < 2:
+                self.ctx.stats["retract.unconfirmed"] += 1
+                return
+        self.ctx.retract_witnesses.pop(m.group, None)
+        self.apply_retract(m.group)
+
+    def apply_retract(self, group: str) -> None:
+        self.ctx.tombstones.add(group)
+        g = self.ctx.groups.get(group)
+        if g is not None:
+            for i in range(len(g.slots)):
+                self.assignee.release(g, i, "retracted")
+            self.ctx.cancel_timer(("monitor", group))
+        for r in list(self.ctx.rounds.values()):
+            if r.group == group and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
+                self.lead.forget_round(r)
+        for c in list(self.ctx.claims.values()):
+            if c.group == group:
+                self.claim.drop_claim(c)
+        inj = self.ctx.injected.get(group)
+        if inj is not None:
+            self.ctx.cancel_timer(("offer", group))

@@ -1,0 +1,196 @@
+"""What a node knows of each group: slots, groups and the records of what each role is doing."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from collabtask.costs import CostFunction
+from collabtask.tasks import (
+    ExecutableTask,
+)
+
+from . import _state as st
+from ._wire import (
+    AwardItem,
+    Bid,
+    GroupRecord,
+    WireConstraint,
+    WireRelaxation,
+    WireRequest,
+    WireSlot,
+    WireTask,
+    compact_map,
+)
+
+
+@dataclass
+class _Slot:
+    epoch: int = 0
+    assignee: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+    done: bool = False
+    lead: str = ""
+    last_heard: float = 0.0
+    peer: st.Peer = st.Peer.MONITORING
+    mine: st.Assignee | None = None
+    """Set while this node is (or was) the assignee at the current epoch."""
+    accepted_at: float = 0.0
+    status_k: int = 0
+    asked_for: tuple[int, float] | None = None
+    completion_asks: int = 0
+    """How many asks for ``asked_for``'s completion report this node made or heard."""
+    """(epoch, awarded time) whose missing completion report has been asked for, by
+    this node or by a peer it heard."""
+    relaxed: tuple[WireRelaxation, ...] = ()
+    """Coupling constraints the award breaks because no assignment could keep them."""
+    heard_from: float = -math.inf
+    """When the assignee itself was last heard about this task (its status or completion)."""
+    gate_asks: tuple[int, str, int, float] = (0, "", 0, math.inf)
+    """The coupling gate's asks after this task's assignee: (epoch, assignee) of the
+    award asked about, how many asks, when the first was sent."""
+
+    def asks(self) -> tuple[int, float]:
+        """The gate's asks about the current award: how many, and when the first went out."""
+        epoch, assignee, n, first = self.gate_asks
+        return (n, first) if (epoch, assignee) == (self.epoch, self.assignee) else (0, math.inf)
+
+    def wire(self, index: int) -> WireSlot:
+        return WireSlot(
+            index,
+            self.epoch,
+            self.assignee,
+            compact_map(self.values),
+            self.done,
+            self.lead,
+            self.relaxed,
+        )
+
+    def take(self, ws: WireSlot) -> None:
+        """Take the assignment a record gives this slot."""
+        self.epoch, self.assignee, self.values = ws.epoch, ws.assignee, dict(ws.values)
+        self.lead, self.relaxed = ws.lead, ws.relaxed
+
+
+@dataclass
+class _Group:
+    id: str
+    request: WireRequest
+    epoch: int = 0
+    lead: str = ""
+    tasks: list[WireTask] = field(default_factory=list)
+    constraints: tuple[WireConstraint, ...] = ()
+    slots: list[_Slot] = field(default_factory=list)
+    lead_heard: float = 0.0
+    """Last activity about a not yet decomposed group (re-arms the peer monitor)."""
+    lead_answered: float = -math.inf
+    """When its lead itself was last heard from (only this answers a challenge)."""
+    challenged_at: float = -math.inf
+    pending: WireRequest | None = None
+    """A newer version of the request (a modification) not yet decomposed; ``request``
+    stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
+    pending_heard: float = 0.0
+    """Last sign that someone leads ``pending`` (its claim, the injector's answer)."""
+    history: dict[tuple[str, float, float, str], str] = field(default_factory=dict)
+    """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
+    plan: int = 0
+    planner: str = ""
+    """The plan the slots belong to and its author (``GroupRecord.plan``)."""
+
+    def performed(self) -> dict[tuple[str, float, float, str], str]:
+        """Every executable task of any version this node knows was performed, and by whom."""
+        done = dict(self.history)
+        for t, s in zip(self.tasks, self.slots, strict=False):
+            if s.done:
+                done[_signature(t)] = s.assignee
+        return done
+
+    def latest(self) -> WireRequest:
+        """The newest version of the request this node knows."""
+        return self.pending if self.pending is not None else self.request
+
+    def record(self) -> GroupRecord:
+        return GroupRecord(
+            group=self.id,
+            request=self.request,
+            epoch=self.epoch,
+            lead=self.lead,
+            tasks=tuple(self.tasks),
+            constraints=self.constraints,
+            slots=tuple(s.wire(i) for i, s in enumerate(self.slots)),
+            plan=self.plan,
+            planner=self.planner,
+        )
+
+    def done(self) -> bool:
+        """Every executable task of the newest known version is performed."""
+        return self.pending is None and bool(self.slots) and all(s.done for s in self.slots)
+
+
+@dataclass
+class _Injector:
+    group: str
+    request: WireRequest
+    state: st.Injector = st.Injector.OFFERING
+    lead: str = ""
+    interval: float = 0.0
+    modify: bool = False
+
+
+@dataclass
+class _Claim:
+    group: str
+    index: int
+    """-1 for the whole group."""
+    epoch: int
+    kind: str
+    """``offer`` (answering a TaskOffer or Modify; the injector acknowledges) or ``reoffer``."""
+    whole: bool = False
+    """Re-offer the rest of the mission with the part (the coupling gate gave it back)."""
+    tries: int = 0
+    competitors: set[str] = field(default_factory=set)
+
+
+@dataclass
+class _Round:
+    rid: int
+    group: str
+    gepoch: int
+    epoch: int
+    indices: tuple[int, ...]
+    tasks: dict[int, ExecutableTask]
+    reply_by: float
+    state: st.Lead = st.Lead.SOLICITING
+    bids: dict[str, dict[int, CostFunction]] = field(default_factory=dict)
+    excluded: set[tuple[str, int]] = field(default_factory=set)
+    items: dict[int, AwardItem] = field(default_factory=dict)
+    accepted: set[int] = field(default_factory=set)
+    award_tries: int = 0
+    relaxed: int = 0
+    """How far the coupling with already-assigned siblings is relaxed: 0 not at all,
+    1 their time offsets (the window), 2 everything (also distinct vehicles and
+    heading separation)."""
+    next_epoch: dict[int, int] = field(default_factory=dict)
+    """Task epoch of the next award of each index (raised by every decline)."""
+
+
+@dataclass
+class _BidState:
+    key: tuple[str, int, int, str]
+    lead: str
+    parts: list[Bid]
+    acked: set[int]
+    reply_by: float
+    state: st.Bidder = st.Bidder.BIDDING
+
+
+def _note_ask(s: _Slot) -> None:
+    """Count one ask (ours or a peer's) for the completion report of ``s``'s current award."""
+    key = (s.epoch, s.values.get("time", 0.0))
+    if s.asked_for != key:
+        s.asked_for, s.completion_asks = key, 0
+    s.completion_asks += 1
+
+
+def _signature(task: WireTask) -> tuple[str, float, float, str]:
+    return (task.kind, float(task.x), float(task.y), task.name)

@@ -1,0 +1,366 @@
+"""Merging records: the rules every node applies identically."""
+
+from __future__ import annotations
+
+import math
+
+from . import _admission as adm
+from . import _state as st
+from ._assignee import AssigneeRole
+from ._claim import ClaimRole
+from ._context import MAX_GROUP_TASKS, MAX_PLAN_JUMP, Context, RemoteProtocolError
+from ._events import (
+    Alert,
+    TaskCompleted,
+)
+from ._injector import InjectorRole
+from ._knowledge import _Group, _signature, _Slot
+from ._lead import LeadRole
+from ._monitor import MonitorRole
+from ._wire import (
+    GroupRecord,
+    Modify,
+    WireRequest,
+    WireSlot,
+    constraint_from_wire,
+    plan_order,
+    task_from_wire,
+)
+
+
+class Knowledge:
+    def __init__(
+        self,
+        ctx: Context,
+        *,
+        assignee: AssigneeRole,
+        lead: LeadRole,
+        claim: ClaimRole,
+        monitor: MonitorRole,
+        injector: InjectorRole,
+    ) -> None:
+        self.ctx = ctx
+        self.assignee = assignee
+        self.lead = lead
+        self.claim = claim
+        self.monitor = monitor
+        self.injector = injector
+
+    def validate(self, rec: GroupRecord) -> None:
+        try:
+            self.check_record(rec)
+        except ValueError as exc:
+            if isinstance(exc, RemoteProtocolError):
+                raise
+            raise RemoteProtocolError("bad_record", str(exc)) from None
+        if rec.group not in self.ctx.groups:
+            self.ctx.admit(rec.group, rec.request)
+
+    def check_record(self, rec: GroupRecord) -> None:
+        n = len(rec.tasks)
+        if n > MAX_GROUP_TASKS:
+            raise RemoteProtocolError("bad_record", f"{n} tasks")
+        if not (math.isfinite(rec.request.x) and math.isfinite(rec.request.y)):
+            raise RemoteProtocolError("bad_record", "non-finite target location")
+        if not all(math.isfinite(v) for v in rec.request.params.values()):
+            raise RemoteProtocolError("bad_record", "non-finite parameter")
+        self.ctx.check_origin(rec.group, rec.request)
+        latest = self.ctx.now + self.ctx.reach
+        known = self.ctx.groups.get(rec.group)
+        # Status reports repeat the same tasks and constraints every few seconds: what
+        # equals what we already hold was checked when it first arrived.
+        same = known is not None and tuple(known.tasks) == rec.tasks
+        if not (same and known is not None and known.constraints == rec.constraints):
+            for c in rec.constraints:
+                constraint_from_wire(c, n)
+        seen = set()
+        for s in rec.slots:
+            if s.index >= n or s.index in seen:
+                raise RemoteProtocolError("bad_record", f"slot index {s.index}")
+            if not all(math.isfinite(v) for v in s.values.values()):
+                raise RemoteProtocolError("bad_record", "non-finite constraint value")
+            problem = adm.slot_problem(s.values, latest)
+            if problem is not None:
+                raise RemoteProtocolError(*problem)
+            seen.add(s.index)
+        if not same:
+            for t in rec.tasks:
+                task_from_wire(t)
+                problem = adm.task_problem(
+                    t, self.ctx.config.area, self.ctx.config.max_task_seconds, latest
+                )
+                if problem is not None:
+                    raise RemoteProtocolError(*problem)
+
+    def merge(self, rec: GroupRecord, now: float, *, answer: bool = True) -> _Group | None:
+        """Merge a peer's record of a group into ours (see the module docstring).
+
+        Versions of the request spread with the records, both ways: a record of a
+        newer version than any we know teaches it to us (as its Modify would), and
+        a sender behind our newest version is told (``answer``: the Modify again).
+        """
+        g = self.merge_epochs(rec, now)
+        if g is None:
+            return None
+        latest = g.latest()
+        if rec.request.version > latest.version:
+            self.ctx.check_remote_request(rec.request, now)
+            self.learn_version(g, rec.request, now)
+            self.claim.offer_claim(g, now)
+        elif rec.request.version < latest.version and answer and g.pending is not None:
+            # (Without a pending version our record is of the newer version, at a
+            # newer group epoch: the stale sender was answered with it above.)
+            self.answer_version(g, now)
+        self.injector.injector_learns(g)
+        return g
+
+    def merge_epochs(self, rec: GroupRecord, now: float) -> _Group | None:
+        if self.ctx.answer_tombstone(rec.group, now):
+            return None
+        self.validate(rec)
+        g = self.ctx.groups.get(rec.group)
+        if g is None or (not g.slots and rec.tasks) or rec.epoch > g.epoch:
+            if g is not None and g.slots:
+                for i, s in enumerate(g.slots):
+                    if s.mine is st.Assignee.ASSIGNED:
+                        new = next((x for x in rec.slots if x.index == i), None)
+                        if new is None or new.assignee != self.ctx.id:
+                            self.assignee.release(g, i, "superseded")
+                self.lead.abandon_rounds(g.id, below=rec.epoch)
+            claim = self.ctx.claims.get((rec.group, -1))
+            if claim is not None and claim.epoch <= rec.epoch:
+                self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
+            old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
+            g2 = _Group(
+                rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints
+            )
+            g2.plan, g2.planner = rec.plan, rec.planner
+            if g is not None:
+                g2.history = g.performed()
+                if g.latest().version > rec.request.version:
+                    g2.pending, g2.pending_heard = g.latest(), g.pending_heard or now
+            g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
+            for ws in rec.slots:
+                s = g2.slots[ws.index]
+                s.take(ws)
+                s.done = ws.done
+                prev = old_mine.get(ws.index)
+                if ws.done and not (prev is not None and prev.done):
+                    self.learnt_done(g2, ws, now)
+                if (
+                    prev is not None
+                    and prev.mine is st.Assignee.ASSIGNED
+                    and ws.assignee == self.ctx.id
+                    and g is not None
+                    and g.epoch == rec.epoch
+                ):
+                    s.mine = prev.mine
+            g2.lead_heard = now
+            self.ctx.groups[rec.group] = g2
+            self.lead.carry_performed(g2, now)
+            self.monitor.schedule_monitor(g2)
+            return g2
+        if rec.epoch < g.epoch:
+            # The sender missed a re-offer or modification of the whole group (it was
+            # cut off, or restarted and was handed the task by an injector that was):
+            # tell it, or it may award again what the newer epoch already did.
+            self.ctx.stats["stale.group_epoch"] += 1
+            self.monitor.answer_record(g, now)
+            return g
+        if rec.lead and not g.lead:
+            g.lead = rec.lead
+        order = plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
+        if order > 0 and rec.plan > g.plan + MAX_PLAN_JUMP:
+            # A plan far ahead of ours (each re-plan takes a lost part): a forgery or a
+            # bit-flip, which taken whole would discard the team's real plan.
+            raise RemoteProtocolError("implausible", f"plan {rec.plan} by {rec.planner!r}")
+        if (
+            order > 0
+            and self.ctx.authenticator is None
+            and self.ctx.datagram_from not in (rec.planner, *(ws.assignee for ws in rec.slots))
+        ):
+            # Without keys a record's names cost nothing: a newer plan is taken from its
+            # planner or one of its assignees (their own reports carry it after a heal),
+            # not from any relay -- a flipped count in a relayed copy would otherwise
+            # discard the team's real plan.  Only what it says was performed is taken.
+            self.ctx.stats["plan.not_from_its_makers"] += 1
+            self.learn_performed(g, rec)
+            order = -2
+        if order > 0:
+            self.adopt_plan(g, rec, now)
+        elif order == -1:
+            # A plan that lost (the sender was cut off while the group was re-planned, or
+            # two leads re-planned it at once): none of its assignments are taken, only
+            # what it knows was performed; the sender is told of the plan that won.
+            self.ctx.stats["stale.plan"] += 1
+            self.learn_performed(g, rec)
+            self.monitor.answer_record(g, now)
+        for ws in rec.slots if order == 0 else ():
+            s = g.slots[ws.index]
+            if s.done:
+                continue
+            if ws.done:
+                s.done = True
+                self.learnt_done(g, ws, now)
+                if s.mine is st.Assignee.ASSIGNED:
+                    self.assignee.release(g, ws.index, "superseded")
+                continue
+            if ws.epoch > s.epoch:
+                if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.ctx.id:
+                    self.assignee.release(g, ws.index, "superseded")
+                s.take(ws)
+                g.tasks[ws.index] = rec.tasks[ws.index]
+                s.last_heard = now
+            elif ws.epoch == s.epoch:
+                if (
+                    ws.assignee
+                    and s.assignee
+                    and ws.assignee != s.assignee
+                    and self.ctx.authenticator is None
+                    and self.ctx.datagram_from not in (ws.assignee, rec.planner, s.assignee)
+                ):
+                    # Without keys, a relayed copy naming another assignee at our epoch is
+                    # as likely a flipped name as news: only the vehicles concerned and
+                    # the planner are believed.
+                    self.ctx.stats["plan.not_from_its_makers"] += 1
+                elif ws.assignee and s.assignee and ws.assignee != s.assignee:
+                    # Two assignees for one task (partition recovery, Claim 2).
+                    winner = min(ws.assignee, s.assignee)
+                    self.ctx.stats["duplicate.resolved"] += 1
+                    self.ctx.events.append(
+                        Alert(
+                            "duplicate",
+                            g.id,
+                            ws.index,
+                            f"{s.assignee} and {ws.assignee}: {winner} keeps it",
+                        )
+                    )
+                    if winner != s.assignee:
+                        if s.mine is st.Assignee.ASSIGNED:
+                            self.assignee.release(g, ws.index, "superseded")
+                        s.assignee, s.values = ws.assignee, dict(ws.values)
+                        s.relaxed = ws.relaxed
+                elif ws.assignee and not s.assignee:
+                    s.assignee, s.values, s.relaxed = ws.assignee, dict(ws.values), ws.relaxed
+                    s.last_heard = now
+                if ws.lead and not s.lead:
+                    s.lead = ws.lead
+            elif ws.assignee and ws.assignee != s.assignee:
+                # The sender believes in an older assignment (it was cut off while the
+                # task was re-offered).  Whoever is responsible now tells it.
+                self.ctx.stats["stale.slot_epoch"] += 1
+                if self.monitor.owns(g, ws.index):
+                    self.monitor.throttled_status(g, ws.index, now)
+        for ws in rec.slots:
+            if g.slots[ws.index].done and not ws.done:
+                # The sender thinks a completed task is pending (it missed the report).
+                self.monitor.answer_done(g, ws.index, now)
+        self.monitor.schedule_monitor(g)
+        return g
+
+    def adopt_plan(self, g: _Group, rec: GroupRecord, now: float) -> None:
+        """Take a newer plan of the group whole: its assignments replace ours, slot by slot.
+
+        Whole plans, never a mixture (docs/protocol.md): each plan is made by one
+        lead around the assignments it held fixed, so keeping parts of two plans
+        breaks the coupling that either one kept.  What either side knows was
+        performed stays performed.  Rounds this node leads for the group belong
+        to the plan that lost and are abandoned; an assignment of ours the new
+        plan does not give us, with the same values, is released.
+        """
+        given = {ws.index: ws for ws in rec.slots}
+        discarded = False
+        for i, s in enumerate(g.slots):
+            ws = given.get(i, WireSlot(i, 0))
+            if s.done:
+                continue  # performed is performed, whatever the plan
+            same = ws.assignee == s.assignee and dict(ws.values) == s.values
+            if s.assignee and not same and ws.epoch <= s.epoch:
+                discarded = True  # our plan had this part differently, and no older
+            if s.mine is st.Assignee.ASSIGNED and not (same and ws.assignee == self.ctx.id):
+                self.assignee.release(g, i, "superseded")
+            s.take(ws)
+            s.done = ws.done
+            if ws.done:
+                self.learnt_done(g, ws, now)
+            g.tasks[i] = rec.tasks[i]
+            s.last_heard = now
+        if discarded:
+            self.ctx.stats["plan.discarded"] += 1
+            self.ctx.events.append(
+                Alert(
+                    "duplicate",
+                    g.id,
+                    -1,
+                    f"two plans met: {rec.planner}'s plan {rec.plan} kept whole over "
+                    f"{g.planner or 'an unled'} plan {g.plan}",
+                )
+            )
+        g.plan, g.planner = rec.plan, rec.planner
+        self.ctx.stats["plan.adopted"] += 1
+        for r in list(self.ctx.rounds.values()):
+            if r.group == g.id and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
+                r.state = st.advance(st.LEAD, r.state, "superseded")
+                self.lead.forget_round(r)
+
+    def learn_performed(self, g: _Group, rec: GroupRecord) -> None:
+        """Take from a record of a plan that lost only which of its parts were performed."""
+        for ws in rec.slots:
+            s = g.slots[ws.index]
+            if ws.done and not s.done:
+                if s.mine is st.Assignee.ASSIGNED:
+                    self.assignee.release(g, ws.index, "superseded")
+                s.take(ws)
+                s.done = True
+                self.learnt_done(g, ws, self.ctx.now)
+
+    def learnt_done(self, g: _Group, ws: WireSlot, now: float) -> None:
+        """Say so when a record teaches this node that a part was performed."""
+        self.ctx.events.append(
+            TaskCompleted(f"{g.id}/{ws.index}", ws.assignee, float(ws.values.get("time", now)))
+        )
+
+    def learn_version(self, g: _Group, request: WireRequest, now: float) -> None:
+        """A modification: stop any round of the old version; keep it until the new one is led.
+
+        An assignee of the old version stops at once unless the new version asks
+        for the very same task (kind, place, role): a vehicle does not fly to a
+        target the operator has moved.  The same task is kept, and if performed
+        before the new version is led, counts for it.
+        """
+        if g.slots:
+            g.pending, g.pending_heard = request, now
+            mine = [i for i, sl in enumerate(g.slots) if sl.mine is st.Assignee.ASSIGNED]
+            if mine:
+                wanted = self.ctx.signatures(request, now)
+                for i in mine:
+                    if wanted is not None and _signature(g.tasks[i]) not in wanted:
+                        self.assignee.release(g, i, "modified")
+        else:
+            g.request = request
+            g.lead_heard = now
+        g.lead = ""
+        self.lead.abandon_rounds(g.id, below=2**31)
+        self.monitor.schedule_monitor(g)
+
+    def answer_version(self, g: _Group, now: float) -> None:
+        """Someone reports an older version of a modified task: repeat the Modify.
+
+        As with completion reports, one node answers: each waits a random moment
+        and stays silent if it hears the same Modify first.
+        """
+        key = ("answer_version", g.id)
+        if key not in self.ctx.timers:
+            delay = self.ctx.rng.uniform(0.05, self.ctx.config.t_claim_backoff + 0.05)
+            self.ctx.set_timer(key, now + delay)
+
+    def on_timer_answer_version(self, now: float, group: str) -> None:
+        g = self.ctx.groups.get(group)
+        if g is None or group in self.ctx.tombstones:
+            return
+        last = self.ctx.answered.get((group, -2), -math.inf)
+        if now - last < self.ctx.config.t_retry:
+            return
+        self.ctx.answered[(group, -2)] = now
+        self.ctx.stats["answered.version"] += 1
+        self.ctx.send(Modify(group, g.latest()))

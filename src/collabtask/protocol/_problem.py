@@ -1,0 +1,263 @@
+"""The assignment problem of a round, pure: windows, re-offer axes, heading masks, the solve."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from collabtask.assign import Bid as AssignBid
+from collabtask.assign import Problem, Solution, solve
+from collabtask.costs import Axis, CostFunction
+from collabtask.tasks import (
+    Constraint,
+    DistinctVehicles,
+    ExecutableTask,
+    HeadingSeparation,
+    TimeOffset,
+    TimeWindow,
+    reoffer_constraints,
+)
+
+from ._context import GATE_ASKS, NodeConfig
+from ._knowledge import _Group, _Round, _Slot
+from ._wire import (
+    axes_from_wire,
+    constraint_from_wire,
+)
+
+
+def _angdist(a: float, b: float) -> float:
+    d = abs(a - b) % 360.0
+    return min(d, 360.0 - d)
+
+
+def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
+    return ExecutableTask(
+        kind=task.kind,
+        location=task.location,
+        axes=axes,
+        capabilities=task.capabilities,
+        consumes=task.consumes,
+        priority=task.priority,
+        t_peer=task.t_peer,
+        duration=task.duration,
+        name=task.name,
+    )
+
+
+def _mask_headings(cf: CostFunction, exclusions: Sequence[tuple[float, float]]) -> CostFunction:
+    """Make headings closer than the minimum separation to a fixed sibling's infeasible."""
+    try:
+        k = cf.axis_index("heading")
+    except KeyError:
+        return cf
+    headings = cf.axes[k].values()
+    bad = np.zeros(headings.shape, dtype=bool)
+    for h, sep in exclusions:
+        bad |= np.array([_angdist(x, h) < sep - 1e-9 for x in headings])
+    shape = [1] * cf.values.ndim
+    shape[k] = len(headings)
+    vals = np.where(bad.reshape(shape), np.inf, cf.values)
+    return CostFunction(cf.axes, vals)
+
+
+def fixed_siblings(g: _Group, indices: tuple[int, ...]) -> dict[int, _Slot]:
+    return {
+        i: s
+        for i, s in enumerate(g.slots)
+        if i not in indices and (s.assignee or s.done) and s.values
+    }
+
+
+def group_coupling(g: _Group) -> list[Constraint]:
+    n = len(g.tasks)
+    return [constraint_from_wire(wc, n) for wc in g.constraints]
+
+
+def round_windows(
+    g: _Group, indices: Sequence[int], fixed: Mapping[int, _Slot], relax: int
+) -> dict[int, tuple[float, float, tuple[tuple[float, float], ...]]]:
+    """Per task of a round: the time window and heading exclusions its fixed siblings leave.
+
+    One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_constraints`;
+    relaxed rounds keep only the bounds that order the tasks.
+    """
+    coupling = group_coupling(g)
+    assigned = {j: s.values for j, s in fixed.items()}
+    return {i: reoffer_constraints(coupling, assigned, i, order_only=relax >= 1) for i in indices}
+
+
+def escalate(
+    config: NodeConfig, g: _Group, indices: tuple[int, ...], relax: int, now: float
+) -> tuple[tuple[int, ...], int] | None:
+    """The next rung of the re-offer ladder after a round that cannot succeed, if any.
+
+    First re-plan with the siblings not yet flown (nothing relaxed); then
+    relax the time offsets to their order; then also the heading separations
+    and distinct vehicles.  Nothing to hold fixed: nothing to relax.
+    """
+    if not fixed_siblings(g, indices):
+        return None
+    wider = replannable(config, g, indices, now)
+    if relax == 0 and wider != indices:
+        return wider, 0
+    if relax < 2:
+        return indices, relax + 1
+    return None
+
+
+def with_open_siblings(g: _Group, indices: tuple[int, ...]) -> tuple[int, ...]:
+    """``indices`` and every part of the group not performed and held by nobody alive."""
+    return tuple(
+        i
+        for i, s in enumerate(g.slots)
+        if i in indices or not (s.done or (s.assignee and not presumed_lost(g, i)))
+    )
+
+
+def replannable(
+    config: NodeConfig, g: _Group, indices: tuple[int, ...], now: float
+) -> tuple[int, ...]:
+    """``indices`` and every sibling that can still be moved: not performed, not crossing now.
+
+    A sibling a few seconds from its crossing is moved too: flying it alone would
+    break the coupling for good, and its vehicle can still pass without acting.
+    """
+    soon = now + config.t_retry
+    return tuple(
+        i
+        for i, s in enumerate(g.slots)
+        if i in indices
+        or (not s.done and (s.values.get("time", math.inf) > soon or presumed_lost(g, i)))
+    )
+
+
+def reoffer_axes(
+    config: NodeConfig, g: _Group, i: int, lo: float, hi: float, now: float
+) -> tuple[Axis, ...] | None:
+    """Task ``i``'s axes for a round from ``now``, its time cut to ``[lo, hi]``; None if past.
+
+    A narrow window is sampled finely (at least five samples); an open or
+    long one on the grid's lattice, at most the grid's horizon long, so that
+    every bid still fits the grid a datagram can carry.
+    """
+    grid = config.grid
+    start = max(now + grid.lead_time, lo)
+    if hi < start - 1e-9:
+        return None
+    out = []
+    for a in axes_from_wire(g.tasks[i].axes):
+        if a.name != "time":
+            out.append(a)
+        elif hi - start < 1e-9:
+            out.append(Axis("time", start, 1.0, 1))
+        elif hi - start <= 4 * grid.time_step:
+            out.append(Axis.time(start, hi, min(grid.time_step, (hi - start) / 4)))
+        else:
+            first = math.ceil(start / grid.time_step - 1e-9) * grid.time_step
+            out.append(Axis.time(first, min(hi, first + grid.time_horizon), grid.time_step))
+    return tuple(out)
+
+
+def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = None) -> Solution:
+    """Solve the round's assignment problem over the bids in hand.
+
+    Tasks in ``hold`` keep their current award and constrain the others
+    exactly as already-assigned siblings do.  A relaxed round (``_Round.relaxed``)
+    keeps the order its fixed siblings impose but not the offsets' far
+    bounds, and at the second level no longer keeps them off the fixed
+    siblings' headings and vehicles either.
+    """
+    fixed = fixed_siblings(g, r.indices)
+    for i in hold or ():
+        item = r.items[i]
+        fixed[i] = _Slot(assignee=item.vehicle, values=dict(item.values))
+    for i in r.indices:
+        if g.slots[i].done:  # completed meanwhile (a late completion report)
+            fixed[i] = g.slots[i]
+    open_idx = [i for i in r.indices if i not in fixed]
+    local = {gi: k for k, gi in enumerate(open_idx)}
+    windows = round_windows(g, open_idx, fixed, r.relaxed)
+    constraints: list[Constraint] = []
+    banned: dict[int, set[str]] = {i: set() for i in open_idx}
+    for c in group_coupling(g):
+        if isinstance(c, TimeOffset):
+            if c.first in local and c.second in local:
+                constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
+        elif isinstance(c, HeadingSeparation):
+            if c.first in local and c.second in local:
+                constraints.append(HeadingSeparation(local[c.first], local[c.second], c.min_deg))
+        elif isinstance(c, DistinctVehicles):
+            inside = tuple(local[t] for t in c.tasks if t in local)
+            if len(inside) > 1:
+                constraints.append(DistinctVehicles(inside))
+            if r.relaxed < 2:
+                taken = {fixed[t].assignee for t in c.tasks if t in fixed and fixed[t].assignee}
+                for t in c.tasks:
+                    if t in local:
+                        banned[t] |= taken
+    for i, (lo, hi, _) in windows.items():
+        if lo > hi + 1e-9:
+            # The fixed siblings leave no time at all for this task: no assignment.
+            name = g.tasks[i].name or f"part {i + 1}"
+            why = f"{name}: the parts held fixed leave no time between {lo:g} and {hi:g} s"
+            return Solution(False, (), math.inf, why, config.solver)
+        if math.isfinite(lo) or math.isfinite(hi):
+            constraints.append(TimeWindow(local[i], lo, hi))
+    bids = []
+    for vehicle in sorted(r.bids):
+        for i, cf in r.bids[vehicle].items():
+            if i not in local or (vehicle, i) in r.excluded or vehicle in banned[i]:
+                continue
+            exclusions = windows[i][2] if r.relaxed < 2 else ()
+            if exclusions:
+                cf = _mask_headings(cf, exclusions)
+            bids.append(AssignBid(vehicle, local[i], cf))
+    sol = solve(Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=config.solver)
+    if not sol.feasible:
+        return sol
+    # Map back to group indices.
+    return Solution(
+        True,
+        tuple(
+            type(a)(open_idx[a.task], a.vehicle, a.values, a.cost)  # Assignment
+            for a in sol.assignments
+        ),
+        sol.total_cost,
+        None,
+        sol.solver,
+    )
+
+
+def coupled(g: _Group, idx: int) -> tuple[list[int], list[int]]:
+    """The parts tied to ``idx`` through time offsets (directly or through other parts):
+    those the template puts before it (offsets with ``lo >= 0`` leading to it), and the rest."""
+    links: dict[int, set[int]] = {}
+    earlier: dict[int, set[int]] = {}
+    for c in group_coupling(g):
+        if isinstance(c, TimeOffset) and c.first != c.second:
+            links.setdefault(c.first, set()).add(c.second)
+            links.setdefault(c.second, set()).add(c.first)
+            if c.lo >= 0:
+                earlier.setdefault(c.second, set()).add(c.first)
+
+    def reach(edges: dict[int, set[int]]) -> set[int]:
+        seen, todo = {idx}, [idx]
+        while todo:
+            for j in edges.get(todo.pop(), ()):
+                if j not in seen:
+                    seen.add(j)
+                    todo.append(j)
+        return seen - {idx}
+
+    before = reach(earlier)
+    return sorted(before), sorted(reach(links) - before)
+
+
+def presumed_lost(g: _Group, j: int) -> bool:
+    """Task ``j``'s assignee was asked after it in vain (the gate's asks)."""
+    s = g.slots[j]
+    asks, first = s.asks()
+    return not s.done and asks >= GATE_ASKS and s.heard_from < first

@@ -1,0 +1,80 @@
+"""Telemetry: a vehicle's fixes out, its peers' fixes in."""
+
+from __future__ import annotations
+
+import math
+
+from . import _state as st
+from ._context import Context, RemoteProtocolError
+from ._events import (
+    VehicleFix,
+    VehicleSeen,
+)
+from ._wire import (
+    Telemetry,
+    compact,
+    datagram_tally,
+)
+
+
+class TelemetryRole:
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
+
+    def telemetry(self, fix: VehicleFix, now: float) -> None:
+        period = self.ctx.config.t_telemetry
+        if period is None or now - self.ctx.telemetry_sent < period - 1e-9:
+            return
+        numbers = [fix.x, fix.y, fix.heading, fix.speed]
+        numbers += [v for v in (fix.fuel, fix.capacity) if v is not None]
+        if not all(math.isfinite(v) for v in numbers):
+            raise ValueError(f"VehicleFix must be finite, got {fix}")
+        self.ctx.telemetry_sent = now
+        pending = sum(
+            1 for g in self.ctx.groups.values() for s in g.slots if s.mine is st.Assignee.ASSIGNED
+        )
+        accepted, refused, refusal = datagram_tally(self.ctx.stats)
+        self.ctx.send(
+            Telemetry(
+                fix.kind[:64],
+                compact(round(fix.x, 1)),
+                compact(round(fix.y, 1)),
+                compact(round(fix.heading % 360.0, 1)),
+                compact(round(max(fix.speed, 0.0), 2)),
+                None if fix.fuel is None else compact(round(max(fix.fuel, 0.0), 3)),
+                None if fix.capacity is None else compact(fix.capacity),
+                min(pending, 255),
+                accepted,
+                refused,
+                refusal,
+            )
+        )
+
+    def on_Telemetry(self, m: Telemetry, sender: str, now: float) -> None:
+        numbers = [m.x, m.y, m.heading, m.speed]
+        numbers += [v for v in (m.fuel, m.capacity) if v is not None]
+        if not all(math.isfinite(v) for v in numbers):
+            raise RemoteProtocolError("bad_telemetry", "non-finite value")
+        if m.speed < 0 or (m.fuel is not None and m.fuel < 0):
+            raise RemoteProtocolError("bad_telemetry", "negative speed or fuel")
+        if m.capacity is not None and not m.capacity > 0:
+            raise RemoteProtocolError("bad_telemetry", "capacity must be > 0")
+        if sender == self.ctx.id:
+            return
+        self.ctx.events.append(
+            VehicleSeen(
+                sender,
+                m.kind,
+                float(m.x),
+                float(m.y),
+                float(m.heading) % 360.0,
+                float(m.speed),
+                None if m.fuel is None else float(m.fuel),
+                None if m.capacity is None else float(m.capacity),
+                m.tasks,
+                now,
+                m.accepted,
+                m.refused,
+                m.refusal,
+            )
+        )
