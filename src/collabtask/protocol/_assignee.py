@@ -62,13 +62,7 @@ class AssigneeRole:
     def release(self, g: _Group, idx: int, reason: str) -> None:
         s = g.slots[idx]
         if s.mine is st.Assignee.ASSIGNED:
-            s.mine = st.advance(
-                st.ASSIGNEE,
-                s.mine,
-                reason
-                if reason in ("retracted", "superseded", "displaced", "failed", "modified")
-                else "superseded",
-            )
+            s.assignee_move(reason)  # an unknown reason is a bug: the table refuses it
             self.ctx.cancel_timer(("status", g.id, idx))
             self.ctx.events.append(TaskReleased(f"{g.id}/{idx}", reason))
         if s.assignee == self.ctx.id and reason != "executed":
@@ -89,7 +83,7 @@ class AssigneeRole:
     def executing(self, g: _Group, idx: int, task_id: str, now: float) -> None:
         """The vehicle is performing task ``idx``: report completion (just before, as the paper)."""
         s = g.slots[idx]
-        s.mine = st.advance(st.ASSIGNEE, st.Assignee.ASSIGNED, "executing")
+        s.assignee_move("executing")
         s.done = True
         self.ctx.cancel_timer(("status", g.id, idx))
         self.ctx.send(
@@ -130,7 +124,7 @@ class AssigneeRole:
                 and key[2] == m.epoch
                 and bs.state is not st.Bidder.CLOSED
             ):
-                bs.state = st.advance(st.BIDDER, bs.state, "award_seen")
+                bs.move("award_seen")
                 self.ctx.cancel_timer(("bid", *key))
         for item in m.items:
             s = g.slots[item.index]
@@ -200,7 +194,7 @@ class AssigneeRole:
             return False
         assert self.ctx.bidder is not None
         s.epoch, s.assignee, s.values = epoch, self.ctx.id, dict(item.values)
-        s.mine = st.Assignee.ASSIGNED
+        s.assignee_move("awarded")
         s.accepted_at = now
         s.status_k = 0
         if epoch > 0:
@@ -215,7 +209,7 @@ class AssigneeRole:
             gg = self.ctx.groups.get(og)
             if gg is not None and oi < len(gg.slots) and gg.slots[oi].mine is st.Assignee.ASSIGNED:
                 self.release(gg, oi, "displaced")
-                self.ctx.ports.start_claim(gg, oi, "reoffer", now, settle=0.0)
+                self.ctx.ports.start_claim(gg, oi, st.ClaimKind.REOFFER, now, settle=0.0)
         return True
 
     def schedule_status(self, g: _Group, idx: int, now: float) -> None:
@@ -232,7 +226,7 @@ class AssigneeRole:
         s = g.slots[idx]
         if s.mine is not st.Assignee.ASSIGNED:
             return
-        s.mine = st.advance(st.ASSIGNEE, s.mine, "status_due")
+        s.assignee_move("status_due")
         self.ctx.send(Status(g.record(), idx, s.values.get("time", 0.0)))
         self.schedule_status(g, idx, now)
 
@@ -303,4 +297,4 @@ class AssigneeRole:
             )
         )
         self.release(g, idx, "failed")
-        self.ctx.ports.start_claim(g, idx, "reoffer", now, settle=0.0, whole=True)
+        self.ctx.ports.start_claim(g, idx, st.ClaimKind.REOFFER, now, settle=0.0, whole=True)

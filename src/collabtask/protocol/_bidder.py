@@ -59,7 +59,7 @@ class BidderRole:
                 and sender < self.ctx.id
                 and r.state not in (st.Lead.DONE, st.Lead.ABANDONED)
             ):
-                r.state = st.advance(st.LEAD, r.state, "superseded")
+                r.move("superseded")
                 self.lead.forget_round(r)
         if m.epoch == 0 and not any(g.slots[i].lead for i in m.indices):
             g.lead = sender
@@ -164,7 +164,7 @@ class BidderRole:
         if bs is None or bs.state is not st.Bidder.BIDDING:
             return
         if now > bs.reply_by:
-            bs.state = st.advance(st.BIDDER, bs.state, "reply_by_passed")
+            bs.move("reply_by_passed")
             return
         for p in bs.parts:
             if p.part not in bs.acked:
@@ -177,5 +177,5 @@ class BidderRole:
             raise RemoteProtocolError("unknown_bid")
         bs.acked.add(m.part)
         if bs.state is st.Bidder.BIDDING and len(bs.acked) >= len(bs.parts):
-            bs.state = st.advance(st.BIDDER, bs.state, "bid_acknowledged")
+            bs.move("bid_acknowledged")
             self.ctx.cancel_timer(("bid", m.group, m.group_epoch, m.epoch, sender))

@@ -35,7 +35,7 @@ class ClaimRole:
         # Each version of the request owns its own range of group epochs, so a node that
         # never heard the old version's epochs still leads the new one above all of them.
         epoch = max(g.epoch + 1 if g.slots else g.epoch, latest.version << VERSION_SHIFT)
-        self.ctx.claims[key] = _Claim(g.id, -1, epoch, "offer")
+        self.ctx.claims[key] = _Claim(g.id, -1, epoch, st.ClaimKind.OFFER)
         # Back off a random moment so that usually one vehicle answers (Claim 3 counts one).
         self.ctx.set_timer(
             ("claim", g.id, -1), now + self.ctx.rng.uniform(0, self.ctx.config.t_claim_backoff)
@@ -63,14 +63,14 @@ class ClaimRole:
             # claim of the request before a modification does not answer the
             # modification); repeat the same answer to later claimers.
             if inj.state is st.Injector.OFFERING:
-                inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
+                inj.move("claim_received")
                 inj.lead = sender
                 self.ctx.cancel_timer(("offer", m.group))
                 self.ctx.events.append(LeadAcknowledged(m.group, sender))
             self.ctx.send(LeadAck(m.group, inj.lead))
         claim = self.ctx.claims.get((m.group, m.index))
         if claim is not None and sender != self.ctx.id and m.epoch >= claim.epoch:
-            if claim.kind == "offer" and claim.tries == 0:
+            if claim.kind is st.ClaimKind.OFFER and claim.tries == 0:
                 self.drop_claim(claim)  # someone answered first: stay a peer
             else:
                 claim.competitors.add(sender)
@@ -96,7 +96,8 @@ class ClaimRole:
         g.lead_heard = now
         if g.pending is not None:
             g.pending_heard = now
-        if claim is not None and claim.kind == "offer":
+        if claim is not None and claim.kind is st.ClaimKind.OFFER:
+            claim.move("acknowledged" if m.lead == self.ctx.id else "outranked")
             self.drop_claim(claim)
             if m.lead == self.ctx.id:
                 self.lead.lead_group(g, claim.epoch, now)
@@ -110,6 +111,8 @@ class ClaimRole:
         self.ctx.ports.schedule_monitor(g)
 
     def drop_claim(self, claim: _Claim) -> None:
+        if claim.state is st.Claim.CLAIMING:
+            claim.move("withdrawn")
         self.ctx.claims.pop((claim.group, claim.index), None)
         self.ctx.cancel_timer(("claim", claim.group, claim.index))
         g = self.ctx.groups.get(claim.group)
@@ -117,14 +120,14 @@ class ClaimRole:
             if 0 <= claim.index < len(g.slots):
                 s = g.slots[claim.index]
                 if s.peer is st.Peer.CLAIMING:
-                    s.peer = st.advance(st.PEER, s.peer, "claim_lost")
+                    s.peer_move("claim_lost")
             self.ctx.ports.schedule_monitor(g)
 
     def start_claim(
         self,
         g: _Group,
         idx: int,
-        kind: str,
+        kind: st.ClaimKind,
         now: float,
         settle: float | None = None,
         *,
@@ -146,7 +149,7 @@ class ClaimRole:
         self.ctx.send(ClaimLead(g.id, epoch, idx, g.record()))
         claim.tries = 1
         if idx >= 0:
-            g.slots[idx].peer = st.advance(st.PEER, g.slots[idx].peer, "claim_started")
+            g.slots[idx].peer_move("claim_started")
         self.ctx.events.append(
             Alert("claim", g.id, idx, f"{self.ctx.id} claims the lead at epoch {epoch}")
         )
@@ -159,17 +162,24 @@ class ClaimRole:
         g = self.ctx.groups.get(group)
         if claim is None or g is None or group in self.ctx.tombstones:
             return
-        if claim.kind == "offer" and claim.tries < self.ctx.config.claim_tries:
+        outranked = bool(claim.competitors) and min(claim.competitors) < self.ctx.id
+        event = st.CLAIM_TIMEOUT[(claim.kind, claim.tries < self.ctx.config.claim_tries, outranked)]
+        if event == "uncontested" and idx >= 0:
+            s = g.slots[idx]
+            if s.done or s.epoch >= claim.epoch:
+                event = "overtaken"  # overtaken while we waited
+        claim.move(event)
+        if event == "unacknowledged":
             # The injector acknowledges one claimer: keep asking until it answers.
             claim.tries += 1
             self.ctx.send(ClaimLead(group, claim.epoch, -1, g.record()))
             self.ctx.set_timer(("claim", group, -1), now + self.ctx.config.t_retry * claim.tries)
             return
-        if claim.kind == "reoffer" and claim.competitors and min(claim.competitors) < self.ctx.id:
+        if event in ("outranked", "overtaken"):
             # Simultaneous re-offer claims: the smaller id leads.
             self.drop_claim(claim)
             return
-        if claim.kind == "offer":
+        if event == "injector_silent":
             # The injector has gone silent before acknowledging anyone: lead anyway
             # rather than let the task fall on the floor (Claim 1), even if others
             # claimed too -- they may have given up on hearing an acknowledgement we
@@ -186,13 +196,10 @@ class ClaimRole:
             self.lead.lead_group(g, claim.epoch, now)
         else:
             s = g.slots[idx]
-            if s.done or s.epoch >= claim.epoch:
-                self.drop_claim(claim)  # overtaken while we waited
-                return
             self.ctx.claims.pop((group, idx), None)
             if s.mine is st.Assignee.ASSIGNED:
                 self.assignee.release(g, idx, "superseded")
-            s.peer = st.advance(st.PEER, s.peer, "claim_confirmed")
+            s.peer_move("claim_confirmed")
             s.epoch, s.assignee, s.values, s.lead = claim.epoch, "", {}, self.ctx.id
             s.relaxed = ()
             s.last_heard = now

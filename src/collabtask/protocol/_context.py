@@ -185,7 +185,7 @@ class Ports(Protocol):
         self,
         g: _Group,
         idx: int,
-        kind: str,
+        kind: st.ClaimKind,
         now: float,
         settle: float | None = None,
         *,

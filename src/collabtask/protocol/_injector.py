@@ -69,7 +69,7 @@ class InjectorRole:
         group = group.split("/")[0]
         inj = self.ctx.injected.get(group)
         if inj is not None and inj.state is not st.Injector.RETRACTED:
-            inj.state = st.advance(st.INJECTOR, inj.state, "retract")
+            inj.move("retract")
         self.apply_retract(group)
         self.ctx.send(Retract(group))
         # Repeat a few times: a retraction must reach the assignee even over lossy links;
@@ -103,7 +103,7 @@ class InjectorRole:
             inj = _Injector(group, wreq)
             self.ctx.injected[group] = inj
         else:
-            inj.state = st.advance(st.INJECTOR, inj.state, "modify")
+            inj.move("modify")
         inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.ctx.config.t_retry, ""
         if g is None:
             g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now)
@@ -124,7 +124,7 @@ class InjectorRole:
             and g.request.version == inj.request.version
             and (g.slots or g.lead)
         ):
-            inj.state = st.advance(st.INJECTOR, inj.state, "claim_received")
+            inj.move("claim_received")
             inj.lead = g.lead
             self.ctx.cancel_timer(("offer", g.id))
             self.ctx.events.append(LeadAcknowledged(g.id, g.lead))
@@ -223,7 +223,7 @@ class InjectorRole:
             self.ctx.cancel_timer(("monitor", group))
         for r in list(self.ctx.rounds.values()):
             if r.group == group and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
-                r.state = st.advance(st.LEAD, r.state, "superseded")
+                r.move("superseded")
                 self.lead.forget_round(r)
         for c in list(self.ctx.claims.values()):
             if c.group == group:

@@ -33,7 +33,7 @@ class _Slot:
     lead: str = ""
     last_heard: float = 0.0
     peer: st.Peer = st.Peer.MONITORING
-    mine: st.Assignee | None = None
+    mine: st.Assignee = st.Assignee.UNASSIGNED
     """Set while this node is (or was) the assignee at the current epoch."""
     accepted_at: float = 0.0
     status_k: int = 0
@@ -49,6 +49,14 @@ class _Slot:
     gate_asks: tuple[int, str, int, float] = (0, "", 0, math.inf)
     """The coupling gate's asks after this task's assignee: (epoch, assignee) of the
     award asked about, how many asks, when the first was sent."""
+
+    def assignee_move(self, event: str) -> None:
+        """This node's assignee state of the task, moved by ``event`` (the ASSIGNEE table)."""
+        self.mine = st.advance(st.ASSIGNEE, self.mine, event)
+
+    def peer_move(self, event: str) -> None:
+        """This node's peer-monitor state of the task, moved by ``event`` (the PEER table)."""
+        self.peer = st.advance(st.PEER, self.peer, event)
 
     def asks(self) -> tuple[int, float]:
         """The gate's asks about the current award: how many, and when the first went out."""
@@ -136,6 +144,10 @@ class _Injector:
     interval: float = 0.0
     modify: bool = False
 
+    def move(self, event: str) -> None:
+        """The injector state, moved by ``event`` (the INJECTOR table)."""
+        self.state = st.advance(st.INJECTOR, self.state, event)
+
 
 @dataclass
 class _Claim:
@@ -143,12 +155,16 @@ class _Claim:
     index: int
     """-1 for the whole group."""
     epoch: int
-    kind: str
-    """``offer`` (answering a TaskOffer or Modify; the injector acknowledges) or ``reoffer``."""
+    kind: st.ClaimKind
     whole: bool = False
     """Re-offer the rest of the mission with the part (the coupling gate gave it back)."""
     tries: int = 0
     competitors: set[str] = field(default_factory=set)
+    state: st.Claim = st.Claim.CLAIMING
+
+    def move(self, event: str) -> None:
+        """The claim state, moved by ``event`` (the CLAIM table)."""
+        self.state = st.advance(st.CLAIM, self.state, event)
 
 
 @dataclass
@@ -173,6 +189,10 @@ class _Round:
     next_epoch: dict[int, int] = field(default_factory=dict)
     """Task epoch of the next award of each index (raised by every decline)."""
 
+    def move(self, event: str) -> None:
+        """The round state, moved by ``event`` (the LEAD table)."""
+        self.state = st.advance(st.LEAD, self.state, event)
+
 
 @dataclass
 class _BidState:
@@ -182,6 +202,10 @@ class _BidState:
     acked: set[int]
     reply_by: float
     state: st.Bidder = st.Bidder.BIDDING
+
+    def move(self, event: str) -> None:
+        """The bidder state, moved by ``event`` (the BIDDER table)."""
+        self.state = st.advance(st.BIDDER, self.state, event)
 
 
 def _note_ask(s: _Slot) -> None:

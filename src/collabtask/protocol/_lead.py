@@ -69,10 +69,10 @@ class LeadRole:
                 and r.gepoch < below
                 and r.state not in (st.Lead.DONE, st.Lead.ABANDONED)
             ):
-                r.state = st.advance(st.LEAD, r.state, "superseded")
+                r.move("superseded")
                 self.forget_round(r)
         for _key, c in list(self.ctx.claims.items()):
-            if c.group == group and c.kind == "reoffer":
+            if c.group == group and c.kind is st.ClaimKind.REOFFER:
                 self.ctx.ports.drop_claim(c)
 
     def lead_group(self, g: _Group, epoch: int, now: float) -> None:
@@ -156,7 +156,7 @@ class LeadRole:
             g.slots[i].last_heard = now
         if hopeless:
             # Even the relaxed windows are past: the order cannot be kept any more.
-            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            r.move("no_feasible_assignment")
             names = ", ".join(g.tasks[i].name or f"part {i + 1}" for i in hopeless)
             why = (
                 "the parts already flown leave no time in the template's order"
@@ -186,7 +186,7 @@ class LeadRole:
             rid = self.ctx.round_of.get((g.id, i))
             old = self.ctx.rounds.get(rid) if rid is not None else None
             if old is not None and old.state not in (st.Lead.DONE, st.Lead.ABANDONED):
-                old.state = st.advance(st.LEAD, old.state, "superseded")
+                old.move("superseded")
                 self.forget_round(old)
         return epoch
 
@@ -253,12 +253,12 @@ class LeadRole:
         if r is None or g is None or r.state is not st.Lead.SOLICITING:
             return
         if g.epoch != r.gepoch or all(g.slots[i].done for i in r.indices):
-            r.state = st.advance(st.LEAD, r.state, "superseded")
+            r.move("superseded")
             self.forget_round(r)
             return
         sol = pb.assign(self.ctx.config, g, r)
         if not sol.feasible:
-            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            r.move("no_feasible_assignment")
             step = pb.escalate(self.ctx.config, g, r.indices, r.relaxed, now)
             if step is not None:
                 # Nobody can make the window the assigned siblings leave, and it is a
@@ -269,7 +269,7 @@ class LeadRole:
             self.ctx.events.append(Alert("infeasible", g.id, r.indices[0], sol.reason or ""))
             self.ctx.set_timer(("resolicit", rid), now + self.backoff(g.id, r.indices))
             return
-        r.state = st.advance(st.LEAD, r.state, "reply_by_passed")
+        r.move("reply_by_passed")
         self.award(g, r, sol, now)
 
     def award(self, g: _Group, r: _Round, sol: Solution, now: float) -> None:
@@ -369,7 +369,7 @@ class LeadRole:
         if m.accept:
             r.accepted.add(m.index)
             if all(i in r.accepted or g.slots[i].done for i in r.indices):
-                r.state = st.advance(st.LEAD, r.state, "all_awards_accepted")
+                r.move("all_awards_accepted")
                 self.forget_round(r)
         else:
             self.declined(g, r, [(m.index, sender)], now)
@@ -386,7 +386,7 @@ class LeadRole:
             if s.assignee == vehicle:
                 s.assignee, s.values = "", {}
         index = declined[0][0]
-        r.state = st.advance(st.LEAD, r.state, "award_declined")
+        r.move("award_declined")
         # First try to move only the declined task, holding every other award fixed;
         # failing that, re-solve every task not yet accepted.
         sol = pb.assign(self.ctx.config, g, r, hold=set(r.items))
@@ -396,7 +396,7 @@ class LeadRole:
                 g.slots[i].epoch = r.next_epoch[i]
             sol = pb.assign(self.ctx.config, g, r, hold=set(r.accepted))
         if not sol.feasible:
-            r.state = st.advance(st.LEAD, r.state, "no_feasible_assignment")
+            r.move("no_feasible_assignment")
             if r.accepted and len(r.indices) > 1:
                 # The parts already accepted were planned with the one nobody can take
                 # now: flown alone they would break the coupling.  Re-plan them all.
@@ -430,7 +430,7 @@ class LeadRole:
         ``indices`` widens it to siblings held fixed so far (a re-plan of the rest
         of the mission); their assignees are released by the new round's record.
         """
-        r.state = st.advance(st.LEAD, r.state, "resolicit")
+        r.move("resolicit")
         self.forget_round(r)
         self.ctx.rounds.pop(r.rid, None)
         # A retry keeps the awards already accepted; a re-plan (``indices``) takes them back.

@@ -154,7 +154,7 @@ class Knowledge:
                     and g is not None
                     and g.epoch == rec.epoch
                 ):
-                    s.mine = prev.mine
+                    s.assignee_move("kept")
             g2.lead_heard = now
             self.ctx.groups[rec.group] = g2
             self.lead.carry_performed(g2, now)
@@ -300,7 +300,7 @@ class Knowledge:
         self.ctx.stats["plan.adopted"] += 1
         for r in list(self.ctx.rounds.values()):
             if r.group == g.id and r.state not in (st.Lead.DONE, st.Lead.ABANDONED):
-                r.state = st.advance(st.LEAD, r.state, "superseded")
+                r.move("superseded")
                 self.lead.forget_round(r)
 
     def learn_performed(self, g: _Group, rec: GroupRecord) -> None:

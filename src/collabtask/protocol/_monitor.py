@@ -115,9 +115,9 @@ class MonitorRole:
         s = g.slots[idx]
         s.last_heard = now
         if s.peer in (st.Peer.CHALLENGING, st.Peer.CLAIMING):
-            s.peer = st.advance(st.PEER, s.peer, "status_heard")
+            s.peer_move("status_heard")
             claim = self.ctx.claims.get((g.id, idx))
-            if claim is not None and claim.kind == "reoffer":
+            if claim is not None and claim.kind is st.ClaimKind.REOFFER:
                 self.claim.drop_claim(claim)
 
     def on_Status(self, m: Status, sender: str, now: float) -> None:
@@ -196,7 +196,7 @@ class MonitorRole:
             Alert("overdue", g.id, -1, f"version {g.pending.version} not led for t_peer")
         )
         if self.ctx.can_lead:
-            self.claim.start_claim(g, -1, "reoffer", now)
+            self.claim.start_claim(g, -1, st.ClaimKind.REOFFER, now)
         else:
             self.ctx.send(Modify(g.id, g.pending))
 
@@ -221,9 +221,9 @@ class MonitorRole:
             s.last_heard = now  # re-arm: challenge again after another t_peer if need be
             if s.peer is st.Peer.CLOSED and not s.done:
                 # We led its re-offer earlier; now it is someone's again, and overdue.
-                s.peer = st.advance(st.PEER, s.peer, "reassigned")
+                s.peer_move("reassigned")
             if s.peer is st.Peer.MONITORING:
-                s.peer = st.advance(st.PEER, s.peer, "t_peer_passed")
+                s.peer_move("t_peer_passed")
         g.lead_heard = now
         g.challenged_at = now
         self.ctx.set_timer(("challenge", g.id, idx, attempt), now + self.ctx.config.t_challenge)
@@ -245,8 +245,8 @@ class MonitorRole:
             self.challenge(g, idx, now, attempt + 1)
             return
         if idx >= 0:
-            s.peer = st.advance(st.PEER, s.peer, "challenge_unanswered")
-        self.claim.start_claim(g, idx, "reoffer", now)
+            s.peer_move("challenge_unanswered")
+        self.claim.start_claim(g, idx, st.ClaimKind.REOFFER, now)
 
     def on_Challenge(self, m: Challenge, sender: str, now: float) -> None:
         g = self.ctx.ports.merge(m.record, now)
@@ -273,7 +273,7 @@ class MonitorRole:
                 self.answer_done(g, i, now)
                 continue
             if s.mine is st.Assignee.ASSIGNED:
-                s.mine = st.advance(st.ASSIGNEE, s.mine, "challenged")
+                s.assignee_move("challenged")
                 self.ctx.send(Status(g.record(), i, s.values.get("time", 0.0)))
             elif self.owns(g, i):
                 self.ctx.send(Status(g.record(), -1, 0.0))
@@ -319,7 +319,7 @@ class MonitorRole:
         s.done = True
         s.assignee = m.vehicle
         if s.peer is not st.Peer.CLOSED:
-            s.peer = st.advance(st.PEER, s.peer, "completed")
+            s.peer_move("completed")
         self.ctx.events.append(TaskCompleted(f"{g.id}/{m.index}", m.vehicle, m.time))
         if outside and g.planner == self.ctx.id:
             self.lead.replan_around_performed(g, now)

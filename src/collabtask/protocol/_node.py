@@ -73,6 +73,7 @@ import msgspec
 from collabtask.tasks import Bidder, Commitment, TaskLibrary
 
 from . import _admission as adm
+from . import _state as st
 from ._assignee import AssigneeRole
 from ._auth import Authenticator
 from ._bidder import BidderRole
@@ -232,7 +233,7 @@ class _Ports:
         self,
         g: _Group,
         idx: int,
-        kind: str,
+        kind: st.ClaimKind,
         now: float,
         settle: float | None = None,
         *,
@@ -485,7 +486,7 @@ class Node:
         else:  # ExecutionFailed: give the task back to the team, not to the floor
             assert isinstance(event, ExecutionFailed)
             self._assignee.release(g, idx, "failed")
-            self._claim.start_claim(g, idx, "reoffer", now, settle=0.0)
+            self._claim.start_claim(g, idx, st.ClaimKind.REOFFER, now, settle=0.0)
 
     def handle_timer(self, now: float) -> None:
         """Fire every timer due at or before ``now``.  Never raises (see ``internal_error``)."""

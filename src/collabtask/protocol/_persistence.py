@@ -129,12 +129,12 @@ class Persistence:
             for i in sg.done:
                 if i < len(g.slots):
                     g.slots[i].done = True
-                    g.slots[i].mine = st.Assignee.EXECUTED
+                    g.slots[i].assignee_move("restored_executed")
             for i in sg.mine:
                 if i >= len(g.slots) or g.slots[i].done or g.slots[i].assignee != self.ctx.id:
                     continue
                 sl = g.slots[i]
-                sl.mine = st.Assignee.ASSIGNED
+                sl.assignee_move("restored")
                 sl.accepted_at, sl.status_k = now, 0
                 task = task_from_wire(g.tasks[i])
                 self.ctx.events.append(TaskAssigned(f"{g.id}/{i}", task, dict(sl.values), sl.epoch))

@@ -23,12 +23,16 @@ from typing import TypeVar
 __all__ = [
     "ASSIGNEE",
     "BIDDER",
+    "CLAIM",
+    "CLAIM_TIMEOUT",
     "INJECTOR",
     "LEAD",
     "PEER",
     "ROLES",
     "Assignee",
     "Bidder",
+    "Claim",
+    "ClaimKind",
     "Injector",
     "Lead",
     "LocalProtocolError",
@@ -51,9 +55,10 @@ class Injector(Enum):
 
 
 class Lead(Enum):
-    """Figure 1b/1c: claim the lead, solicit, collect bids, award, collect acknowledgements."""
+    """Figure 1b/1c: solicit, collect bids, award, collect acknowledgements (one round).
 
-    CLAIMING = "claiming"
+    Claiming the lead comes before a round exists: it is the :class:`Claim` table."""
+
     SOLICITING = "soliciting"
     AWARDING = "awarding"
     WAITING = "waiting"
@@ -73,9 +78,29 @@ class Bidder(Enum):
 class Assignee(Enum):
     """The winner: queue the task, report status every t_status, report completion."""
 
+    UNASSIGNED = "unassigned"
+    """Not this node's task (yet): where every slot starts."""
     ASSIGNED = "assigned"
     EXECUTED = "executed"
     RELEASED = "released"
+
+
+class ClaimKind(Enum):
+    """Why a node claims the lead: what ends its claim (the :data:`CLAIM` table)."""
+
+    OFFER = "offer"
+    """Answering a TaskOffer or Modify: the injector acknowledges one claimer."""
+    REOFFER = "reoffer"
+    """Re-offering a task or group whose lead or assignee fell silent: the smaller id wins."""
+
+
+class Claim(Enum):
+    """A claim of the lead (Figure 1b's first step, before any round)."""
+
+    CLAIMING = "claiming"
+    LEADING = "leading"
+    """Won: the round (a :class:`Lead` table) begins."""
+    DROPPED = "dropped"
 
 
 class Peer(Enum):
@@ -98,8 +123,6 @@ INJECTOR: dict[tuple[Injector, str], Injector] = {
 }
 
 LEAD: dict[tuple[Lead, str], Lead] = {
-    (Lead.CLAIMING, "claim_confirmed"): Lead.SOLICITING,
-    (Lead.CLAIMING, "claim_lost"): Lead.ABANDONED,
     (Lead.SOLICITING, "reply_by_passed"): Lead.AWARDING,
     (Lead.SOLICITING, "no_feasible_assignment"): Lead.WAITING,
     (Lead.AWARDING, "award_declined"): Lead.AWARDING,
@@ -109,7 +132,6 @@ LEAD: dict[tuple[Lead, str], Lead] = {
     (Lead.SOLICITING, "superseded"): Lead.ABANDONED,
     (Lead.AWARDING, "superseded"): Lead.ABANDONED,
     (Lead.WAITING, "superseded"): Lead.ABANDONED,
-    (Lead.CLAIMING, "superseded"): Lead.ABANDONED,
 }
 
 BIDDER: dict[tuple[Bidder, str], Bidder] = {
@@ -121,6 +143,12 @@ BIDDER: dict[tuple[Bidder, str], Bidder] = {
 }
 
 ASSIGNEE: dict[tuple[Assignee, str], Assignee] = {
+    (Assignee.UNASSIGNED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.RELEASED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.ASSIGNED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "kept"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "restored"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "restored_executed"): Assignee.EXECUTED,
     (Assignee.ASSIGNED, "status_due"): Assignee.ASSIGNED,
     (Assignee.ASSIGNED, "challenged"): Assignee.ASSIGNED,
     (Assignee.ASSIGNED, "executing"): Assignee.EXECUTED,
@@ -130,6 +158,31 @@ ASSIGNEE: dict[tuple[Assignee, str], Assignee] = {
     (Assignee.ASSIGNED, "failed"): Assignee.RELEASED,
     (Assignee.ASSIGNED, "modified"): Assignee.RELEASED,
 }
+
+CLAIM: dict[tuple[Claim, str], Claim] = {
+    (Claim.CLAIMING, "unacknowledged"): Claim.CLAIMING,
+    (Claim.CLAIMING, "acknowledged"): Claim.LEADING,
+    (Claim.CLAIMING, "injector_silent"): Claim.LEADING,
+    (Claim.CLAIMING, "uncontested"): Claim.LEADING,
+    (Claim.CLAIMING, "outranked"): Claim.DROPPED,
+    (Claim.CLAIMING, "overtaken"): Claim.DROPPED,
+    (Claim.CLAIMING, "withdrawn"): Claim.DROPPED,
+}
+
+CLAIM_TIMEOUT: dict[tuple[ClaimKind, bool, bool], str] = {
+    # (kind, tries left, a smaller competitor heard) -> the claim timer's event
+    (ClaimKind.OFFER, True, False): "unacknowledged",
+    (ClaimKind.OFFER, True, True): "unacknowledged",
+    (ClaimKind.OFFER, False, False): "injector_silent",
+    (ClaimKind.OFFER, False, True): "injector_silent",
+    (ClaimKind.REOFFER, True, True): "outranked",
+    (ClaimKind.REOFFER, False, True): "outranked",
+    (ClaimKind.REOFFER, True, False): "uncontested",
+    (ClaimKind.REOFFER, False, False): "uncontested",
+}
+"""What the claim timer means: an offer claim retries until the injector answers, then
+leads anyway (Claim 1: no task falls on the floor); a re-offer claim yields to a smaller
+id that claimed too, else leads."""
 
 PEER: dict[tuple[Peer, str], Peer] = {
     (Peer.MONITORING, "status_heard"): Peer.MONITORING,
@@ -155,6 +208,7 @@ ROLES: dict[str, dict[tuple[Enum, str], Enum]] = {
     "bidder": BIDDER,  # type: ignore[dict-item]
     "assignee": ASSIGNEE,  # type: ignore[dict-item]
     "peer": PEER,  # type: ignore[dict-item]
+    "claim": CLAIM,  # type: ignore[dict-item]
 }
 
 
