@@ -9,7 +9,7 @@ import pytest
 
 from collabtask.protocol import LocalProtocolError
 from collabtask.protocol import _state as st
-from collabtask.protocol._knowledge import _BidState, _Claim, _Injector, _Round, _Slot
+from collabtask.protocol._knowledge import _BidState, _Claim, _Group, _Injector, _Round, _Slot
 from collabtask.protocol._wire import WireRequest
 
 INITIAL: dict[str, Enum] = {
@@ -19,6 +19,7 @@ INITIAL: dict[str, Enum] = {
     "assignee": st.Assignee.UNASSIGNED,
     "peer": st.Peer.MONITORING,
     "claim": st.Claim.CLAIMING,
+    "lead_watch": st.LeadWatch.SILENT,
 }
 TERMINAL: dict[str, set[Enum]] = {
     "injector": {st.Injector.RETRACTED},
@@ -27,6 +28,7 @@ TERMINAL: dict[str, set[Enum]] = {
     "assignee": {st.Assignee.EXECUTED},
     "peer": set(),
     "claim": {st.Claim.LEADING, st.Claim.DROPPED},
+    "lead_watch": set(),
 }
 
 
@@ -142,3 +144,17 @@ def test_release_refuses_a_reason_the_table_does_not_know() -> None:
     with pytest.raises(LocalProtocolError):
         slot.assignee_move("lost_interest")
     assert slot.mine is st.Assignee.ASSIGNED
+
+
+def test_the_lead_watch_counts_only_the_leads_own_answer_after_the_challenge() -> None:
+    g = _Group("g", _request(), lead_heard=0.0)
+    g.watch_lead("challenged", 5.0)
+    assert (g.watch, g.lead_heard, g.challenged_at) == (st.LeadWatch.CHALLENGED, 5.0, 5.0)
+    g.watch_lead("lead_answered", 5.0)  # at the very moment of the challenge: not its answer
+    assert g.watch is st.LeadWatch.CHALLENGED
+    g.watch_lead("claim_heard", 3.0)  # a claim's hold never moves the deadline earlier
+    assert g.lead_heard == 5.0
+    g.watch_lead("lead_answered", 6.0)
+    assert g.watch is st.LeadWatch.ANSWERED
+    with pytest.raises(LocalProtocolError):
+        g.watch_lead("lead_lost", 7.0)

@@ -29,6 +29,8 @@ from ._wire import (
 
 
 class AssigneeRole:
+    """The winner of an award: accept it, report status, pass the coupling gate, release."""
+
     def __init__(self, ctx: Context) -> None:
         self.ctx = ctx
 

@@ -26,6 +26,8 @@ from ._wire import (
 
 
 class BidderRole:
+    """Answer solicitations with cost functions, one datagram at a time, until acknowledged."""
+
     def __init__(
         self, ctx: Context, *, lead: LeadRole, monitor: MonitorRole, knowledge: Knowledge
     ) -> None:

@@ -20,6 +20,8 @@ from ._wire import (
 
 
 class ClaimRole:
+    """Claim the lead of an offered group or of a silent task; the CLAIM table decides."""
+
     def __init__(self, ctx: Context, *, assignee: AssigneeRole, lead: LeadRole) -> None:
         self.ctx = ctx
         self.assignee = assignee
@@ -75,9 +77,7 @@ class ClaimRole:
             else:
                 claim.competitors.add(sender)
         if m.index < 0:
-            g.lead_heard = now
-            if sender == g.lead:
-                g.lead_answered = now
+            g.watch_lead("lead_answered" if sender == g.lead else "activity_heard", now)
         elif m.index < len(g.slots):
             s = g.slots[m.index]
             s.last_heard = now  # a claim in progress: do not pile on with our own challenge
@@ -93,7 +93,7 @@ class ClaimRole:
         if g is None:
             return
         claim = self.ctx.claims.get((m.group, -1))
-        g.lead_heard = now
+        g.watch_lead("activity_heard", now)
         if g.pending is not None:
             g.pending_heard = now
         if claim is not None and claim.kind is st.ClaimKind.OFFER:

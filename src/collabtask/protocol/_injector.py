@@ -25,6 +25,8 @@ from ._wire import (
 
 
 class InjectorRole:
+    """Offer, modify and retract the tasks this node injects; honour others' retractions."""
+
     def __init__(
         self,
         ctx: Context,
@@ -134,7 +136,7 @@ class InjectorRole:
             return
         self.ctx.check_origin(m.group, m.request)
         if sender != m.request.issuer:
-            # Only the injector offers (inject, _on_timer_offer): anyone else's offer
+            # Only the injector offers (inject, on_timer_offer): anyone else's offer
             # is a replay or forgery under another id.
             raise RemoteProtocolError("bad_issuer", f"offer of {m.group!r} from {sender!r}")
         self.ctx.check_remote_request(m.request, now)
@@ -187,7 +189,7 @@ class InjectorRole:
         else:
             self.ctx.send(TaskOffer(group, inj.request))
         if g is not None:
-            g.lead_heard = now
+            g.watch_lead("activity_heard", now)
         inj.interval = min(inj.interval * 1.5, 5.0)
         self.ctx.set_timer(("offer", group), now + inj.interval)
 

@@ -91,9 +91,9 @@ class _Group:
     slots: list[_Slot] = field(default_factory=list)
     lead_heard: float = 0.0
     """Last activity about a not yet decomposed group (re-arms the peer monitor)."""
-    lead_answered: float = -math.inf
-    """When its lead itself was last heard from (only this answers a challenge)."""
     challenged_at: float = -math.inf
+    watch: st.LeadWatch = st.LeadWatch.SILENT
+    """Whether the lead itself answered our last challenge (the LEAD_WATCH table)."""
     pending: WireRequest | None = None
     """A newer version of the request (a modification) not yet decomposed; ``request``
     stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
@@ -104,6 +104,20 @@ class _Group:
     plan: int = 0
     planner: str = ""
     """The plan the slots belong to and its author (``GroupRecord.plan``)."""
+
+    def watch_lead(self, event: str, now: float) -> None:
+        """The watch over the group's lead, moved by ``event`` at ``now`` (LEAD_WATCH).
+
+        ``lead_heard`` re-arms the peer monitor: any activity about the group
+        sets it; a claim in progress (``claim_heard``) only ever moves it later.
+        Only the lead itself answers a challenge, and not at the very moment of it.
+        """
+        if event == "lead_answered" and now <= self.challenged_at:
+            event = "activity_heard"
+        self.watch = st.advance(st.LEAD_WATCH, self.watch, event)
+        self.lead_heard = max(self.lead_heard, now) if event == "claim_heard" else now
+        if event == "challenged":
+            self.challenged_at = now
 
     def performed(self) -> dict[tuple[str, float, float, str], str]:
         """Every executable task of any version this node knows was performed, and by whom."""

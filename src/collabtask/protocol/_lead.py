@@ -39,6 +39,8 @@ from ._wire import (
 
 
 class LeadRole:
+    """Lead rounds: solicit, collect bids, award, take declines, climb the re-offer ladder."""
+
     def __init__(self, ctx: Context, *, assignee: AssigneeRole) -> None:
         self.ctx = ctx
         self.assignee = assignee

@@ -29,6 +29,8 @@ from ._wire import (
 
 
 class Knowledge:
+    """Merge the records peers send into this node's knowledge, by rules every node shares."""
+
     def __init__(
         self,
         ctx: Context,
@@ -115,60 +117,90 @@ class Knowledge:
         return g
 
     def merge_epochs(self, rec: GroupRecord, now: float) -> _Group | None:
+        """Merge ``rec`` by its epochs and plan; each case is one rule below, in this order."""
         if self.ctx.answer_tombstone(rec.group, now):
             return None
         self.validate(rec)
         g = self.ctx.groups.get(rec.group)
         if g is None or (not g.slots and rec.tasks) or rec.epoch > g.epoch:
-            if g is not None and g.slots:
-                for i, s in enumerate(g.slots):
-                    if s.mine is st.Assignee.ASSIGNED:
-                        new = next((x for x in rec.slots if x.index == i), None)
-                        if new is None or new.assignee != self.ctx.id:
-                            self.assignee.release(g, i, "superseded")
-                self.lead.abandon_rounds(g.id, below=rec.epoch)
-            claim = self.ctx.claims.get((rec.group, -1))
-            if claim is not None and claim.epoch <= rec.epoch:
-                self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
-            old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
-            g2 = _Group(
-                rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints
-            )
-            g2.plan, g2.planner = rec.plan, rec.planner
-            if g is not None:
-                g2.history = g.performed()
-                if g.latest().version > rec.request.version:
-                    g2.pending, g2.pending_heard = g.latest(), g.pending_heard or now
-            g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
-            for ws in rec.slots:
-                s = g2.slots[ws.index]
-                s.take(ws)
-                s.done = ws.done
-                prev = old_mine.get(ws.index)
-                if ws.done and not (prev is not None and prev.done):
-                    self.learnt_done(g2, ws, now)
-                if (
-                    prev is not None
-                    and prev.mine is st.Assignee.ASSIGNED
-                    and ws.assignee == self.ctx.id
-                    and g is not None
-                    and g.epoch == rec.epoch
-                ):
-                    s.assignee_move("kept")
-            g2.lead_heard = now
-            self.ctx.groups[rec.group] = g2
-            self.lead.carry_performed(g2, now)
-            self.monitor.schedule_monitor(g2)
-            return g2
+            return self.newer_group_epoch_wins(g, rec, now)
         if rec.epoch < g.epoch:
-            # The sender missed a re-offer or modification of the whole group (it was
-            # cut off, or restarted and was handed the task by an injector that was):
-            # tell it, or it may award again what the newer epoch already did.
-            self.ctx.stats["stale.group_epoch"] += 1
-            self.monitor.answer_record(g, now)
-            return g
+            return self.older_group_epoch_is_answered(g, now)
         if rec.lead and not g.lead:
             g.lead = rec.lead
+        order = self.believed_plan_order(g, rec)
+        if order > 0:
+            self.adopt_plan(g, rec, now)
+        elif order == -1:
+            self.losing_plan_is_refused(g, rec, now)
+        for ws in rec.slots if order == 0 else ():
+            self.merge_slot(g, rec, ws, now)
+        self.performed_stays_performed(g, rec, now)
+        self.monitor.schedule_monitor(g)
+        return g
+
+    def newer_group_epoch_wins(self, g: _Group | None, rec: GroupRecord, now: float) -> _Group:
+        """A higher group epoch (or the first record with tasks) supersedes everything.
+
+        Our assignments it does not give us are released and our rounds below it
+        abandoned; what we knew was performed, and an assignment of ours it
+        repeats at the same epoch, are kept.
+        """
+        if g is not None and g.slots:
+            for i, s in enumerate(g.slots):
+                if s.mine is st.Assignee.ASSIGNED:
+                    new = next((x for x in rec.slots if x.index == i), None)
+                    if new is None or new.assignee != self.ctx.id:
+                        self.assignee.release(g, i, "superseded")
+            self.lead.abandon_rounds(g.id, below=rec.epoch)
+        claim = self.ctx.claims.get((rec.group, -1))
+        if claim is not None and claim.epoch <= rec.epoch:
+            self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
+        old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
+        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints)
+        g2.plan, g2.planner = rec.plan, rec.planner
+        if g is not None:
+            g2.history = g.performed()
+            if g.latest().version > rec.request.version:
+                g2.pending, g2.pending_heard = g.latest(), g.pending_heard or now
+        g2.slots = [_Slot(last_heard=now) for _ in rec.tasks]
+        for ws in rec.slots:
+            s = g2.slots[ws.index]
+            s.take(ws)
+            s.done = ws.done
+            prev = old_mine.get(ws.index)
+            if ws.done and not (prev is not None and prev.done):
+                self.learnt_done(g2, ws, now)
+            if (
+                prev is not None
+                and prev.mine is st.Assignee.ASSIGNED
+                and ws.assignee == self.ctx.id
+                and g is not None
+                and g.epoch == rec.epoch
+            ):
+                s.assignee_move("kept")
+        g2.watch_lead("activity_heard", now)
+        self.ctx.groups[rec.group] = g2
+        self.lead.carry_performed(g2, now)
+        self.monitor.schedule_monitor(g2)
+        return g2
+
+    def older_group_epoch_is_answered(self, g: _Group, now: float) -> _Group:
+        """The sender missed a re-offer or modification of the whole group.
+
+        It was cut off, or restarted and was handed the task by an injector that
+        was: tell it, or it may award again what the newer epoch already did.
+        """
+        self.ctx.stats["stale.group_epoch"] += 1
+        self.monitor.answer_record(g, now)
+        return g
+
+    def believed_plan_order(self, g: _Group, rec: GroupRecord) -> int:
+        """Whose plan is newer (``plan_order``), as far as the record is believed.
+
+        -2: a newer plan relayed without keys, of which only what was performed
+        was taken.
+        """
         order = plan_order((rec.plan, rec.planner), (g.plan, g.planner)) if rec.tasks else 0
         if order > 0 and rec.plan > g.plan + MAX_PLAN_JUMP:
             # A plan far ahead of ours (each re-plan takes a lost part): a forgery or a
@@ -186,77 +218,108 @@ class Knowledge:
             self.ctx.stats["plan.not_from_its_makers"] += 1
             self.learn_performed(g, rec)
             order = -2
-        if order > 0:
-            self.adopt_plan(g, rec, now)
-        elif order == -1:
-            # A plan that lost (the sender was cut off while the group was re-planned, or
-            # two leads re-planned it at once): none of its assignments are taken, only
-            # what it knows was performed; the sender is told of the plan that won.
-            self.ctx.stats["stale.plan"] += 1
-            self.learn_performed(g, rec)
-            self.monitor.answer_record(g, now)
-        for ws in rec.slots if order == 0 else ():
-            s = g.slots[ws.index]
-            if s.done:
-                continue
-            if ws.done:
-                s.done = True
-                self.learnt_done(g, ws, now)
-                if s.mine is st.Assignee.ASSIGNED:
-                    self.assignee.release(g, ws.index, "superseded")
-                continue
-            if ws.epoch > s.epoch:
-                if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.ctx.id:
-                    self.assignee.release(g, ws.index, "superseded")
-                s.take(ws)
-                g.tasks[ws.index] = rec.tasks[ws.index]
-                s.last_heard = now
-            elif ws.epoch == s.epoch:
-                if (
-                    ws.assignee
-                    and s.assignee
-                    and ws.assignee != s.assignee
-                    and self.ctx.authenticator is None
-                    and self.ctx.datagram_from not in (ws.assignee, rec.planner, s.assignee)
-                ):
-                    # Without keys, a relayed copy naming another assignee at our epoch is
-                    # as likely a flipped name as news: only the vehicles concerned and
-                    # the planner are believed.
-                    self.ctx.stats["plan.not_from_its_makers"] += 1
-                elif ws.assignee and s.assignee and ws.assignee != s.assignee:
-                    # Two assignees for one task (partition recovery, Claim 2).
-                    winner = min(ws.assignee, s.assignee)
-                    self.ctx.stats["duplicate.resolved"] += 1
-                    self.ctx.events.append(
-                        Alert(
-                            "duplicate",
-                            g.id,
-                            ws.index,
-                            f"{s.assignee} and {ws.assignee}: {winner} keeps it",
-                        )
-                    )
-                    if winner != s.assignee:
-                        if s.mine is st.Assignee.ASSIGNED:
-                            self.assignee.release(g, ws.index, "superseded")
-                        s.assignee, s.values = ws.assignee, dict(ws.values)
-                        s.relaxed = ws.relaxed
-                elif ws.assignee and not s.assignee:
-                    s.assignee, s.values, s.relaxed = ws.assignee, dict(ws.values), ws.relaxed
-                    s.last_heard = now
-                if ws.lead and not s.lead:
-                    s.lead = ws.lead
-            elif ws.assignee and ws.assignee != s.assignee:
-                # The sender believes in an older assignment (it was cut off while the
-                # task was re-offered).  Whoever is responsible now tells it.
-                self.ctx.stats["stale.slot_epoch"] += 1
-                if self.monitor.owns(g, ws.index):
-                    self.monitor.throttled_status(g, ws.index, now)
+        return order
+
+    def losing_plan_is_refused(self, g: _Group, rec: GroupRecord, now: float) -> None:
+        """A plan that lost: none of its assignments are taken, only what was performed.
+
+        The sender was cut off while the group was re-planned, or two leads
+        re-planned it at once; it is told of the plan that won.
+        """
+        self.ctx.stats["stale.plan"] += 1
+        self.learn_performed(g, rec)
+        self.monitor.answer_record(g, now)
+
+    def merge_slot(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
+        """One slot of a record of our own plan, by its task epoch."""
+        s = g.slots[ws.index]
+        if s.done:
+            return
+        if ws.done:
+            self.slot_was_performed(g, ws, now)
+        elif ws.epoch > s.epoch:
+            self.newer_task_epoch_wins(g, rec, ws, now)
+        elif ws.epoch == s.epoch:
+            self.same_task_epoch(g, rec, ws, now)
+        elif ws.assignee and ws.assignee != s.assignee:
+            self.older_task_epoch_is_answered(g, ws, now)
+
+    def slot_was_performed(self, g: _Group, ws: WireSlot, now: float) -> None:
+        """Performed stays performed: learn it, and stop if it was ours."""
+        s = g.slots[ws.index]
+        s.done = True
+        self.learnt_done(g, ws, now)
+        if s.mine is st.Assignee.ASSIGNED:
+            self.assignee.release(g, ws.index, "superseded")
+
+    def newer_task_epoch_wins(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
+        """The task was re-offered (an unanswered challenge): the re-offer's slot replaces ours."""
+        s = g.slots[ws.index]
+        if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.ctx.id:
+            self.assignee.release(g, ws.index, "superseded")
+        s.take(ws)
+        g.tasks[ws.index] = rec.tasks[ws.index]
+        s.last_heard = now
+
+    def same_task_epoch(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
+        """Same epochs: learn an assignee we lacked; two assignees are Claim 2's case."""
+        s = g.slots[ws.index]
+        if (
+            ws.assignee
+            and s.assignee
+            and ws.assignee != s.assignee
+            and self.ctx.authenticator is None
+            and self.ctx.datagram_from not in (ws.assignee, rec.planner, s.assignee)
+        ):
+            # Without keys, a relayed copy naming another assignee at our epoch is
+            # as likely a flipped name as news: only the vehicles concerned and
+            # the planner are believed.
+            self.ctx.stats["plan.not_from_its_makers"] += 1
+        elif ws.assignee and s.assignee and ws.assignee != s.assignee:
+            self.duplicate_assignment_after_a_partition(g, ws)
+        elif ws.assignee and not s.assignee:
+            s.assignee, s.values, s.relaxed = ws.assignee, dict(ws.values), ws.relaxed
+            s.last_heard = now
+        if ws.lead and not s.lead:
+            s.lead = ws.lead
+
+    def duplicate_assignment_after_a_partition(self, g: _Group, ws: WireSlot) -> None:
+        """Two assignees for one task at the same epochs: the smaller id keeps it (Claim 2).
+
+        Every node that hears both reports reaches the same verdict; the loser
+        releases the task.
+        """
+        s = g.slots[ws.index]
+        winner = min(ws.assignee, s.assignee)
+        self.ctx.stats["duplicate.resolved"] += 1
+        self.ctx.events.append(
+            Alert(
+                "duplicate",
+                g.id,
+                ws.index,
+                f"{s.assignee} and {ws.assignee}: {winner} keeps it",
+            )
+        )
+        if winner != s.assignee:
+            if s.mine is st.Assignee.ASSIGNED:
+                self.assignee.release(g, ws.index, "superseded")
+            s.assignee, s.values = ws.assignee, dict(ws.values)
+            s.relaxed = ws.relaxed
+
+    def older_task_epoch_is_answered(self, g: _Group, ws: WireSlot, now: float) -> None:
+        """The sender believes in an older assignment (it was cut off during a re-offer).
+
+        Whoever is responsible now tells it.
+        """
+        self.ctx.stats["stale.slot_epoch"] += 1
+        if self.monitor.owns(g, ws.index):
+            self.monitor.throttled_status(g, ws.index, now)
+
+    def performed_stays_performed(self, g: _Group, rec: GroupRecord, now: float) -> None:
+        """A sender that thinks a completed task is pending (it missed the report) is told."""
         for ws in rec.slots:
             if g.slots[ws.index].done and not ws.done:
-                # The sender thinks a completed task is pending (it missed the report).
                 self.monitor.answer_done(g, ws.index, now)
-        self.monitor.schedule_monitor(g)
-        return g
 
     def adopt_plan(self, g: _Group, rec: GroupRecord, now: float) -> None:
         """Take a newer plan of the group whole: its assignments replace ours, slot by slot.
@@ -338,7 +401,7 @@ class Knowledge:
                         self.assignee.release(g, i, "modified")
         else:
             g.request = request
-            g.lead_heard = now
+            g.watch_lead("activity_heard", now)
         g.lead = ""
         self.lead.abandon_rounds(g.id, below=2**31)
         self.monitor.schedule_monitor(g)

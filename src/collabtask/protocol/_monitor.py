@@ -23,6 +23,8 @@ from ._wire import (
 
 
 class MonitorRole:
+    """Watch every task this node does not own: challenge, ask for completions, answer."""
+
     def __init__(
         self, ctx: Context, *, assignee: AssigneeRole, lead: LeadRole, claim: ClaimRole
     ) -> None:
@@ -129,9 +131,8 @@ class MonitorRole:
             for i, s in enumerate(g.slots):
                 if not s.assignee and self.responsible(g, i) == sender:
                     self.heard(g, i, now)
-            g.lead_heard = now
-            if sender == g.lead or sender == m.record.lead:
-                g.lead_answered = now
+            answered = sender == g.lead or sender == m.record.lead
+            g.watch_lead("lead_answered" if answered else "activity_heard", now)
         elif m.index < len(g.slots):
             s = g.slots[m.index]
             ws = next((x for x in m.record.slots if x.index == m.index), None)
@@ -209,7 +210,7 @@ class MonitorRole:
             self.ctx.events.append(Alert("overdue", g.id, idx, "no status report for t_peer"))
             for i in range(len(g.slots)) if idx < 0 else (idx,):
                 g.slots[i].last_heard = now
-            g.lead_heard = now
+            g.watch_lead("activity_heard", now)
             return
         self.ctx.stats["challenges"] += 1
         self.ctx.send(Challenge(g.record(), idx))
@@ -224,8 +225,7 @@ class MonitorRole:
                 s.peer_move("reassigned")
             if s.peer is st.Peer.MONITORING:
                 s.peer_move("t_peer_passed")
-        g.lead_heard = now
-        g.challenged_at = now
+        g.watch_lead("challenged", now)
         self.ctx.set_timer(("challenge", g.id, idx, attempt), now + self.ctx.config.t_challenge)
 
     def on_timer_challenge(self, now: float, group: str, idx: int, attempt: int) -> None:
@@ -236,7 +236,7 @@ class MonitorRole:
             s = g.slots[idx]
             if s.done or s.peer is not st.Peer.CHALLENGING:
                 return
-        elif g.lead_answered > g.challenged_at or (
+        elif g.watch is st.LeadWatch.ANSWERED or (
             g.slots and all(s.peer is not st.Peer.CHALLENGING for s in g.slots if not s.done)
         ):
             return  # answered
@@ -288,7 +288,7 @@ class MonitorRole:
                 self.ctx.send(Status(g.record(), -1, 0.0))
             if m.claim:
                 hold = self.ctx.challenge_grace() - self.ctx.default_t_peer()
-                g.lead_heard = max(g.lead_heard, now + hold)
+                g.watch_lead("claim_heard", now + hold)
         self.schedule_monitor(g)
 
     def on_Complete(self, m: Complete, sender: str, now: float) -> None:

@@ -47,6 +47,8 @@ class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
 
 
 class Persistence:
+    """Snapshot a node's durable duties and restore them after a restart."""
+
     def __init__(
         self, ctx: Context, *, assignee: AssigneeRole, monitor: MonitorRole, knowledge: Knowledge
     ) -> None:

@@ -1,16 +1,21 @@
 """Everything that affects the protocol's state machines lives here.
 
 The paper's Figure 1 draws five state transition diagrams; each becomes one
-table below, mapping ``(state, event) -> next state``.  This file does not
-know which node it runs on or what the messages contain: the node
-(``_node.py``) decides which event happened and calls :func:`advance`, which
-raises :class:`LocalProtocolError` for a move the table does not allow.  The
+table below, mapping ``(state, event) -> next state``, and claiming the lead a
+sixth (:data:`CLAIM`, with :data:`CLAIM_TIMEOUT` saying what the claim timer
+means for each kind of claim).  This file does not know which node it runs on
+or what the messages contain: a role module decides which event happened and
+moves its record (``_knowledge.py``: ``move``, ``assignee_move``,
+``peer_move``), the one entry point that calls :func:`advance`, which raises
+:class:`LocalProtocolError` for a move the table does not allow (inside
+``receive`` and ``handle_timer`` the node counts it as an internal error).  The
 docs' state diagrams (``docs/protocol.md``) are generated from these tables by
 :func:`mermaid`.
 
 Rules:
 
-* A role's state only ever changes through :func:`advance`.
+* A role's state only ever changes through its record's entry point, and that
+  only through :func:`advance`.
 * Terminal states have no outgoing transitions.
 * Events are named after what happened, in the paper's vocabulary.
 """
@@ -27,6 +32,7 @@ __all__ = [
     "CLAIM_TIMEOUT",
     "INJECTOR",
     "LEAD",
+    "LEAD_WATCH",
     "PEER",
     "ROLES",
     "Assignee",
@@ -35,6 +41,7 @@ __all__ = [
     "ClaimKind",
     "Injector",
     "Lead",
+    "LeadWatch",
     "LocalProtocolError",
     "Peer",
     "advance",
@@ -101,6 +108,17 @@ class Claim(Enum):
     LEADING = "leading"
     """Won: the round (a :class:`Lead` table) begins."""
     DROPPED = "dropped"
+
+
+class LeadWatch(Enum):
+    """A peer's watch over a group's lead (Figure 1e for a group not yet decomposed)."""
+
+    SILENT = "silent"
+    """Neither challenged nor answered since the group was (re)learnt."""
+    CHALLENGED = "challenged"
+    """This node challenged the lead; no answer from the lead itself since."""
+    ANSWERED = "answered"
+    """The lead itself was heard after the last challenge: the challenge is answered."""
 
 
 class Peer(Enum):
@@ -184,6 +202,21 @@ CLAIM_TIMEOUT: dict[tuple[ClaimKind, bool, bool], str] = {
 leads anyway (Claim 1: no task falls on the floor); a re-offer claim yields to a smaller
 id that claimed too, else leads."""
 
+LEAD_WATCH: dict[tuple[LeadWatch, str], LeadWatch] = {
+    (LeadWatch.SILENT, "activity_heard"): LeadWatch.SILENT,
+    (LeadWatch.CHALLENGED, "activity_heard"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "activity_heard"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "claim_heard"): LeadWatch.SILENT,
+    (LeadWatch.CHALLENGED, "claim_heard"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "claim_heard"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.CHALLENGED, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.ANSWERED, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "challenged"): LeadWatch.CHALLENGED,
+    (LeadWatch.CHALLENGED, "challenged"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "challenged"): LeadWatch.CHALLENGED,
+}
+
 PEER: dict[tuple[Peer, str], Peer] = {
     (Peer.MONITORING, "status_heard"): Peer.MONITORING,
     (Peer.MONITORING, "t_peer_passed"): Peer.CHALLENGING,
@@ -209,6 +242,7 @@ ROLES: dict[str, dict[tuple[Enum, str], Enum]] = {
     "assignee": ASSIGNEE,  # type: ignore[dict-item]
     "peer": PEER,  # type: ignore[dict-item]
     "claim": CLAIM,  # type: ignore[dict-item]
+    "lead_watch": LEAD_WATCH,  # type: ignore[dict-item]
 }
 
 

@@ -18,6 +18,8 @@ from ._wire import (
 
 
 class TelemetryRole:
+    """Send this vehicle's fixes; turn peers' fixes into events."""
+
     def __init__(self, ctx: Context) -> None:
         self.ctx = ctx
 
