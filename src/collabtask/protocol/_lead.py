@@ -129,7 +129,7 @@ class LeadRole:
             hopeless = [
                 i
                 for i, (lo, hi, _) in windows.items()
-                if pb.reoffer_axes(self.ctx.config, g, i, lo, hi, now) is None
+                if pb.round_axes(self.ctx.config, g, i, lo, hi, now) is None
             ]
             if not hopeless:
                 break
@@ -144,7 +144,7 @@ class LeadRole:
             lo, hi, _ = windows[i]
             stale = any(a.name == "time" and a.stop < now for a in task.axes)
             if fixed or epoch > 0 or stale:
-                axes = pb.reoffer_axes(self.ctx.config, g, i, lo, hi, now)
+                axes = pb.round_axes(self.ctx.config, g, i, lo, hi, now)
                 if axes is not None:
                     task = _with_axes(task, axes)
                     g.tasks[i] = task_to_wire(task)

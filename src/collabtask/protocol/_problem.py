@@ -5,11 +5,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-import numpy as np
-
 from collabtask.assign import Bid as AssignBid
 from collabtask.assign import Problem, Solution, solve
-from collabtask.costs import Axis, CostFunction
+from collabtask.costs import Axis
 from collabtask.tasks import (
     Constraint,
     DistinctVehicles,
@@ -17,6 +15,8 @@ from collabtask.tasks import (
     HeadingSeparation,
     TimeOffset,
     TimeWindow,
+    mask_headings,
+    reoffer_axes,
     reoffer_constraints,
 )
 
@@ -26,11 +26,6 @@ from ._wire import (
     axes_from_wire,
     constraint_from_wire,
 )
-
-
-def _angdist(a: float, b: float) -> float:
-    d = abs(a - b) % 360.0
-    return min(d, 360.0 - d)
 
 
 def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
@@ -45,22 +40,6 @@ def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
         duration=task.duration,
         name=task.name,
     )
-
-
-def _mask_headings(cf: CostFunction, exclusions: Sequence[tuple[float, float]]) -> CostFunction:
-    """Make headings closer than the minimum separation to a fixed sibling's infeasible."""
-    try:
-        k = cf.axis_index("heading")
-    except KeyError:
-        return cf
-    headings = cf.axes[k].values()
-    bad = np.zeros(headings.shape, dtype=bool)
-    for h, sep in exclusions:
-        bad |= np.array([_angdist(x, h) < sep - 1e-9 for x in headings])
-    shape = [1] * cf.values.ndim
-    shape[k] = len(headings)
-    vals = np.where(bad.reshape(shape), np.inf, cf.values)
-    return CostFunction(cf.axes, vals)
 
 
 def fixed_siblings(g: _Group, indices: tuple[int, ...]) -> dict[int, _Slot]:
@@ -134,31 +113,14 @@ def replannable(
     )
 
 
-def reoffer_axes(
+def round_axes(
     config: NodeConfig, g: _Group, i: int, lo: float, hi: float, now: float
 ) -> tuple[Axis, ...] | None:
     """Task ``i``'s axes for a round from ``now``, its time cut to ``[lo, hi]``; None if past.
 
-    A narrow window is sampled finely (at least five samples); an open or
-    long one on the grid's lattice, at most the grid's horizon long, so that
-    every bid still fits the grid a datagram can carry.
+    One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_axes`.
     """
-    grid = config.grid
-    start = max(now + grid.lead_time, lo)
-    if hi < start - 1e-9:
-        return None
-    out = []
-    for a in axes_from_wire(g.tasks[i].axes):
-        if a.name != "time":
-            out.append(a)
-        elif hi - start < 1e-9:
-            out.append(Axis("time", start, 1.0, 1))
-        elif hi - start <= 4 * grid.time_step:
-            out.append(Axis.time(start, hi, min(grid.time_step, (hi - start) / 4)))
-        else:
-            first = math.ceil(start / grid.time_step - 1e-9) * grid.time_step
-            out.append(Axis.time(first, min(hi, first + grid.time_horizon), grid.time_step))
-    return tuple(out)
+    return reoffer_axes(axes_from_wire(g.tasks[i].axes), lo, hi, now, config.grid)
 
 
 def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = None) -> Solution:
@@ -213,7 +175,7 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
                 continue
             exclusions = windows[i][2] if r.relaxed < 2 else ()
             if exclusions:
-                cf = _mask_headings(cf, exclusions)
+                cf = mask_headings(cf, exclusions)
             bids.append(AssignBid(vehicle, local[i], cf))
     sol = solve(Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=config.solver)
     if not sol.feasible:

@@ -20,7 +20,7 @@ from ._model import (
     TimeOffset,
     TimeWindow,
 )
-from ._reoffer import reoffer_constraints
+from ._reoffer import mask_headings, reoffer_axes, reoffer_constraints
 
 __all__ = [
     "AXIS_NAMES",
@@ -45,5 +45,7 @@ __all__ = [
     "Violation",
     "coupling_violations",
     "heading_gap",
+    "mask_headings",
+    "reoffer_axes",
     "reoffer_constraints",
 ]

@@ -13,16 +13,27 @@ re-offers): ``order_only`` keeps only the bound of each time offset that
 preserves the template's order (the "act" still comes at least ``lo`` seconds
 after the verify, however late); by how much an award then lies outside the
 constraint is :func:`~collabtask.tasks.coupling_violations`'s to say.
+
+What a lead does with the result is here too, so that tools and the protocol
+share one implementation: :func:`reoffer_axes` cuts a task's axes to the window
+for a round, and :func:`mask_headings` makes the excluded headings of a bid's
+cost function infeasible.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
+import numpy as np
+
+from collabtask.costs import Axis, CostFunction
+
+from ._coupling import heading_gap
+from ._library import GridSpec
 from ._model import Constraint, HeadingSeparation, TimeOffset, TimeWindow
 
-__all__ = ["reoffer_constraints"]
+__all__ = ["mask_headings", "reoffer_axes", "reoffer_constraints"]
 
 
 def reoffer_constraints(
@@ -84,3 +95,50 @@ def reoffer_constraints(
                 if h is not None:
                     exclusions.append((float(h), float(c.min_deg)))
     return float(lo), float(hi), tuple(exclusions)
+
+
+def reoffer_axes(
+    axes: Iterable[Axis], lo: float, hi: float, now: float, grid: GridSpec
+) -> tuple[Axis, ...] | None:
+    """A task's ``axes`` for a round from ``now``, the time cut to ``[lo, hi]``; None if past.
+
+    ``lo, hi`` is the window :func:`reoffer_constraints` leaves.  A narrow
+    window is sampled finely (at least five samples); an open or long one on
+    the grid's lattice, at most the grid's horizon long, so that every bid
+    still fits the grid a datagram can carry.
+    """
+    start = max(now + grid.lead_time, lo)
+    if hi < start - 1e-9:
+        return None
+    out = []
+    for a in axes:
+        if a.name != "time":
+            out.append(a)
+        elif hi - start < 1e-9:
+            out.append(Axis("time", start, 1.0, 1))
+        elif hi - start <= 4 * grid.time_step:
+            out.append(Axis.time(start, hi, min(grid.time_step, (hi - start) / 4)))
+        else:
+            first = math.ceil(start / grid.time_step - 1e-9) * grid.time_step
+            out.append(Axis.time(first, min(hi, first + grid.time_horizon), grid.time_step))
+    return tuple(out)
+
+
+def mask_headings(cf: CostFunction, exclusions: Sequence[tuple[float, float]]) -> CostFunction:
+    """``cf`` with headings closer than ``min_sep`` to a fixed sibling's made infeasible.
+
+    ``exclusions`` are :func:`reoffer_constraints`'s ``(heading, min_sep)``
+    pairs; a cost function without a heading axis is returned as it is.
+    """
+    try:
+        k = cf.axis_index("heading")
+    except KeyError:
+        return cf
+    headings = cf.axes[k].values()
+    bad = np.zeros(headings.shape, dtype=bool)
+    for h, sep in exclusions:
+        bad |= np.array([heading_gap(x, h) < sep - 1e-9 for x in headings])
+    shape = [1] * cf.values.ndim
+    shape[k] = len(headings)
+    vals = np.where(bad.reshape(shape), np.inf, cf.values)
+    return CostFunction(cf.axes, vals)
