@@ -24,7 +24,6 @@ from ._wire import (
     Challenge,
     Complete,
     Status,
-    task_from_wire,
 )
 
 
@@ -172,7 +171,7 @@ class AssigneeRole:
             if s.assignee == self.ctx.id:
                 s.assignee, s.values = "", {}
             return False
-        task = task_from_wire(g.tasks[item.index])
+        task = g.task(item.index)
         commitments = self.ctx.commitments(exclude=(g.id, item.index))
         mine = frozenset(c.task_id for c in commitments)
         cf: CostFunction | None

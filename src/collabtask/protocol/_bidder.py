@@ -21,7 +21,6 @@ from ._wire import (
     BidAck,
     Solicitation,
     WireCost,
-    task_from_wire,
 )
 
 
@@ -81,7 +80,7 @@ class BidderRole:
         for i in m.indices:
             if g.slots[i].done:
                 continue
-            task = task_from_wire(g.tasks[i])
+            task = g.task(i)
             if any(c.task_id == f"{g.id}/{i}" for c in commitments):
                 continue
             if self.too_large(task, budget):

@@ -39,7 +39,6 @@ from ._wire import (
     Solicitation,
     WireRequest,
     encode,
-    task_from_wire,
     task_to_wire,
 )
 
@@ -417,9 +416,7 @@ class Context:
         for g in self.groups.values():
             for i, s in enumerate(g.slots):
                 if s.mine is st.Assignee.ASSIGNED and (g.id, i) != exclude:
-                    out.append(
-                        Commitment(f"{g.id}/{i}", task_from_wire(g.tasks[i]), dict(s.values))
-                    )
+                    out.append(Commitment(f"{g.id}/{i}", g.task(i), dict(s.values)))
         return out
 
     def answer_tombstone(self, group: str, now: float) -> bool:

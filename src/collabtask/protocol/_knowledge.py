@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from collabtask.costs import CostFunction
 from collabtask.tasks import (
+    Constraint,
     ExecutableTask,
 )
 
@@ -21,6 +22,8 @@ from ._wire import (
     WireSlot,
     WireTask,
     compact_map,
+    constraint_from_wire,
+    task_from_wire,
 )
 
 
@@ -103,7 +106,38 @@ class _Group:
     """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
     plan: int = 0
     planner: str = ""
+    domain: dict[int, tuple[WireTask, ExecutableTask]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
+    """Each task as the domain type, converted once from the wire form it came in."""
+    domain_coupling: tuple[tuple[WireConstraint, ...], int, tuple[Constraint, ...]] | None = field(
+        default=None, repr=False, compare=False
+    )
     """The plan the slots belong to and its author (``GroupRecord.plan``)."""
+
+    def task(self, i: int) -> ExecutableTask:
+        """Task ``i`` as the domain type.
+
+        Records carry ``tasks`` in their wire form, re-sent verbatim; the domain
+        form is converted from it once, and again only when a record replaces it.
+        """
+        wire = self.tasks[i]
+        hit = self.domain.get(i)
+        if hit is None or hit[0] is not wire:
+            hit = self.domain[i] = (wire, task_from_wire(wire))
+        return hit[1]
+
+    def coupling(self) -> list[Constraint]:
+        """The group's coupling constraints as domain types (converted once, as tasks are)."""
+        n = len(self.tasks)
+        hit = self.domain_coupling
+        if hit is None or hit[0] is not self.constraints or hit[1] != n:
+            hit = self.domain_coupling = (
+                self.constraints,
+                n,
+                tuple(constraint_from_wire(wc, n) for wc in self.constraints),
+            )
+        return list(hit[2])
 
     def watch_lead(self, event: str, now: float) -> None:
         """The watch over the group's lead, moved by ``event`` at ``now`` (LEAD_WATCH).

@@ -33,7 +33,6 @@ from ._wire import (
     compact,
     compact_map,
     constraint_to_wire,
-    task_from_wire,
     task_to_wire,
 )
 
@@ -140,7 +139,7 @@ class LeadRole:
             epoch = self.replan(g, indices, now)
         tasks: dict[int, ExecutableTask] = {}
         for i in indices:
-            task = task_from_wire(g.tasks[i])
+            task = g.task(i)
             lo, hi, _ = windows[i]
             stale = any(a.name == "time" and a.stop < now for a in task.axes)
             if fixed or epoch > 0 or stale:
@@ -306,7 +305,7 @@ class LeadRole:
         so that what is flown is never silently off the template).
         """
         found = coupling_violations(
-            pb.group_coupling(g),
+            g.coupling(),
             {
                 i: Placement(s.assignee, s.values)
                 for i, s in enumerate(g.slots)
@@ -469,7 +468,7 @@ class LeadRole:
         records any relaxation), instead of flying a mixture of two plans.
         """
         found = coupling_violations(
-            pb.group_coupling(g),
+            g.coupling(),
             {
                 i: Placement(x.assignee, x.values)
                 for i, x in enumerate(g.slots)

@@ -24,7 +24,6 @@ from ._context import GATE_ASKS, NodeConfig
 from ._knowledge import _Group, _Round, _Slot
 from ._wire import (
     axes_from_wire,
-    constraint_from_wire,
 )
 
 
@@ -50,11 +49,6 @@ def fixed_siblings(g: _Group, indices: tuple[int, ...]) -> dict[int, _Slot]:
     }
 
 
-def group_coupling(g: _Group) -> list[Constraint]:
-    n = len(g.tasks)
-    return [constraint_from_wire(wc, n) for wc in g.constraints]
-
-
 def round_windows(
     g: _Group, indices: Sequence[int], fixed: Mapping[int, _Slot], relax: int
 ) -> dict[int, tuple[float, float, tuple[tuple[float, float], ...]]]:
@@ -63,7 +57,7 @@ def round_windows(
     One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_constraints`;
     relaxed rounds keep only the bounds that order the tasks.
     """
-    coupling = group_coupling(g)
+    coupling = g.coupling()
     assigned = {j: s.values for j, s in fixed.items()}
     return {i: reoffer_constraints(coupling, assigned, i, order_only=relax >= 1) for i in indices}
 
@@ -144,7 +138,7 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
     windows = round_windows(g, open_idx, fixed, r.relaxed)
     constraints: list[Constraint] = []
     banned: dict[int, set[str]] = {i: set() for i in open_idx}
-    for c in group_coupling(g):
+    for c in g.coupling():
         if isinstance(c, TimeOffset):
             if c.first in local and c.second in local:
                 constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
@@ -198,7 +192,7 @@ def coupled(g: _Group, idx: int) -> tuple[list[int], list[int]]:
     those the template puts before it (offsets with ``lo >= 0`` leading to it), and the rest."""
     links: dict[int, set[int]] = {}
     earlier: dict[int, set[int]] = {}
-    for c in group_coupling(g):
+    for c in g.coupling():
         if isinstance(c, TimeOffset) and c.first != c.second:
             links.setdefault(c.first, set()).add(c.second)
             links.setdefault(c.second, set()).add(c.first)
