@@ -363,6 +363,17 @@ class Context:
         self.out.append(Outgoing(dest, data, kind))
         self.stats[f"sent.{kind}"] += 1
 
+    # Timers.  ``timers`` maps each armed key to its due time; ``heap`` holds
+    # (due, arming sequence, key) entries, some stale: a key re-armed at another time
+    # or cancelled leaves its old entry behind, skipped when it surfaces.  An entry is
+    # live if its key is armed at its time; several live entries of one key (armed at
+    # t1, t2, t1 again) fire once: the first deletes the key.  Two rules bound the heap
+    # by the live timers: re-arming a key at the time it already has pushes nothing
+    # (status reports re-arm the peer monitor at an unchanged deadline), and once the
+    # entries exceed twice the timers by more than a slack, the heap is rebuilt from
+    # each key's earliest live entry -- the one that would have fired, so compaction
+    # never changes which timer fires when.
+
     def set_timer(self, key: tuple[Any, ...], when: float) -> None:
         if self.timers.get(key) == when:
             return  # already armed then: its entry is in the heap

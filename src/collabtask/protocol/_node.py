@@ -352,6 +352,10 @@ class Node:
     def config(self) -> NodeConfig:
         return self._ctx.config
 
+    @config.setter
+    def config(self, value: NodeConfig) -> None:
+        self._ctx.config = value
+
     @property
     def bidder(self) -> Bidder | None:
         return self._ctx.bidder
@@ -364,21 +368,41 @@ class Node:
     def library(self) -> TaskLibrary:
         return self._ctx.library
 
+    @library.setter
+    def library(self, value: TaskLibrary) -> None:
+        self._ctx.library = value
+
     @property
     def rng(self) -> random.Random:
         return self._ctx.rng
+
+    @rng.setter
+    def rng(self, value: random.Random) -> None:
+        self._ctx.rng = value
 
     @property
     def authenticator(self) -> Authenticator | None:
         return self._ctx.authenticator
 
+    @authenticator.setter
+    def authenticator(self, value: Authenticator | None) -> None:
+        self._ctx.authenticator = value
+
     @property
     def can_lead(self) -> bool:
         return self._ctx.can_lead
 
+    @can_lead.setter
+    def can_lead(self, value: bool) -> None:
+        self._ctx.can_lead = value
+
     @property
     def stats(self) -> Counter[str]:
         return self._ctx.stats
+
+    @stats.setter
+    def stats(self, value: Counter[str]) -> None:
+        self._ctx.stats = value
 
     # ------------------------------------------------------------------
     # Public API: inputs
