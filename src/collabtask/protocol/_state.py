@@ -1,16 +1,21 @@
 """Everything that affects the protocol's state machines lives here.
 
 The paper's Figure 1 draws five state transition diagrams; each becomes one
-table below, mapping ``(state, event) -> next state``.  This file does not
-know which node it runs on or what the messages contain: the node
-(``_node.py``) decides which event happened and calls :func:`advance`, which
-raises :class:`LocalProtocolError` for a move the table does not allow.  The
+table below, mapping ``(state, event) -> next state``, and claiming the lead a
+sixth (:data:`CLAIM`, with :data:`CLAIM_TIMEOUT` saying what the claim timer
+means for each kind of claim).  This file does not know which node it runs on
+or what the messages contain: a role module decides which event happened and
+moves its record (``_knowledge.py``: ``move``, ``assignee_move``,
+``peer_move``), the one entry point that calls :func:`advance`, which raises
+:class:`LocalProtocolError` for a move the table does not allow (inside
+``receive`` and ``handle_timer`` the node counts it as an internal error).  The
 docs' state diagrams (``docs/protocol.md``) are generated from these tables by
 :func:`mermaid`.
 
 Rules:
 
-* A role's state only ever changes through :func:`advance`.
+* A role's state only ever changes through its record's entry point, and that
+  only through :func:`advance`.
 * Terminal states have no outgoing transitions.
 * Events are named after what happened, in the paper's vocabulary.
 """
@@ -23,14 +28,20 @@ from typing import TypeVar
 __all__ = [
     "ASSIGNEE",
     "BIDDER",
+    "CLAIM",
+    "CLAIM_TIMEOUT",
     "INJECTOR",
     "LEAD",
+    "LEAD_WATCH",
     "PEER",
     "ROLES",
     "Assignee",
     "Bidder",
+    "Claim",
+    "ClaimKind",
     "Injector",
     "Lead",
+    "LeadWatch",
     "LocalProtocolError",
     "Peer",
     "advance",
@@ -51,9 +62,10 @@ class Injector(Enum):
 
 
 class Lead(Enum):
-    """Figure 1b/1c: claim the lead, solicit, collect bids, award, collect acknowledgements."""
+    """Figure 1b/1c: solicit, collect bids, award, collect acknowledgements (one round).
 
-    CLAIMING = "claiming"
+    Claiming the lead comes before a round exists: it is the :class:`Claim` table."""
+
     SOLICITING = "soliciting"
     AWARDING = "awarding"
     WAITING = "waiting"
@@ -73,9 +85,40 @@ class Bidder(Enum):
 class Assignee(Enum):
     """The winner: queue the task, report status every t_status, report completion."""
 
+    UNASSIGNED = "unassigned"
+    """Not this node's task (yet): where every slot starts."""
     ASSIGNED = "assigned"
     EXECUTED = "executed"
     RELEASED = "released"
+
+
+class ClaimKind(Enum):
+    """Why a node claims the lead: what ends its claim (the :data:`CLAIM` table)."""
+
+    OFFER = "offer"
+    """Answering a TaskOffer or Modify: the injector acknowledges one claimer."""
+    REOFFER = "reoffer"
+    """Re-offering a task or group whose lead or assignee fell silent: the smaller id wins."""
+
+
+class Claim(Enum):
+    """A claim of the lead (Figure 1b's first step, before any round)."""
+
+    CLAIMING = "claiming"
+    LEADING = "leading"
+    """Won: the round (a :class:`Lead` table) begins."""
+    DROPPED = "dropped"
+
+
+class LeadWatch(Enum):
+    """A peer's watch over a group's lead (Figure 1e for a group not yet decomposed)."""
+
+    SILENT = "silent"
+    """Neither challenged nor answered since the group was (re)learnt."""
+    CHALLENGED = "challenged"
+    """This node challenged the lead; no answer from the lead itself since."""
+    ANSWERED = "answered"
+    """The lead itself was heard after the last challenge: the challenge is answered."""
 
 
 class Peer(Enum):
@@ -98,8 +141,6 @@ INJECTOR: dict[tuple[Injector, str], Injector] = {
 }
 
 LEAD: dict[tuple[Lead, str], Lead] = {
-    (Lead.CLAIMING, "claim_confirmed"): Lead.SOLICITING,
-    (Lead.CLAIMING, "claim_lost"): Lead.ABANDONED,
     (Lead.SOLICITING, "reply_by_passed"): Lead.AWARDING,
     (Lead.SOLICITING, "no_feasible_assignment"): Lead.WAITING,
     (Lead.AWARDING, "award_declined"): Lead.AWARDING,
@@ -109,7 +150,6 @@ LEAD: dict[tuple[Lead, str], Lead] = {
     (Lead.SOLICITING, "superseded"): Lead.ABANDONED,
     (Lead.AWARDING, "superseded"): Lead.ABANDONED,
     (Lead.WAITING, "superseded"): Lead.ABANDONED,
-    (Lead.CLAIMING, "superseded"): Lead.ABANDONED,
 }
 
 BIDDER: dict[tuple[Bidder, str], Bidder] = {
@@ -121,6 +161,12 @@ BIDDER: dict[tuple[Bidder, str], Bidder] = {
 }
 
 ASSIGNEE: dict[tuple[Assignee, str], Assignee] = {
+    (Assignee.UNASSIGNED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.RELEASED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.ASSIGNED, "awarded"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "kept"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "restored"): Assignee.ASSIGNED,
+    (Assignee.UNASSIGNED, "restored_executed"): Assignee.EXECUTED,
     (Assignee.ASSIGNED, "status_due"): Assignee.ASSIGNED,
     (Assignee.ASSIGNED, "challenged"): Assignee.ASSIGNED,
     (Assignee.ASSIGNED, "executing"): Assignee.EXECUTED,
@@ -129,6 +175,46 @@ ASSIGNEE: dict[tuple[Assignee, str], Assignee] = {
     (Assignee.ASSIGNED, "displaced"): Assignee.RELEASED,
     (Assignee.ASSIGNED, "failed"): Assignee.RELEASED,
     (Assignee.ASSIGNED, "modified"): Assignee.RELEASED,
+}
+
+CLAIM: dict[tuple[Claim, str], Claim] = {
+    (Claim.CLAIMING, "unacknowledged"): Claim.CLAIMING,
+    (Claim.CLAIMING, "acknowledged"): Claim.LEADING,
+    (Claim.CLAIMING, "injector_silent"): Claim.LEADING,
+    (Claim.CLAIMING, "uncontested"): Claim.LEADING,
+    (Claim.CLAIMING, "outranked"): Claim.DROPPED,
+    (Claim.CLAIMING, "overtaken"): Claim.DROPPED,
+    (Claim.CLAIMING, "withdrawn"): Claim.DROPPED,
+}
+
+CLAIM_TIMEOUT: dict[tuple[ClaimKind, bool, bool], str] = {
+    # (kind, tries left, a smaller competitor heard) -> the claim timer's event
+    (ClaimKind.OFFER, True, False): "unacknowledged",
+    (ClaimKind.OFFER, True, True): "unacknowledged",
+    (ClaimKind.OFFER, False, False): "injector_silent",
+    (ClaimKind.OFFER, False, True): "injector_silent",
+    (ClaimKind.REOFFER, True, True): "outranked",
+    (ClaimKind.REOFFER, False, True): "outranked",
+    (ClaimKind.REOFFER, True, False): "uncontested",
+    (ClaimKind.REOFFER, False, False): "uncontested",
+}
+"""What the claim timer means: an offer claim retries until the injector answers, then
+leads anyway (Claim 1: no task falls on the floor); a re-offer claim yields to a smaller
+id that claimed too, else leads."""
+
+LEAD_WATCH: dict[tuple[LeadWatch, str], LeadWatch] = {
+    (LeadWatch.SILENT, "activity_heard"): LeadWatch.SILENT,
+    (LeadWatch.CHALLENGED, "activity_heard"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "activity_heard"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "claim_heard"): LeadWatch.SILENT,
+    (LeadWatch.CHALLENGED, "claim_heard"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "claim_heard"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.CHALLENGED, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.ANSWERED, "lead_answered"): LeadWatch.ANSWERED,
+    (LeadWatch.SILENT, "challenged"): LeadWatch.CHALLENGED,
+    (LeadWatch.CHALLENGED, "challenged"): LeadWatch.CHALLENGED,
+    (LeadWatch.ANSWERED, "challenged"): LeadWatch.CHALLENGED,
 }
 
 PEER: dict[tuple[Peer, str], Peer] = {
@@ -155,6 +241,8 @@ ROLES: dict[str, dict[tuple[Enum, str], Enum]] = {
     "bidder": BIDDER,  # type: ignore[dict-item]
     "assignee": ASSIGNEE,  # type: ignore[dict-item]
     "peer": PEER,  # type: ignore[dict-item]
+    "claim": CLAIM,  # type: ignore[dict-item]
+    "lead_watch": LEAD_WATCH,  # type: ignore[dict-item]
 }
 
 
