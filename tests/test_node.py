@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import math
 
+import msgspec
+
 from _harness import Net
 from collabtask.protocol import (
+    PROTOCOL_VERSION,
     Alert,
+    Challenge,
+    Envelope,
     LeadAcknowledged,
     NodeConfig,
     TaskAssigned,
+    TaskCompleted,
     TaskReleased,
     TaskRequest,
+    encode,
 )
 from collabtask.tasks import HeadingSeparation, TaskLibrary, TimeOffset
 from collabtask.vehicles import PAPER_TARGET, paper_vehicles
@@ -471,3 +478,54 @@ def test_an_award_long_after_the_bid_is_estimated_afresh() -> None:
     # Asked again when the late award came (the static harness vehicle's estimate then
     # puts the awarded time out of reach: it declines, and wins a new round later).
     assert any(abs(t - arrived) < 1e-9 for t in asked[1:]), (asked, arrived)
+
+
+def test_a_newer_group_epoch_that_keeps_our_award_leaves_us_flying_it() -> None:
+    """A record at a newer group epoch (a peer's whole re-offer, or a relay of one) that
+    still names us, at the same task epoch and values, is the award we are flying: the
+    node keeps it, reports its crossing, and nobody flies it again.  (Until this was
+    fixed the node forgot it silently; its executor flew on and the crossing it reported
+    was dropped as stale, so the team re-offered a part already flown.)"""
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(5.0)
+    [(task, (vid, values))] = assignments(net).items()
+    node = net.nodes[vid]
+    [record] = [r for r in node.known_groups() if r.group == gid]
+    peer = next(n for n in net.nodes if n not in (vid, "op"))
+    newer = msgspec.structs.replace(record, epoch=record.epoch + 1, lead=peer)
+    data = encode(
+        Envelope(PROTOCOL_VERSION, peer, 10**6, net.now, Challenge(newer, 0, claim=False))
+    )
+    net.call(vid, lambda n, now: n.receive(data, now))
+    assert [c.task_id for c in node.assigned()] == [task]
+    net.run_until(values["time"] + 60.0)
+    assert net.executions() == {task: 1}
+    assert net.stat("report.stale") == 0
+    done = [nid for _, nid, ev in net.events if isinstance(ev, TaskCompleted) and nid == vid]
+    assert done, "the assignee never recorded its own crossing"
+
+
+def test_an_unsigned_datagram_sent_far_from_our_clock_is_dropped_as_a_stale_capture() -> None:
+    """Without keys nothing proves when a datagram was sent, but a team shares one
+    mission clock: a datagram stamped 70 s away from it (a capture sent again, or a
+    forged stamp) is refused as ``drop.stale`` and changes nothing, while the same
+    record stamped now is merged."""
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(5.0)
+    [(_, (vid, _))] = assignments(net).items()
+    node = net.nodes[vid]
+    [record] = [r for r in node.known_groups() if r.group == gid]
+    peer = next(n for n in net.nodes if n not in (vid, "op"))
+    newer = msgspec.structs.replace(record, epoch=record.epoch + 1, lead=peer)
+    body = Challenge(newer, 0, claim=False)
+    for seq, sent_at in ((10**6, net.now - 70.0), (10**6 + 1, net.now + 70.0)):
+        stale = encode(Envelope(PROTOCOL_VERSION, peer, seq, sent_at, body))
+        net.call(vid, lambda n, now, d=stale: n.receive(d, now))
+    assert node.stats["drop.stale"] == 2
+    assert [r.epoch for r in node.known_groups() if r.group == gid] == [record.epoch]
+    fresh = encode(Envelope(PROTOCOL_VERSION, peer, 10**6 + 2, net.now - 1.0, body))
+    net.call(vid, lambda n, now: n.receive(fresh, now))
+    assert node.stats["drop.stale"] == 2
+    assert [r.epoch for r in node.known_groups() if r.group == gid] == [record.epoch + 1]

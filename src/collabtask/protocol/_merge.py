@@ -142,15 +142,16 @@ class Knowledge:
     def newer_group_epoch_wins(self, g: _Group | None, rec: GroupRecord, now: float) -> _Group:
         """A higher group epoch (or the first record with tasks) supersedes everything.
 
-        Our assignments it does not give us are released and our rounds below it
-        abandoned; what we knew was performed, and an assignment of ours it
-        repeats at the same epoch, are kept.
+        Our assignments it does not repeat exactly (us, at the same task epoch and
+        values) are released, so that our executor hears of it, and our rounds
+        below it abandoned; what we knew was performed, and the assignments of ours
+        it repeats, are kept: we still fly them.
         """
         if g is not None and g.slots:
             for i, s in enumerate(g.slots):
                 if s.mine is st.Assignee.ASSIGNED:
                     new = next((x for x in rec.slots if x.index == i), None)
-                    if new is None or new.assignee != self.ctx.id:
+                    if not _same_award(s, new, self.ctx.id):
                         self.assignee.release(g, i, "superseded")
             self.lead.abandon_rounds(g.id, below=rec.epoch)
         claim = self.ctx.claims.get((rec.group, -1))
@@ -174,11 +175,10 @@ class Knowledge:
             if (
                 prev is not None
                 and prev.mine is st.Assignee.ASSIGNED
-                and ws.assignee == self.ctx.id
-                and g is not None
-                and g.epoch == rec.epoch
+                and _same_award(prev, ws, self.ctx.id)
             ):
                 s.assignee_move("kept")
+                s.accepted_at, s.status_k = prev.accepted_at, prev.status_k
         g2.watch_lead("activity_heard", now)
         self.ctx.groups[rec.group] = g2
         self.lead.carry_performed(g2, now)
@@ -427,3 +427,8 @@ class Knowledge:
         self.ctx.answered[(group, -2)] = now
         self.ctx.stats["answered.version"] += 1
         self.ctx.send(Modify(group, g.latest()))
+
+
+def _same_award(s: _Slot, ws: WireSlot | None, me: str) -> bool:
+    """Whether a record's slot repeats our award: us, at the same task epoch and values."""
+    return ws is not None and ws.assignee == me and ws.epoch == s.epoch and ws.values == s.values
