@@ -56,6 +56,12 @@ MAX_UNCONFIRMED_RETRACTS = 1024
 """Retractions awaiting a second witness (unauthenticated teams) a node remembers."""
 MAX_PLAN_JUMP = 64
 """How many re-plans ahead of ours a record's plan may be (each takes a lost part)."""
+UNSIGNED_MAX_AGE = 30.0
+"""Without an authenticator, how far a datagram's send time may be from our clock (s).
+
+As the authenticator's freshness window: a team shares one mission clock and no
+radio delays a datagram this long, so an unsigned one this old (or early) is a
+stale capture sent again."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096

@@ -82,6 +82,7 @@ from ._claim import ClaimRole
 from ._context import (
     BROADCAST,
     SEQ_BLOCK,
+    UNSIGNED_MAX_AGE,
     VERSION_SHIFT,
     Context,
     NodeConfig,
@@ -460,6 +461,10 @@ class Node:
             return
         if ctx.limiter is not None and not ctx.limiter.allow(env.sender, now):
             ctx.stats["drop.rate_limited"] += 1
+            return
+        if ctx.authenticator is None and not abs(now - env.sent_at) <= UNSIGNED_MAX_AGE:
+            ctx.stats["drop.stale"] += 1
+            log.debug("%s: dropped a datagram sent at %s by %r", ctx.id, env.sent_at, env.sender)
             return
         ctx.datagram_from = env.sender
         try:
