@@ -21,7 +21,7 @@ from collabtask.console import (
     open_live_binding,
     static_dir,
 )
-from collabtask.console import _cli as console_cli
+from collabtask.console import cli as console_cli
 from collabtask.protocol import TaskRequest
 from collabtask.sim import parse_scenario
 

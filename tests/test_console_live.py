@@ -66,7 +66,7 @@ class LiveTeam:
         self.auth: dict[str, list[str]] = {}
         """Per member: ``--identity``/``--roster`` options (empty: ``--insecure``)."""
         if auth:
-            from collabtask.net._team_cli import make_keys
+            from collabtask.net.team_cli import make_keys
 
             members = [*(f"v{i}" for i in range(VEHICLES)), "console"]
             roster = make_keys(tmp / "keys", members, "live")

@@ -11,7 +11,7 @@ import pytest
 
 from collabtask.cli import main
 from collabtask.sim import FlightExecutor, load_scenario, run
-from collabtask.sim._demo import heading_error, run_demo
+from collabtask.sim.demo import heading_error, run_demo
 
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.toml"))
 

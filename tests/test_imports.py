@@ -110,6 +110,25 @@ def _targets(importer: str, node: ast.AST, files: Mapping[str, Path]) -> Iterato
         yield node.args[0].value
 
 
+def named_private_modules(root: Path) -> list[Import]:
+    """Underscore modules of the tree named by a string anywhere (a table of modules
+    loaded lazily by name, say): a crossing as much as an import statement."""
+    files = module_names(root)
+    edges: set[Import] = set()
+    for importer, path in files.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Constant)
+                and isinstance(node.value, str)
+                and node.value in files
+                and node.value != importer
+                and _owner(node.value) is not None
+            ):
+                edges.add(Import(importer, node.value, node.lineno))
+    return sorted(edges)
+
+
 def imports(root: Path) -> list[Import]:
     """Every edge between modules of the package at ``root``."""
     files = module_names(root)
@@ -204,7 +223,7 @@ def test_collabtask_has_no_import_cycle() -> None:
 
 
 def test_no_module_imports_another_packages_private_module() -> None:
-    found = crossings(imports(SOURCE))
+    found = crossings(imports(SOURCE) + named_private_modules(SOURCE))
     assert not found, "private crossings:\n  " + "\n  ".join(
         f"{e.importer} imports {e.imported} (line {e.line})" for e in found
     )
@@ -304,3 +323,18 @@ def test_a_private_crossing_is_found_and_named(tmp_path: Path) -> None:
     )
     found = {(e.importer, e.imported) for e in crossings(imports(root))}
     assert found == {("pkg.b._user", "pkg.a._wire"), ("pkg.b.user", "pkg.a._wire")}
+
+
+def test_a_private_module_named_by_a_string_elsewhere_is_a_crossing(tmp_path: Path) -> None:
+    root = _tree(
+        tmp_path,
+        {
+            "pkg/__init__.py": "",
+            "pkg/a/__init__.py": "LOADER = 'pkg.a._own'\n",  # its own package: allowed
+            "pkg/a/_own.py": "",
+            "pkg/a/cmd.py": "",
+            "pkg/cli.py": "COMMANDS = {'x': 'pkg.a._own', 'y': 'pkg.a.cmd', 'z': 'pkg.a._gone'}\n",
+        },
+    )
+    found = {(e.importer, e.imported) for e in crossings(named_private_modules(root))}
+    assert found == {("pkg.cli", "pkg.a._own")}

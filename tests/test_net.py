@@ -805,7 +805,7 @@ def test_team_starts_its_vehicles_and_ctrl_c_stops_them_cleanly(
 
 
 def test_team_keys_are_kept_across_restarts_and_a_misnamed_key_is_refused(tmp_path: Path) -> None:
-    from collabtask.net._team_cli import make_keys
+    from collabtask.net.team_cli import make_keys
     from collabtask.protocol import KeyFileError, load_identity, load_roster
 
     roster = make_keys(tmp_path / "keys", ["v0", "op"], "local")

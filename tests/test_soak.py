@@ -9,7 +9,7 @@ import pytest
 
 from collabtask import cli
 from collabtask.sim import load_scenario, run
-from collabtask.sim._soak import (
+from collabtask.sim.soak import (
     HostileRate,
     SeedResult,
     hostile_rate,
@@ -291,7 +291,7 @@ def test_a_duplicate_across_a_lasting_partition_is_unavoidable() -> None:
     from types import SimpleNamespace
 
     from collabtask.sim import Execution, LogEntry, Network, Partition
-    from collabtask.sim._soak import _unavoidable
+    from collabtask.sim.soak import _unavoidable
 
     def scenario(end: float) -> SimpleNamespace:
         split = Partition(start=5.0, end=end, groups=(("v1", "op1"), ("v2",)))
@@ -315,7 +315,7 @@ def test_a_duplicate_after_a_performer_lost_before_anyone_learnt_of_it_is_unavoi
     from types import SimpleNamespace
 
     from collabtask.sim import Execution, Fault, LogEntry, Network
-    from collabtask.sim._soak import _unavoidable
+    from collabtask.sim.soak import _unavoidable
 
     def report(witness: bool) -> SimpleNamespace:
         events = [

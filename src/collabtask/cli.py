@@ -18,15 +18,15 @@ __all__ = ["main"]
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("collabtask.sim._demo", "fly the paper's three-phase mission and print what happened"),
-    "sim": ("collabtask.sim._cli", "run a scenario file in the deterministic simulator"),
-    "soak": ("collabtask.sim._soak", "run many random fault schedules and count lost tasks"),
-    "node": ("collabtask.net._node_cli", "run one vehicle node on a real network"),
-    "inject": ("collabtask.net._inject_cli", "inject a task into a live team and exit"),
-    "team": ("collabtask.net._team_cli", "start a local team of vehicle processes"),
-    "router": ("collabtask.net._router_cli", "route a Zenoh team across networks"),
-    "console": ("collabtask.console._cli", "serve the web operator console"),
-    "keys": ("collabtask.net._keys_cli", "generate identity keys and rosters"),
+    "demo": ("collabtask.sim.demo", "fly the paper's three-phase mission and print what happened"),
+    "sim": ("collabtask.sim.cli", "run a scenario file in the deterministic simulator"),
+    "soak": ("collabtask.sim.soak", "run many random fault schedules and count lost tasks"),
+    "node": ("collabtask.net.node_cli", "run one vehicle node on a real network"),
+    "inject": ("collabtask.net.inject_cli", "inject a task into a live team and exit"),
+    "team": ("collabtask.net.team_cli", "start a local team of vehicle processes"),
+    "router": ("collabtask.net.router_cli", "route a Zenoh team across networks"),
+    "console": ("collabtask.console.cli", "serve the web operator console"),
+    "keys": ("collabtask.net.keys_cli", "generate identity keys and rosters"),
 }
 
 PLOTS: dict[str, tuple[str, str]] = {

@@ -14,10 +14,10 @@ from ._binding import (
     SimBinding,
     Traffic,
 )
-from ._cli import DEFAULT_PORT
 from ._live import TRANSPORTS, LiveBinding, open_live_binding
 from ._motion import DisplayTrack, VehicleView
 from ._world import MESSAGE_TYPES, TASK_STATES, World
+from .cli import DEFAULT_PORT
 
 __all__ = [
     "DEFAULT_CONSOLE_ID",

@@ -8,7 +8,6 @@ a SQLite journal that lets a killed node resume its duties.  See
 from __future__ import annotations
 
 from ._journal import SCHEMA_VERSION, Journal, JournalError, duties
-from ._keys_cli import save_identity
 from ._options import (
     INSECURE_WARNING,
     UsageError,
@@ -20,7 +19,6 @@ from ._options import (
     parse_floats,
 )
 from ._runtime import MissionClock, NodeRuntime, RealTimeHost
-from ._team_cli import positions
 from ._transport import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
@@ -34,6 +32,8 @@ from ._transport import (
     ZenohTransport,
     endpoints,
 )
+from .keys_cli import save_identity
+from .team_cli import positions
 
 __all__ = [
     "DEFAULT_GROUP",

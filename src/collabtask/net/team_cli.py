@@ -87,7 +87,7 @@ def make_keys(keys: Path, members: list[str], team: str) -> Path:
     """Identity files ``keys/<id>.key`` (kept if present) and ``keys/roster.toml`` of them all."""
     from collabtask.protocol import Identity, KeyFileError, Roster, load_identity
 
-    from ._keys_cli import save_identity
+    from .keys_cli import save_identity
 
     keys.mkdir(parents=True, exist_ok=True)
     public: dict[str, bytes] = {}
