@@ -55,19 +55,33 @@ from __future__ import annotations
 import math
 import time
 from collections import deque
-from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 
 from collabtask.costs import FloatArray
 
+from ._bound import (
+    MAX_SUBSET_VEHICLES,
+    SuffixTable,
+    VehicleTables,
+    allowed_min,
+    batched_matching,
+    greedy_clique,
+)
 from ._brute import BudgetExceeded
 from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
 from ._solver import Solver, register
 
 __all__ = ["Exact"]
+
+_Tables = tuple[dict[int, FloatArray], dict[int, FloatArray]]
+"""Per task: cheapest bid per ``(vehicle, time)``, and per ``(time, heading)`` (or none)."""
+
+
+PREFILTER_FACTOR = 8
+"""Bidders per kept bidder above which :func:`_top_bidders` drops hopeless ones first."""
 
 
 def _top_bidders(
@@ -81,6 +95,20 @@ def _top_bidders(
     """
     n_v = cost.shape[0]
     keep = min(keep, n_v)
+    if n_v > PREFILTER_FACTOR * keep:
+        # Large teams: most bidders are in nobody's top ``keep``.  The
+        # ``keep``-th cheapest of a few promising bidders is, per point, at
+        # least the ``keep``-th cheapest of all, so a bidder above it at
+        # every point is in no point's top ``keep`` and can go before the
+        # full partition (ties kept: ``<=``; an infinite cost is no bid).
+        promising = np.argsort(cost.reshape(n_v, -1).min(axis=1), kind="stable")[: 2 * keep]
+        threshold = np.partition(cost[np.sort(promising)], keep - 1, axis=0)[keep - 1]
+        near = (cost <= threshold[None]) & (cost < np.inf)
+        alive = np.flatnonzero(near.reshape(n_v, -1).any(axis=1))
+        if len(alive) < n_v and len(alive) >= keep:
+            c, idx, _ = _top_bidders(cost[alive], keep, vindex[alive])
+            idx = alive[idx]
+            return c, idx, vindex[idx]
     if keep == n_v:
         idx = np.argsort(cost, axis=0, kind="stable")
     else:
@@ -110,38 +138,6 @@ def _implied_windows(group: Group) -> dict[tuple[int, int], tuple[float, float]]
     return out
 
 
-def _matching(
-    tasks: list[int], rows: dict[int, FloatArray], clash: Callable[[int, int], bool]
-) -> float:
-    """Min-cost matching of a greedy clique of pairwise-clashing ``tasks`` to resources.
-
-    Tasks outside the clique contribute their own cheapest resource.
-    """
-    clique: list[int] = []
-    for j in tasks:
-        if all(clash(j, c) for c in clique):
-            clique.append(j)
-    total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
-    m = len(clique)
-    if m <= 1:
-        return total + sum(float(rows[j].min()) for j in clique)
-    cmat = np.stack([rows[j] for j in clique])  # (m, resources)
-    # Only each task's m cheapest resources can matter (exchange argument).
-    keep = np.unique(np.argsort(cmat, axis=1, kind="stable")[:, :m])
-    cmat = cmat[:, keep]
-    masks = np.arange(1 << m)
-    dp = np.full(1 << m, np.inf)
-    dp[0] = 0.0
-    for v in range(cmat.shape[1]):
-        new = dp.copy()
-        for j in range(m):
-            bit = 1 << j
-            without = masks[(masks & bit) == 0]
-            new[without | bit] = np.minimum(new[without | bit], dp[without] + cmat[j, v])
-        dp = new
-    return total + float(dp[(1 << m) - 1])
-
-
 PROBE_NODES = 40
 """Nodes the unpriced search may expand before prices are computed and it restarts.
 
@@ -150,6 +146,10 @@ teams on the coarse grid) finish in a few nodes, and the 60-step price ascent
 would be most of their time; hard ones (k = 6 on the fine grid, small teams)
 take hundreds to thousands of nodes, where priced bounds cut the count.
 """
+
+
+SUFFIX_FROM_START = 4
+"""Groups of at least this many tasks build their :class:`SuffixTable` before the probe."""
 
 
 class _ProbeOver(Exception):
@@ -243,6 +243,13 @@ class _Search:
         if not any(any(row) for row in self.heading_clash):
             self.heading_clash = []
         self.order = self._bfs_order()
+        self.vtables = VehicleTables(self.vgrp)
+        # The time chain the priced bounds keep: consecutive tasks in search
+        # order, joined where an (implied) offset links them.
+        self.chain: list[tuple[int, BoolArray | None]] = [
+            (j, self.tcomp.get((self.order[p - 1], j)) if p else None)
+            for p, j in enumerate(self.order)
+        ]
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
         self.nodes = 0
@@ -255,14 +262,30 @@ class _Search:
         self.constant = 0.0
         self.priced = False
         self.node_limit: int | None = None
+        self.suffix: SuffixTable | None = None
+        self.suffix_clique: set[int] = set()
+        if n >= SUFFIX_FROM_START:
+            self._build_suffix()
 
     def _price(self) -> None:
         """Compute Lagrangian prices, steered by the incumbent if there is one."""
         upper = self.best_total if math.isfinite(self.best_total) else None
-        priced = prices(self.group, self.cost, self.vgrp, upper)
+        priced = prices(self.group, self.cost, self.vgrp, upper, self.chain)
         self.mcost = list(priced.mcost)
         self.constant = priced.constant
         self.priced = priced.constant > 0.0
+        self._build_suffix()
+
+    def _build_suffix(self) -> None:
+        """The exact heading-free completions (:class:`SuffixTable`), where they are affordable."""
+        if self.suffix is not None or not self.group.distinct:
+            return
+        if self.vtables.n_used > MAX_SUBSET_VEHICLES:
+            return
+        clique = set(greedy_clique(self.order, self.differ))
+        per_vt = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
+        self.suffix = SuffixTable(per_vt, self.chain, clique, self.vtables.n_used)
+        self.suffix_clique = clique
 
     def _bfs_order(self) -> list[int]:
         n = len(self.group.tasks)
@@ -367,14 +390,30 @@ class _Search:
             out.append((int(self.vloc[i][r, t, h]), t, h))
         return GroupResult(tuple(out))
 
-    def _matching_bound(
+    def _masked(
         self,
         tasks: list[int],
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         banned: list[list[int]],
         src: list[FloatArray],
-    ) -> float:
+    ) -> dict[int, FloatArray]:
+        """Per task, ``src`` with every bid outside its domain (or on a banned vehicle) ``inf``."""
+        out: dict[int, FloatArray] = {}
+        for j in tasks:
+            dom = tmask[j][None, :, None] & hmask[j][None, None, :]
+            for g in banned[j]:
+                dom = dom & (self.vgrp[j] != g)
+            out[j] = np.where(dom, src[j], np.inf)
+        return out
+
+    def _tables(self, masked: dict[int, FloatArray]) -> _Tables:
+        """Per task, its cheapest masked bid per ``(vehicle, time)`` and per ``(time, heading)``."""
+        vt = {j: self.vtables.per_vehicle_time(j, m) for j, m in masked.items()}
+        ht = {j: m.min(axis=0) for j, m in masked.items()} if self.heading_clash else {}
+        return vt, ht
+
+    def _matching_bound(self, tasks: list[int], tables: _Tables) -> float:
         """Lower bound on the cost of ``tasks`` that keeps one all-different, dropping the rest.
 
         Two relaxations, of which the larger is returned.  (a) Tasks that
@@ -383,45 +422,129 @@ class _Search:
         min-cost matching to vehicles.  (b) Tasks whose heading separations
         forbid equal headings: the same with headings as the resource.
         Every solution is feasible for both relaxations, so both are lower
-        bounds; matchings are solved exactly by DP over subsets (k is small).
+        bounds (see :mod:`._bound`).
         """
-        n = len(self.group.tasks)
-        masked: dict[int, FloatArray] = {}
-        for j in tasks:
-            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], src[j], np.inf)
-            if banned[j]:
-                m = np.where(np.isin(self.vgrp[j], banned[j]), np.inf, m)
-            masked[j] = m
-        # (a) vehicles
-        vrows: dict[int, FloatArray] = {}
-        for j in tasks:
-            per_v = np.full(self.n_vehicles, np.inf)
-            np.minimum.at(per_v, self.vgrp[j].ravel(), masked[j].ravel())
-            vrows[j] = per_v
-        best = _matching(tasks, vrows, lambda a, b: self.differ[a][b])
-        # (b) headings
-        if self.heading_clash and n > 1:
-            hrows = {j: masked[j].min(axis=(0, 1)) for j in tasks}
-            best = max(best, _matching(tasks, hrows, lambda a, b: self.heading_clash[a][b]))
+        vt, ht = tables
+        best = self._match1(tasks, {j: vt[j].min(axis=1) for j in tasks}, self.differ)
+        if ht:
+            hb = self._match1(tasks, {j: ht[j].min(axis=0) for j in tasks}, self.heading_clash)
+            best = max(best, hb)
         return best
+
+    @staticmethod
+    def _match1(tasks: list[int], rows: dict[int, FloatArray], clash: list[list[bool]]) -> float:
+        clique = greedy_clique(tasks, clash)
+        total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
+        return total + float(batched_matching(np.stack([rows[j] for j in clique])[None])[0])
+
+    def _time_bound(
+        self,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+        tables: _Tables,
+    ) -> FloatArray:
+        """``(len(t_idx),)``: the matching bound of ``[i, *rest]`` with task ``i``'s time fixed.
+
+        For each candidate time of task ``i``, every other task's times are
+        restricted to those compatible with it (see :mod:`._bound`).
+        """
+        vt, ht = tables
+        tasks = [i, *rest]
+        allowed: dict[int, tuple[IntArray, BoolArray] | None] = {}
+        for j in rest:
+            tc = self.tcomp.get((i, j))
+            cols = np.flatnonzero(tmask[j])
+            allowed[j] = None if tc is None else (cols, tc[t_idx][:, cols])
+
+        def rows_of(table: dict[int, FloatArray], by_time: bool) -> dict[int, FloatArray]:
+            # table[j]: (X, T) when by_time (vehicles), else (T, X) (headings).
+            out: dict[int, FloatArray] = {}
+            for j in tasks:
+                tab = table[j] if by_time else table[j].T
+                if j == i:
+                    out[j] = tab[:, t_idx].T
+                    continue
+                al = allowed[j]
+                if al is None:
+                    out[j] = np.broadcast_to(tab.min(axis=1)[None], (len(t_idx), tab.shape[0]))
+                else:
+                    out[j] = allowed_min(tab[:, al[0]], al[1])
+            return out
+
+        best = self._match_batch(tasks, rows_of(vt, True), self.differ)
+        if ht:
+            best = np.maximum(
+                best, self._match_batch(tasks, rows_of(ht, False), self.heading_clash)
+            )
+        return best
+
+    @staticmethod
+    def _match_batch(
+        tasks: list[int], rows: dict[int, FloatArray], clash: list[list[bool]]
+    ) -> FloatArray:
+        clique = greedy_clique(tasks, clash)
+        total = np.zeros(next(iter(rows.values())).shape[0])
+        for j in tasks:
+            if j not in clique:
+                total = total + rows[j].min(axis=1)
+        return total + batched_matching(np.stack([rows[j] for j in clique], axis=1))
+
+    def _chain_look(
+        self,
+        i: int,
+        rest: list[int],
+        masked: dict[int, FloatArray],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+    ) -> FloatArray:
+        """``(len(t_idx),)``: per candidate time of task ``i``, the cheapest time-consistent
+        completion of ``rest`` keeping only the time chain (the relaxation the
+        prices were found on; see :mod:`._lagrange`) and each task's times
+        compatible with ``i``'s.
+        """
+        n_b = len(t_idx)
+        g: FloatArray | None = None  # (B, T of the next task's domain)
+        g_task = -1
+        total = np.zeros(n_b)
+        for j in reversed(rest):
+            cols = np.flatnonzero(tmask[j])
+            if len(cols) == 0:
+                return np.full(n_b, np.inf)
+            val = np.broadcast_to(masked[j].min(axis=(0, 2))[cols][None, :], (n_b, len(cols)))
+            tc = self.tcomp.get((i, j))
+            if tc is not None:
+                val = np.where(tc[t_idx][:, cols], val, np.inf)
+            if g is not None:
+                link = self.tcomp.get((j, g_task))
+                if link is None:
+                    total = total + g.min(axis=1)
+                else:
+                    ncols = np.flatnonzero(tmask[g_task])
+                    cont = np.where(link[cols][:, ncols][None], g[:, None, :], np.inf)
+                    val = val + cont.min(axis=2)
+            g, g_task = val, j
+        if g is not None:
+            total = total + g.min(axis=1)
+        return total
 
     def _lookahead(
         self,
         i: int,
         rest: list[int],
+        masked_all: dict[int, FloatArray],
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         t_idx: IntArray,
         h_idx: IntArray,
         vcand: IntArray,
-        banned: list[list[int]],
-        src: list[FloatArray],
     ) -> FloatArray:
         """``(R, len(t_idx), len(h_idx))``: for each candidate of task ``i``, the sum
-        over ``rest`` of each task's cheapest bid (costs ``src``) inside its
-        domain, compatible with the candidate's time and heading, on a vehicle
-        not banned by the assigned tasks and -- when the two must differ --
-        other than the candidate's vehicle ``vcand``.
+        over ``rest`` of each task's cheapest bid (``masked_all``: costs inside
+        its domain, on a vehicle not banned by the assigned tasks) compatible
+        with the candidate's time and heading and -- when the two must
+        differ -- on a vehicle other than the candidate's vehicle ``vcand``.
 
         With one task left this is its exact best completion.  Vehicle
         awareness uses the classic "best and best with another label" pair:
@@ -431,20 +554,24 @@ class _Search:
         """
         total = np.zeros(vcand.shape)
         for j in rest:
-            layers = src[j]
-            dom = tmask[j][None, :, None] & hmask[j][None, None, :]
-            if banned[j]:
-                dom = dom & ~np.isin(self.vgrp[j], banned[j])
-            masked = np.where(dom, layers, np.inf)  # (R, T, H)
+            # Only task j's domain matters: every bid outside it is inf.
+            tj = np.flatnonzero(tmask[j])
+            hj = np.flatnonzero(hmask[j])
+            if len(tj) == 0 or len(hj) == 0:
+                total += np.inf
+                continue
+            masked = masked_all[j][:, tj][:, :, hj]  # (R, tj, hj)
             arg = np.argmin(masked, axis=0)
             b1 = np.take_along_axis(masked, arg[None], axis=0)[0]
-            lab = np.take_along_axis(self.vgrp[j], arg[None], axis=0)[0]
+            lab = np.take_along_axis(self.vgrp[j][:, tj][:, :, hj], arg[None], axis=0)[0]
             if masked.shape[0] > 1:
                 b2 = np.partition(masked, 1, axis=0)[1]
             else:
                 b2 = np.full_like(b1, np.inf)
-            m1, l1, m2 = self._reduce(b1, lab, b2, self.hcomp.get((i, j)), h_idx, axis=1)
-            m1, l1, m2 = self._reduce(m1, l1, m2, self.tcomp.get((i, j)), t_idx, axis=0)
+            hc = self.hcomp.get((i, j))
+            tc = self.tcomp.get((i, j))
+            m1, l1, m2 = self._reduce(b1, lab, b2, None if hc is None else hc[:, hj], h_idx, axis=1)
+            m1, l1, m2 = self._reduce(m1, l1, m2, None if tc is None else tc[:, tj], t_idx, axis=0)
             if self.differ[i][j]:
                 total += np.where(vcand == l1[None], m2[None], m1[None])
             else:
@@ -550,24 +677,20 @@ class _Search:
             [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
             for j in range(len(self.group.tasks))
         ]
-        if self.group.distinct or self.heading_clash:
-            if self._prunes_real(
-                so_far + self._matching_bound([i, *rest], tmask, hmask, banned, self.cost)
-            ):
-                return
-            if self.priced and self._prunes(
-                priced + self._matching_bound([i, *rest], tmask, hmask, banned, self.mcost)
-            ):
-                return
+        tasks = [i, *rest]
+        masked = self._masked(tasks, tmask, hmask, banned, self.cost)
+        coupled = bool(self.group.distinct or self.heading_clash)
+        tables = self._tables(masked) if coupled else None
+        if tables is not None and self._prunes_real(so_far + self._matching_bound(tasks, tables)):
+            return
+        # (Matchings on priced costs were measured to prune no further node.)
+        pmasked = self._masked(tasks, tmask, hmask, banned, self.mcost) if self.priced else masked
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
+        look = self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
             # completion, so only the best child can improve the incumbent.
-            exact = (
-                so_far
-                + cost
-                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
-            )
+            exact = so_far + cost + look
             k = int(np.argmin(exact))
             if not exact.flat[k] < self.best_total:
                 return
@@ -577,24 +700,36 @@ class _Search:
             new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
             self._dfs(level + 1, so_far + float(cost[r, ti, hi]), 0.0, new_t, new_h, choice)
             return
-        # Two valid lower bounds on each child's real cost: on real costs,
-        # and (when prices were found) on priced costs minus the constant.
-        # Their max is valid too and never looser than either.
-        bound = (
-            so_far
-            + cost
-            + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
-        )
+        # Valid lower bounds on each child's real cost: on real costs, and
+        # (when prices were found) on priced costs minus the constant; per
+        # child (the lookahead) and per time of the child (the matching with
+        # that time fixed).  Their max is valid too and never looser.
+        bound = so_far + cost + look
+        if tables is not None and len(t_idx) > 1:
+            tb = so_far + self._time_bound(i, rest, tmask, t_idx, tables)
+            bound = np.maximum(bound, tb[None, :, None])
+        if self.suffix is not None:
+            used = 0
+            for a in self.order[:level]:
+                if a in self.suffix_clique:
+                    used |= 1 << int(self.vtables.compact[a][choice[a]])
+            sets = np.full(cost.shape, used, dtype=np.intp)
+            if i in self.suffix_clique:
+                sets = sets | (1 << self.vtables.compact[i][:, t_idx][:, :, h_idx])
+            after = self.suffix.table[i][t_idx[None, :, None], sets]
+            bound = np.maximum(bound, so_far + cost + after)
         mcost = self.mcost[i][:, t_idx][:, :, h_idx]
         mcost = np.where(np.isfinite(cost), mcost, np.inf)
         if self.priced:
             pbound = (
                 priced
                 + mcost
-                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.mcost)
+                + self._lookahead(i, rest, pmasked, tmask, hmask, t_idx, h_idx, vcand)
                 - self.constant
             )
             bound = np.maximum(bound, pbound)
+            chained = priced + self._chain_look(i, rest, pmasked, tmask, t_idx) - self.constant
+            bound = np.maximum(bound, chained[None, :, None] + mcost)
         flat = bound.ravel()
         order = np.argsort(flat, kind="stable")
         for k in order:

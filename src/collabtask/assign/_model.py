@@ -346,8 +346,13 @@ def _task_data(index: int, bids: list[Bid], windows: list[TimeWindow]) -> TaskDa
     h_n = axes[hpos].count if hpos is not None else 1
     rest_shape = tuple(axes[i].count for i in rest)
     arr = arr.reshape(len(bids), t_n, h_n, -1)
-    rest_arg = np.argmin(arr, axis=3).astype(np.intp)
-    cost = np.min(arr, axis=3)
+    if arr.shape[3] == 1:
+        # No unconstrained axis (the usual case): nothing to minimise out.
+        rest_arg = np.zeros(arr.shape[:3], dtype=np.intp)
+        cost = arr[..., 0]
+    else:
+        rest_arg = np.argmin(arr, axis=3).astype(np.intp)
+        cost = np.min(arr, axis=3)
     times = axes[tpos].values() if tpos is not None else np.zeros(1)
     headings = axes[hpos].values() if hpos is not None else np.zeros(1)
     for w in windows:

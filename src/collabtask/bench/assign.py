@@ -8,6 +8,10 @@ ones (paper Figure 4): infeasible before a vehicle's earliest arrival, which
 depends on the approach heading, and rising with the time spent waiting
 after it.  ``brute-force`` runs only within a budget of pairings and is
 skipped (marked) beyond it; ``greedy`` is checked with :func:`violations`.
+Every ``exact`` row reports the median and the worst instance's seconds and
+search nodes, and whether it equalled brute force on every instance brute
+force finished.  On the fine grid each row has seeds 1-8 (the issue's
+measurements); elsewhere 3 seeds.
 """
 
 from __future__ import annotations
@@ -41,12 +45,16 @@ QUICK_SECONDS = 1.0
 """``exact``'s budget under ``--quick``."""
 QUICK_BRUTE_FORCE_SECONDS = 0.5
 """Brute force's budget under ``--quick``."""
+FINE_SEEDS = 8
+"""Instances per fine-grid row (seeds ``--seed`` .. ``--seed + 7``); other rows have 3."""
 TARGETS: tuple[tuple[str, int, int, str, float], ...] = (
-    ("paper case", 10, 3, "21x8", 0.010),
-    ("k = 3, V = 1000", 1000, 3, "21x8", 0.100),
+    ("paper case", 10, 3, "21x8", 0.005),
+    ("k = 3, V = 1000", 1000, 3, "21x8", 0.030),
     ("k = 6, V = 100, fine grid", 100, 6, "101x36", 1.0),
 )
-"""The issue's targets: (name, V, k, grid, seconds), for both kinds of offsets."""
+"""The issue's targets on the median: (name, V, k, grid, seconds), for both kinds of offsets."""
+FINE_TARGET = 1.0
+"""Seconds every instance of every fine-grid row (k <= 6, any V) must stay below."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -131,10 +139,20 @@ class _Row:
     nominal_ratio: float | None = None
     """Greedy: mean of its nominal cost over exact's, on every instance exact solved."""
     speedup_vs_brute_force: float | None = None
+    max_seconds: float | None = None
+    """The slowest instance's median time (exact: null when any ran out of budget)."""
+    nodes: int | None = None
+    """Exact: median search nodes over the instances it finished."""
+    max_nodes: int | None = None
+    """Exact: the most search nodes any instance took."""
+    brute_force_checked: int = 0
+    """Exact: instances on which brute force finished and was compared."""
+    matches_brute_force: bool | None = None
+    """Exact: equal cost to brute force on every compared instance (null: none compared)."""
 
     def as_json(self) -> dict[str, Any]:
         out = dict(self.__dict__)
-        for key in ("cost", "seconds", "cost_ratio", "nominal_ratio"):
+        for key in ("cost", "seconds", "cost_ratio", "nominal_ratio", "max_seconds"):
             if isinstance(out[key], float) and not math.isfinite(out[key]):
                 out[key] = None
         return out
@@ -181,8 +199,13 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
         job = bar.add_task("bench assign", total=len(configs))
         for k, grid, cons, v in configs:
             bar.update(job, description=f"k={k} V={v} {grid} {cons}")
-            problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(n_inst)]
+            count = min(n_inst, 2) if quick else n_inst
+            if grid == "101x36" and k > 1 and not quick:
+                count = FINE_SEEDS
+            problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(count)]
             exact_t: list[float] = []
+            exact_n: list[int] = []
+            compared = 0
             greedy_t: list[float] = []
             bf_t: list[float] = []
             exact_c: list[float] = []
@@ -205,6 +228,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                 else:
                     exact_t.append(dt)
                     exact_c.append(ex.total_cost)
+                    exact_n.append(exact.nodes)
                 dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob), **repeat)
                 greedy_t.append(dt)
                 nominal = math.fsum(a.cost for a in gr.assignments)
@@ -230,12 +254,12 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     else:
                         bf_t.append(dt)
                         bf_c.append(bf.total_cost)
-                        if ex is not None and not math.isclose(
-                            bf.total_cost, ex.total_cost, rel_tol=1e-9
-                        ):
-                            raise AssertionError(
-                                f"exact != brute force at k={k} V={v} {grid} {cons}"
-                            )
+                        if ex is not None:
+                            compared += 1
+                            if not math.isclose(bf.total_cost, ex.total_cost, rel_tol=1e-9):
+                                raise AssertionError(
+                                    f"exact != brute force at k={k} V={v} {grid} {cons}"
+                                )
             n = len(problems)
             if ex_over:
                 exact_row = _Row("exact", v, k, grid, cons, None, None, None, over_budget=ex_over)
@@ -243,6 +267,12 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                 ex_med = statistics.median(exact_t)
                 exact_row = _Row("exact", v, k, grid, cons, ex_med, statistics.fmean(exact_c), True)
             exact_row.instances = n
+            if exact_t:
+                exact_row.nodes = int(statistics.median(exact_n))
+                exact_row.max_nodes = max(exact_n)
+                exact_row.max_seconds = None if ex_over else max(exact_t)
+            exact_row.brute_force_checked = compared
+            exact_row.matches_brute_force = True if compared else None
             rows.append(exact_row)
             if bf_ok and bf_t:
                 bf_med = statistics.median(bf_t)
@@ -360,6 +390,22 @@ def _summary(rows: list[_Row], quick: bool) -> list[str]:
                 ok = "met" if r.seconds < limit else "NOT met"
                 verdict = f"{r.seconds * 1e3:.1f} ms (target < {limit * 1e3:.0f} ms): {ok}"
             lines.append(f"target {name} ({grid}, {cons} offsets): {verdict}")
+    fine = [r for r in rows if r.solver == "exact" and r.grid == "101x36" and 1 < r.tasks <= 6]
+    if fine:
+        slow = [r for r in fine if r.max_seconds is None or r.max_seconds >= FINE_TARGET]
+        worst = max(fine, key=lambda r: math.inf if r.max_seconds is None else r.max_seconds)
+        what = "over budget" if worst.max_seconds is None else f"{worst.max_seconds:.3f} s"
+        lines.append(
+            f"target k <= 6 on 101x36 below {FINE_TARGET:g} s on every instance at every V: "
+            + ("met" if not slow else f"NOT met ({len(slow)} rows)")
+            + f"; slowest: k = {worst.tasks}, V = {worst.vehicles}, {worst.constraints} offsets, "
+            + what
+        )
+    exact_rows = [r for r in rows if r.solver == "exact"]
+    over = sum(1 for r in exact_rows if r.over_budget)
+    compared = sum(r.brute_force_checked for r in exact_rows)
+    lines.append(f"exact rows over budget: {over} of {len(exact_rows)}")
+    lines.append(f"exact equal to brute force on all {compared} instances brute force finished")
     shapes = sorted({(r.tasks, r.grid, r.constraints) for r in rows if r.tasks > 1})
     for k, grid, cons in shapes:
         done = [
