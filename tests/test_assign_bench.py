@@ -15,21 +15,32 @@ from collabtask.cli import main
 def _rows() -> list[_Row]:
     exact = _Row("exact", 10, 3, "21x8", "exact", 0.004, 40.0, True, instances=3)
     exact.speedup_vs_brute_force = 120.0
+    exact.brute_force_checked, exact.matches_brute_force = 3, True
     over = _Row("exact", 100, 6, "101x36", "window", None, None, None, over_budget=2, instances=3)
     greedy = _Row(
         "greedy", 10, 3, "21x8", "exact", 0.0002, 30.0, False,
         violates=2 / 3, cost_ratio=1.25, nominal_ratio=0.8, instances=3,
     )  # fmt: skip
-    return [exact, over, greedy]
+    fine = _Row("exact", 1000, 6, "101x36", "exact", 0.5, 30.0, True, instances=8)
+    fine.max_seconds = 1.2
+    return [exact, over, greedy, fine]
 
 
 def test_summary_reports_targets_brute_force_ratio_and_greedy() -> None:
     lines = _summary(_rows(), quick=False)
-    assert "target paper case (21x8, exact offsets): 4.0 ms (target < 10 ms): met" in lines
+    assert "target paper case (21x8, exact offsets): 4.0 ms (target < 5 ms): met" in lines
     assert any("k = 6, V = 100" in x and "window" in x and "NOT met" in x for x in lines)
     assert any("up to V = 10" in x and "120x faster" in x for x in lines)
     assert any("2/3 (67%) break a constraint" in x and "mean 1.250" in x for x in lines)
     assert any("mean 0.800" in x for x in lines)
+    # The fine-grid target is on every instance: one row over budget and one
+    # whose slowest seed takes 1.2 s both fail it; the worst is named.
+    assert (
+        "target k <= 6 on 101x36 below 1 s on every instance at every V: NOT met (2 rows);"
+        " slowest: k = 6, V = 100, window offsets, over budget"
+    ) in lines
+    assert "exact rows over budget: 1 of 3" in lines
+    assert "exact equal to brute force on all 3 instances brute force finished" in lines
 
 
 def test_rows_serialise_non_finite_costs_as_null() -> None:
@@ -38,6 +49,8 @@ def test_rows_serialise_non_finite_costs_as_null() -> None:
     assert out["cost"] is None
     assert out["optimal"] is True
     assert out["over_budget"] == 0
+    assert out["max_seconds"] is None and out["nodes"] is None
+    assert out["brute_force_checked"] == 0 and out["matches_brute_force"] is None
 
 
 def test_bad_out_directory_is_a_clear_error(

@@ -154,8 +154,8 @@ def allowed_min(table: FloatArray, allowed: BoolArray) -> FloatArray:
     return out
 
 
-MAX_SUBSET_VEHICLES = 12
-"""Largest number of distinct bidders (after bidder reduction) for :class:`SuffixTable`."""
+MAX_SUBSET_VEHICLES = 10
+"""Vehicles :class:`SuffixTable` tracks; beyond them, the rest share one reusable row."""
 
 
 def _range_min(values: FloatArray, comp: BoolArray) -> FloatArray:
@@ -195,8 +195,11 @@ class SuffixTable:
     previous one by a time compatibility, or starting a new segment),
     ``table[p][t, S]`` is the cheapest cost of tasks ``o_{p+1} ..`` given
     that ``o_p`` is at time index ``t`` and the vehicles in the bit set ``S``
-    (compact ids) are taken by earlier tasks of ``clique``; tasks of
-    ``clique`` use pairwise different vehicles outside ``S``.  Every other
+    (bits of the tracked vehicles) are taken by earlier tasks of ``clique``;
+    tasks of ``clique`` use pairwise different tracked vehicles outside
+    ``S``.  With ``pooled`` (per task, its cheapest untracked bid per time),
+    untracked vehicles may be reused: a relaxation that keeps the table at
+    ``2 ** MAX_SUBSET_VEHICLES`` sets for any team.  Every other
     constraint is dropped (a relaxation), so ``cost so far + cost of o_p's
     choice + table[p][t, S]`` is a lower bound on every completion.  The
     offset-window instances where the chain prices and the matchings both
@@ -210,6 +213,7 @@ class SuffixTable:
         chain: list[tuple[int, BoolArray | None]],
         clique: set[int],
         n_vehicles: int,
+        pooled: list[FloatArray | None] | None = None,
     ) -> None:
         n_s = 1 << n_vehicles
         self.table: dict[int, FloatArray] = {}
@@ -231,8 +235,15 @@ class SuffixTable:
                     with_v = after.reshape(shape)[:, :, 1, :]
                     without = inner.reshape(shape)[:, :, 0, :]
                     np.minimum(without, cvt[v][:, None, None] + with_v, out=without)
+                pool = None if pooled is None else pooled[nj]
+                if pool is not None:  # untracked vehicles: reusable, no bit
+                    np.minimum(inner, pool[:, None] + after, out=inner)
             else:
-                inner = cvt.min(axis=0)[:, None] + after
+                best = cvt.min(axis=0)
+                pool = None if pooled is None else pooled[nj]
+                if pool is not None:
+                    best = np.minimum(best, pool)
+                inner = best[:, None] + after
             n_t = per_vt[j].shape[1]
             if comp is None:
                 here = np.broadcast_to(inner.min(axis=0)[None], (n_t, n_s)).copy()

@@ -80,10 +80,6 @@ _Tables = tuple[dict[int, FloatArray], dict[int, FloatArray]]
 """Per task: cheapest bid per ``(vehicle, time)``, and per ``(time, heading)`` (or none)."""
 
 
-PREFILTER_FACTOR = 8
-"""Bidders per kept bidder above which :func:`_top_bidders` drops hopeless ones first."""
-
-
 def _top_bidders(
     cost: FloatArray, keep: int, vindex: IntArray
 ) -> tuple[FloatArray, IntArray, IntArray]:
@@ -95,20 +91,6 @@ def _top_bidders(
     """
     n_v = cost.shape[0]
     keep = min(keep, n_v)
-    if n_v > PREFILTER_FACTOR * keep:
-        # Large teams: most bidders are in nobody's top ``keep``.  The
-        # ``keep``-th cheapest of a few promising bidders is, per point, at
-        # least the ``keep``-th cheapest of all, so a bidder above it at
-        # every point is in no point's top ``keep`` and can go before the
-        # full partition (ties kept: ``<=``; an infinite cost is no bid).
-        promising = np.argsort(cost.reshape(n_v, -1).min(axis=1), kind="stable")[: 2 * keep]
-        threshold = np.partition(cost[np.sort(promising)], keep - 1, axis=0)[keep - 1]
-        near = (cost <= threshold[None]) & (cost < np.inf)
-        alive = np.flatnonzero(near.reshape(n_v, -1).any(axis=1))
-        if len(alive) < n_v and len(alive) >= keep:
-            c, idx, _ = _top_bidders(cost[alive], keep, vindex[alive])
-            idx = alive[idx]
-            return c, idx, vindex[idx]
     if keep == n_v:
         idx = np.argsort(cost, axis=0, kind="stable")
     else:
@@ -264,6 +246,8 @@ class _Search:
         self.node_limit: int | None = None
         self.suffix: SuffixTable | None = None
         self.suffix_clique: set[int] = set()
+        self.suffix_bit = np.zeros(0, dtype=np.intp)
+        self.chain_comp = {j: c for j, c in self.chain if c is not None}
         if n >= SUFFIX_FROM_START:
             self._build_suffix()
 
@@ -280,12 +264,27 @@ class _Search:
         """The exact heading-free completions (:class:`SuffixTable`), where they are affordable."""
         if self.suffix is not None or not self.group.distinct:
             return
-        if self.vtables.n_used > MAX_SUBSET_VEHICLES:
-            return
         clique = set(greedy_clique(self.order, self.differ))
-        per_vt = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
-        self.suffix = SuffixTable(per_vt, self.chain, clique, self.vtables.n_used)
+        per_all = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
+        n_used = self.vtables.n_used
+        bit = np.arange(n_used, dtype=np.intp)
+        pooled: list[FloatArray | None] | None = None
+        per_vt = per_all
+        if n_used > MAX_SUBSET_VEHICLES:
+            # Track the vehicles the clique's tasks want most (cheapest best
+            # bids); the others share one reusable row (a relaxation).
+            score = np.zeros(n_used)
+            for j in clique:
+                score += np.minimum(per_all[j].min(axis=1), 1e300)
+            tracked = np.sort(np.argsort(score, kind="stable")[:MAX_SUBSET_VEHICLES])
+            bit = np.full(n_used, -1, dtype=np.intp)
+            bit[tracked] = np.arange(len(tracked))
+            rest = bit < 0
+            per_vt = [p[tracked] for p in per_all]
+            pooled = [p[rest].min(axis=0) for p in per_all]
+        self.suffix = SuffixTable(per_vt, self.chain, clique, int((bit >= 0).sum()), pooled)
         self.suffix_clique = clique
+        self.suffix_bit = bit
 
     def _bfs_order(self) -> list[int]:
         n = len(self.group.tasks)
@@ -435,7 +434,11 @@ class _Search:
     def _match1(tasks: list[int], rows: dict[int, FloatArray], clash: list[list[bool]]) -> float:
         clique = greedy_clique(tasks, clash)
         total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
-        return total + float(batched_matching(np.stack([rows[j] for j in clique])[None])[0])
+        mat = np.stack([rows[j] for j in clique])
+        arg = np.argmin(mat, axis=1)
+        if len(set(arg.tolist())) == len(clique):  # cheapest resources differ: the matching
+            return total + math.fsum(mat[np.arange(len(clique)), arg].tolist())
+        return total + float(batched_matching(mat[None])[0])
 
     def _time_bound(
         self,
@@ -490,6 +493,56 @@ class _Search:
             if j not in clique:
                 total = total + rows[j].min(axis=1)
         return total + batched_matching(np.stack([rows[j] for j in clique], axis=1))
+
+    def _node_suffix(
+        self,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+        h_idx: IntArray,
+        vt: dict[int, FloatArray],
+        used: int,
+    ) -> FloatArray:
+        """``(R, len(t_idx), len(h_idx))``: :class:`SuffixTable` again, on this node's domains.
+
+        ``vt`` holds each task's cheapest bid per ``(vehicle, time)`` inside
+        its domain (headings and times compatible with the assigned tasks,
+        their vehicles banned); ``used`` is the assigned tasks' vehicle bits.
+        The free tracked vehicles are renumbered, so the table shrinks by
+        half with every assigned task.
+        """
+        bit = self.suffix_bit
+        free = np.flatnonzero((bit >= 0) & ((used >> np.maximum(bit, 0)) & 1 == 0))
+        other = np.setdiff1d(np.arange(len(bit)), free)
+        fbit = np.full(len(bit), -1, dtype=np.intp)
+        fbit[free] = np.arange(len(free))
+        per_vt: dict[int, FloatArray] = {i: np.zeros((len(free), len(t_idx)))}
+        pooled: dict[int, FloatArray | None] = {i: None}
+        chain: list[tuple[int, BoolArray | None]] = [(i, None)]
+        prev_cols = t_idx
+        for j in rest:
+            cols = np.flatnonzero(tmask[j])
+            per_vt[j] = vt[j][free][:, cols]
+            pooled[j] = vt[j][other][:, cols].min(axis=0) if len(other) else None
+            comp = self.chain_comp.get(j)
+            chain.append((j, None if comp is None else comp[prev_cols][:, cols]))
+            prev_cols = cols
+        n = len(self.group.tasks)
+        dummy = np.zeros((len(free), 1))
+        table = SuffixTable(
+            [per_vt.get(j, dummy) for j in range(n)],
+            chain,
+            self.suffix_clique,
+            len(free),
+            [pooled.get(j) for j in range(n)],
+        ).table[i]  # (len(t_idx), 2 ** F)
+        sets = np.zeros((1, len(t_idx), 1), dtype=np.intp)
+        if i in self.suffix_clique:
+            fb = fbit[self.vtables.compact[i][:, t_idx][:, :, h_idx]]
+            sets = np.where(fb >= 0, 1 << np.maximum(fb, 0), 0)
+        out: FloatArray = table[np.arange(len(t_idx))[None, :, None], sets]
+        return np.broadcast_to(out, (self.cost[i].shape[0], len(t_idx), len(h_idx)))
 
     def _chain_look(
         self,
@@ -686,7 +739,10 @@ class _Search:
         # (Matchings on priced costs were measured to prune no further node.)
         pmasked = self._masked(tasks, tmask, hmask, banned, self.mcost) if self.priced else masked
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
-        look = self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
+        # With prices, the real-cost lookahead before the last level was
+        # measured to prune next to nothing the priced bounds do not.
+        skip = self.priced and len(rest) > 1
+        look = 0.0 if skip else self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
             # completion, so only the best child can improve the incumbent.
@@ -711,13 +767,22 @@ class _Search:
         if self.suffix is not None:
             used = 0
             for a in self.order[:level]:
-                if a in self.suffix_clique:
-                    used |= 1 << int(self.vtables.compact[a][choice[a]])
+                b = int(self.suffix_bit[self.vtables.compact[a][choice[a]]])
+                if a in self.suffix_clique and b >= 0:
+                    used |= 1 << b
             sets = np.full(cost.shape, used, dtype=np.intp)
             if i in self.suffix_clique:
-                sets = sets | (1 << self.vtables.compact[i][:, t_idx][:, :, h_idx])
+                bits = self.suffix_bit[self.vtables.compact[i][:, t_idx][:, :, h_idx]]
+                sets = sets | np.where(bits >= 0, 1 << np.maximum(bits, 0), 0)
             after = self.suffix.table[i][t_idx[None, :, None], sets]
             bound = np.maximum(bound, so_far + cost + after)
+            if level > 0 and tables is not None:
+                bound = np.maximum(
+                    bound,
+                    so_far
+                    + cost
+                    + self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used),
+                )
         mcost = self.mcost[i][:, t_idx][:, :, h_idx]
         mcost = np.where(np.isfinite(cost), mcost, np.inf)
         if self.priced:
