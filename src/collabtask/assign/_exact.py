@@ -37,6 +37,15 @@ using three facts about the problem's structure.
    found, so the first solution that survives to the end of the search is
    optimal over the sample points.
 
+   Further bounds close what this one leaves open (see :mod:`._bound`):
+   matchings of the tasks that must use distinct vehicles (per node, and per
+   candidate *time* of the current task, with every other task's times
+   restricted to it), and a table of exact heading-free completions over the
+   sets of vehicles already taken (:class:`~._bound.SuffixTable`), built once
+   per group and again, smaller, on each deeper node's domains.  Every one
+   is a relaxation of the remaining problem, so any maximum of them is a
+   valid bound.
+
 4. **Two bounds, the larger kept.**  Every bound above is computed both on
    the real costs and on Lagrangian-priced costs (:mod:`._lagrange`) minus
    the price constant; both are valid lower bounds, so their maximum is.
@@ -72,52 +81,13 @@ from ._bound import (
 from ._brute import BudgetExceeded
 from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
+from ._reduce import implied_windows, top_bidders
 from ._solver import Solver, register
 
 __all__ = ["Exact"]
 
 _Tables = tuple[dict[int, FloatArray], dict[int, FloatArray]]
 """Per task: cheapest bid per ``(vehicle, time)``, and per ``(time, heading)`` (or none)."""
-
-
-def _top_bidders(
-    cost: FloatArray, keep: int, vindex: IntArray
-) -> tuple[FloatArray, IntArray, IntArray]:
-    """Per grid point, the ``keep`` cheapest bidders: (cost, local vehicle, group vehicle).
-
-    Returned arrays have shape ``(keep', T, H)``, ``keep' = min(keep, V)``,
-    sorted by cost per point (ties: lower vehicle id first when ``V`` is
-    small; deterministic in any case, since bids arrive sorted by id).
-    """
-    n_v = cost.shape[0]
-    keep = min(keep, n_v)
-    if keep == n_v:
-        idx = np.argsort(cost, axis=0, kind="stable")
-    else:
-        part = np.argpartition(cost, keep - 1, axis=0)[:keep]
-        part.sort(axis=0)  # ties at equal cost: lower vehicle index first
-        sub = np.take_along_axis(cost, part, axis=0)
-        idx = np.take_along_axis(part, np.argsort(sub, axis=0, kind="stable"), axis=0)
-    idx = idx.astype(np.intp)
-    return np.take_along_axis(cost, idx, axis=0), idx, vindex[idx]
-
-
-def _implied_windows(group: Group) -> dict[tuple[int, int], tuple[float, float]]:
-    """Tightest ``(lo, hi)`` on ``t_b - t_a`` for every pair linked through time offsets."""
-    n = len(group.tasks)
-    dist = np.full((n, n), np.inf)
-    np.fill_diagonal(dist, 0.0)
-    for a, b, lo, hi in group.offsets:
-        dist[a, b] = min(dist[a, b], hi)  # t_b - t_a <= hi
-        dist[b, a] = min(dist[b, a], -lo)  # t_a - t_b <= -lo
-    for m in range(n):
-        dist = np.minimum(dist, dist[:, m : m + 1] + dist[m : m + 1, :])
-    out: dict[tuple[int, int], tuple[float, float]] = {}
-    for a in range(n):
-        for b in range(n):
-            if a != b and (math.isfinite(dist[a, b]) or math.isfinite(dist[b, a])):
-                out[(a, b)] = (-float(dist[b, a]), float(dist[a, b]))
-    return out
 
 
 PROBE_NODES = 40
@@ -186,11 +156,11 @@ class _Search:
         self.vloc: list[IntArray] = []
         self.vgrp: list[IntArray] = []
         for i, td in enumerate(group.tasks):
-            c, vl, vg = _top_bidders(td.cost, degree[i] + 1, group.vindex[i])
+            c, vl, vg = top_bidders(td.cost, degree[i] + 1, group.vindex[i])
             self.cost.append(c)
             self.vloc.append(vl)
             self.vgrp.append(vg)
-        implied = _implied_windows(group)
+        implied = implied_windows(group)
         slack = EPS * (n + 1)  # implied bounds add up several EPS-tolerant offsets
         self.tcomp: dict[tuple[int, int], BoolArray] = {}
         self.hcomp: dict[tuple[int, int], BoolArray] = {}

@@ -31,9 +31,9 @@ time offsets* (each task's best priced bid per time, joined along the chain
 by a dynamic programme; without a chain, each task on its own): a vehicle or
 arc that several tasks want gets dearer, one nobody wants gets cheaper,
 until the tasks' independent choices conflict less.  Keeping the times
-coupled matters with offset windows: on k = 6, V = 10, 101 x 36 (seed 2) the
-decoupled dual stays 10 % below the optimum, the chained one 0.35 %.  This is the classic bound for assignment problems with side
-constraints; with it the bound "understands" that two tasks cannot both
+coupled matters with offset windows: on k = 6, V = 10, 101 x 36, seed 2
+(optimum 214.8) the decoupled dual reaches 209.3, the chained one 214.3.
+This is the classic bound for assignment problems with side constraints; with it the bound "understands" that two tasks cannot both
 take the same vehicle *and* that they cannot both take nearby headings,
 which neither the vehicle matching nor the heading matching alone can.
 """

@@ -1,0 +1,59 @@
+"""Search preparation for ``exact``: bidder reduction and implied time offsets.
+
+See facts 1 and 2 of :mod:`._exact`'s theory of operation: only each point's
+``d + 1`` cheapest bidders can be in an optimum when a task must differ from
+``d`` others, and all-pairs shortest paths over the offsets give every pair
+of tasks its tightest implied window.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from collabtask.costs import FloatArray
+
+from ._model import Group, IntArray
+
+__all__ = ["implied_windows", "top_bidders"]
+
+
+def top_bidders(
+    cost: FloatArray, keep: int, vindex: IntArray
+) -> tuple[FloatArray, IntArray, IntArray]:
+    """Per grid point, the ``keep`` cheapest bidders: (cost, local vehicle, group vehicle).
+
+    Returned arrays have shape ``(keep', T, H)``, ``keep' = min(keep, V)``,
+    sorted by cost per point (ties: lower vehicle id first when ``V`` is
+    small; deterministic in any case, since bids arrive sorted by id).
+    """
+    n_v = cost.shape[0]
+    keep = min(keep, n_v)
+    if keep == n_v:
+        idx = np.argsort(cost, axis=0, kind="stable")
+    else:
+        part = np.argpartition(cost, keep - 1, axis=0)[:keep]
+        part.sort(axis=0)  # ties at equal cost: lower vehicle index first
+        sub = np.take_along_axis(cost, part, axis=0)
+        idx = np.take_along_axis(part, np.argsort(sub, axis=0, kind="stable"), axis=0)
+    idx = idx.astype(np.intp)
+    return np.take_along_axis(cost, idx, axis=0), idx, vindex[idx]
+
+
+def implied_windows(group: Group) -> dict[tuple[int, int], tuple[float, float]]:
+    """Tightest ``(lo, hi)`` on ``t_b - t_a`` for every pair linked through time offsets."""
+    n = len(group.tasks)
+    dist = np.full((n, n), np.inf)
+    np.fill_diagonal(dist, 0.0)
+    for a, b, lo, hi in group.offsets:
+        dist[a, b] = min(dist[a, b], hi)  # t_b - t_a <= hi
+        dist[b, a] = min(dist[b, a], -lo)  # t_a - t_b <= -lo
+    for m in range(n):
+        dist = np.minimum(dist, dist[:, m : m + 1] + dist[m : m + 1, :])
+    out: dict[tuple[int, int], tuple[float, float]] = {}
+    for a in range(n):
+        for b in range(n):
+            if a != b and (math.isfinite(dist[a, b]) or math.isfinite(dist[b, a])):
+                out[(a, b)] = (-float(dist[b, a]), float(dist[a, b]))
+    return out
