@@ -126,14 +126,14 @@ def _team_problem(seed: int) -> Problem:
 
 @contextmanager
 def _mode(mode: str) -> Iterator[None]:
-    """``eager``: prices and the subset table from the first node on every group."""
-    saved = (exact_module.PROBE_NODES, exact_module.SUFFIX_FROM_START)
+    """``eager``: no probe, so prices, the subset tables and both passes on every group."""
+    saved = exact_module.PROBE_NODES
     if mode == "eager":
-        exact_module.PROBE_NODES, exact_module.SUFFIX_FROM_START = 0, 2
+        exact_module.PROBE_NODES = 0
     try:
         yield
     finally:
-        exact_module.PROBE_NODES, exact_module.SUFFIX_FROM_START = saved
+        exact_module.PROBE_NODES = saved
 
 
 @settings(max_examples=80, deadline=None)
@@ -157,11 +157,53 @@ def test_exact_equals_brute_force_on_random_instances(seed: int, family: str, mo
 
 def test_offset_windows_with_a_small_team_no_longer_take_thousands_of_nodes() -> None:
     # k = 6, V = 10, 101 x 36, offset windows, seed 3: 4,786 nodes (26 s) with
-    # the matching and decoupled prices alone; the subset table and the chained
-    # prices close the gap those left (3 % at the root).
+    # the matching and decoupled prices alone; the subset tables and the chained
+    # prices close the gap those left (3 % at the root).  Both passes count.
     solver = SOLVERS["exact"]
     assert isinstance(solver, Exact)
     sol = solver.solve(make_problem(3, 10, 6, "101x36", "window"))
     assert sol.feasible and violations(make_problem(3, 10, 6, "101x36", "window"), sol) == []
     assert sol.total_cost == pytest.approx(169.1195846950074, rel=1e-12)
     assert solver.nodes < 400
+
+
+def _plan(problem: Problem) -> list[tuple[int, str, dict[str, float], float]]:
+    return [(a.task, a.vehicle, dict(a.values), a.cost) for a in solve(problem).assignments]
+
+
+def _coarse_costs(seed: int, v: int, k: int, cons: str, quantum: float) -> Problem:
+    """A benchmark instance with costs rounded to ``quantum``: many equally cheap plans."""
+    p = make_problem(seed, v, k, "21x8", cons)
+    bids = tuple(
+        Bid(
+            b.vehicle,
+            b.task,
+            CostFunction(b.cost.axes, np.round(b.cost.values / quantum) * quantum),
+        )
+        for b in p.bids
+    )
+    return Problem(p.n_tasks, bids, p.constraints)
+
+
+@pytest.mark.parametrize("probe", [0, 3])
+def test_of_equally_cheap_plans_the_same_one_is_returned_as_without_the_new_bounds(
+    probe: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # The bounds that only prune, and the cost pass ordered by them, must not
+    # change WHICH optimal plan comes back (the protocol's awards, and so the
+    # simulator's outcomes, depend on it).  Without them the search is the
+    # earlier single pass.  With rounded costs, the cost pass alone returns
+    # another optimal plan on about a third of these (the ordering pass is
+    # what brings the same one back).
+    monkeypatch.setattr(exact_module, "PROBE_NODES", probe)
+    problems = [_random_problem(s) for s in range(100)]
+    problems += [
+        _coarse_costs(s, v, k, cons, q)
+        for s in range(1, 25)
+        for v, k, cons, q in ((5, 4, "window", 5.0), (6, 3, "exact", 5.0), (8, 4, "exact", 10.0))
+    ]
+    new = [_plan(p) for p in problems]
+    monkeypatch.setattr(exact_module._Search, "_more_bounds", lambda self, *a: None)
+    old = [_plan(p) for p in problems]
+    assert new == old
+    assert sum(1 for p in new if p) >= 50

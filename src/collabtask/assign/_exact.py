@@ -61,6 +61,7 @@ single vectorised ``argmin``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections import deque
@@ -100,8 +101,8 @@ take hundreds to thousands of nodes, where priced bounds cut the count.
 """
 
 
-SUFFIX_FROM_START = 4
-"""Groups of at least this many tasks build their :class:`SuffixTable` before the probe."""
+class _Found(Exception):
+    """The ordering pass reached a plan of the optimal cost (internal to :class:`_Search`)."""
 
 
 class _ProbeOver(Exception):
@@ -218,16 +219,28 @@ class _Search:
         self.suffix_clique: set[int] = set()
         self.suffix_bit = np.zeros(0, dtype=np.intp)
         self.chain_comp = {j: c for j, c in self.chain if c is not None}
-        if n >= SUFFIX_FROM_START:
-            self._build_suffix()
+        self.extended = False
+        self.target: float | None = None
+        """The optimal cost during the ordering pass (see :meth:`run`), else ``None``."""
+        self.ccost: list[FloatArray] = self.cost
+        self.cconstant = 0.0
+        self.cpriced = False
+        """Whether the bounds that only prune are on (after the probe; see :meth:`run`)."""
 
     def _price(self) -> None:
         """Compute Lagrangian prices, steered by the incumbent if there is one."""
         upper = self.best_total if math.isfinite(self.best_total) else None
-        priced = prices(self.group, self.cost, self.vgrp, upper, self.chain)
+        priced = prices(self.group, self.cost, self.vgrp, upper)
         self.mcost = list(priced.mcost)
         self.constant = priced.constant
         self.priced = priced.constant > 0.0
+        # Prices on the relaxation that keeps the time chain: tighter with
+        # offset windows, used only to prune (the order above keeps the
+        # decoupled prices it always had).
+        chained = prices(self.group, self.cost, self.vgrp, upper, self.chain)
+        self.ccost = list(chained.mcost)
+        self.cconstant = chained.constant
+        self.cpriced = chained.constant > 0.0
         self._build_suffix()
 
     def _build_suffix(self) -> None:
@@ -351,7 +364,22 @@ class _Search:
             # probe's incumbent (a real solution, so pruning with it is safe).
             self.node_limit = None
             self._price()
+            self.extended = True
+            probe = self.best_choice
+            # The cost pass: the optimum's cost, with every bound and the
+            # children in the order of the tightest one.
             self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+            if self.best_choice is not probe and self.best_choice is not None:
+                # The ordering pass.  Of several equally cheap plans the one
+                # returned has always been the first in the order of the
+                # lookahead keys (decoupled prices), so search that order
+                # again, now pruning everything that cannot reach the
+                # optimum's cost, and stop at the first plan that does.
+                self.target = self.best_total
+                self.best_total = self.target + 1e-9 * max(1.0, abs(self.target))
+                with contextlib.suppress(_Found):
+                    self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+                self.target = None
         if self.best_choice is None:
             return GroupResult(None)
         out = []
@@ -523,9 +551,10 @@ class _Search:
         t_idx: IntArray,
     ) -> FloatArray:
         """``(len(t_idx),)``: per candidate time of task ``i``, the cheapest time-consistent
-        completion of ``rest`` keeping only the time chain (the relaxation the
-        prices were found on; see :mod:`._lagrange`) and each task's times
-        compatible with ``i``'s.
+        completion of ``rest`` on ``masked`` (priced) costs, keeping only the
+        time offsets between consecutive tasks of the search order and each
+        task's times compatible with ``i``'s (a dynamic programme along that
+        chain; headings and vehicles relaxed, their prices stand in).
         """
         n_b = len(t_idx)
         g: FloatArray | None = None  # (B, T of the next task's domain)
@@ -691,10 +720,14 @@ class _Search:
             flat = so_far + cost.ravel()
             k = int(np.argmin(flat))
             if flat[k] < self.best_total:
+                if self.target is not None and not flat[k] <= self.target:
+                    return  # ordering pass: only a plan of the optimal cost will do
                 r, ti, hi = np.unravel_index(k, cost.shape)
                 choice[i] = (int(r), int(t_idx[ti]), int(h_idx[hi]))
                 self.best_total = float(flat[k])
                 self.best_choice = list(choice)
+                if self.target is not None:
+                    raise _Found
             return
         banned = [
             [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
@@ -709,10 +742,7 @@ class _Search:
         # (Matchings on priced costs were measured to prune no further node.)
         pmasked = self._masked(tasks, tmask, hmask, banned, self.mcost) if self.priced else masked
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
-        # With prices, the real-cost lookahead before the last level was
-        # measured to prune next to nothing the priced bounds do not.
-        skip = self.priced and len(rest) > 1
-        look = 0.0 if skip else self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
+        look = self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
             # completion, so only the best child can improve the incumbent.
@@ -726,11 +756,73 @@ class _Search:
             new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
             self._dfs(level + 1, so_far + float(cost[r, ti, hi]), 0.0, new_t, new_h, choice)
             return
-        # Valid lower bounds on each child's real cost: on real costs, and
-        # (when prices were found) on priced costs minus the constant; per
-        # child (the lookahead) and per time of the child (the matching with
-        # that time fixed).  Their max is valid too and never looser.
-        bound = so_far + cost + look
+        # The children's ORDER: the lookahead on real costs and (when prices
+        # were found) on priced costs minus the constant, their max.  This
+        # order decides which of several equally cheap plans is returned
+        # (the first found), so it stays what it always was.
+        key = so_far + cost + look
+        mcost = self.mcost[i][:, t_idx][:, :, h_idx]
+        mcost = np.where(np.isfinite(cost), mcost, np.inf)
+        if self.priced:
+            pbound = (
+                priced
+                + mcost
+                + self._lookahead(i, rest, pmasked, tmask, hmask, t_idx, h_idx, vcand)
+                - self.constant
+            )
+            key = np.maximum(key, pbound)
+        prune = self._more_bounds(
+            level, i, rest, tmask, hmask, banned, t_idx, h_idx, cost, so_far, tables, choice
+        )
+        flat = key.ravel()
+        pflat = flat if prune is None else np.maximum(key, prune).ravel()
+        if self.extended and self.target is None:
+            flat = pflat  # the cost pass: tightest bounds first, any order will do
+        order = np.argsort(flat, kind="stable")
+        for k in order:
+            if self._prunes_real(float(flat[k])):
+                break  # every later child's key is at least as high
+            if self._prunes_real(float(pflat[k])):
+                continue  # a tighter bound: this child's subtree holds nothing better
+            r, ti, hi = np.unravel_index(int(k), key.shape)
+            t, h = int(t_idx[ti]), int(h_idx[hi])
+            choice[i] = (int(r), t, h)
+            new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
+            self._dfs(
+                level + 1,
+                so_far + float(cost[r, ti, hi]),
+                priced + float(mcost[r, ti, hi]),
+                new_t,
+                new_h,
+                choice,
+            )
+
+    def _more_bounds(
+        self,
+        level: int,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        hmask: list[BoolArray],
+        banned: list[list[int]],
+        t_idx: IntArray,
+        h_idx: IntArray,
+        cost: FloatArray,
+        so_far: float,
+        tables: _Tables | None,
+        choice: list[tuple[int, int, int]],
+    ) -> FloatArray | None:
+        """Per child, the max of the bounds that only prune (``None`` during the probe).
+
+        The matching per candidate time, the subset tables (once per group
+        and on this node's domains) and the priced time chain: all lower
+        bounds on the child's best completion, so skipping a child whose
+        bound reaches the incumbent never skips a strictly better plan, and
+        never changes which of several equally cheap plans comes first.
+        """
+        if not self.extended:
+            return None
+        bound = np.full(cost.shape, -np.inf)
         if tables is not None and len(t_idx) > 1:
             tb = so_far + self._time_bound(i, rest, tmask, t_idx, tables)
             bound = np.maximum(bound, tb[None, :, None])
@@ -747,41 +839,18 @@ class _Search:
             after = self.suffix.table[i][t_idx[None, :, None], sets]
             bound = np.maximum(bound, so_far + cost + after)
             if level > 0 and tables is not None:
-                bound = np.maximum(
-                    bound,
-                    so_far
-                    + cost
-                    + self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used),
-                )
-        mcost = self.mcost[i][:, t_idx][:, :, h_idx]
-        mcost = np.where(np.isfinite(cost), mcost, np.inf)
-        if self.priced:
-            pbound = (
-                priced
-                + mcost
-                + self._lookahead(i, rest, pmasked, tmask, hmask, t_idx, h_idx, vcand)
-                - self.constant
-            )
-            bound = np.maximum(bound, pbound)
-            chained = priced + self._chain_look(i, rest, pmasked, tmask, t_idx) - self.constant
-            bound = np.maximum(bound, chained[None, :, None] + mcost)
-        flat = bound.ravel()
-        order = np.argsort(flat, kind="stable")
-        for k in order:
-            if self._prunes_real(float(flat[k])):
-                break  # every later child's bound is at least as high
-            r, ti, hi = np.unravel_index(int(k), bound.shape)
-            t, h = int(t_idx[ti]), int(h_idx[hi])
-            choice[i] = (int(r), t, h)
-            new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
-            self._dfs(
-                level + 1,
-                so_far + float(cost[r, ti, hi]),
-                priced + float(mcost[r, ti, hi]),
-                new_t,
-                new_h,
-                choice,
-            )
+                node = self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used)
+                bound = np.maximum(bound, so_far + cost + node)
+        if self.cpriced:
+            cmasked = self._masked([i, *rest], tmask, hmask, banned, self.ccost)
+            ccost = self.ccost[i][:, t_idx][:, :, h_idx]
+            vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
+            cprice = sum(float(self.ccost[a][choice[a]]) for a in self.order[:level])
+            ahead = self._lookahead(i, rest, cmasked, tmask, hmask, t_idx, h_idx, vcand)
+            bound = np.maximum(bound, cprice + ccost + ahead - self.cconstant)
+            chained = cprice + self._chain_look(i, rest, cmasked, tmask, t_idx) - self.cconstant
+            bound = np.maximum(bound, chained[None, :, None] + ccost)
+        return bound
 
 
 register(Exact())
