@@ -37,6 +37,15 @@ using three facts about the problem's structure.
    found, so the first solution that survives to the end of the search is
    optimal over the sample points.
 
+   Further bounds close what this one leaves open (see :mod:`._bound`):
+   matchings of the tasks that must use distinct vehicles (per node, and per
+   candidate *time* of the current task, with every other task's times
+   restricted to it), and a table of exact heading-free completions over the
+   sets of vehicles already taken (:class:`~._bound.SuffixTable`), built once
+   per group and again, smaller, on each deeper node's domains.  Every one
+   is a relaxation of the remaining problem, so any maximum of them is a
+   valid bound.
+
 4. **Two bounds, the larger kept.**  Every bound above is computed both on
    the real costs and on Lagrangian-priced costs (:mod:`._lagrange`) minus
    the price constant; both are valid lower bounds, so their maximum is.
@@ -52,94 +61,34 @@ single vectorised ``argmin``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections import deque
-from collections.abc import Callable
 from typing import ClassVar
 
 import numpy as np
 
 from collabtask.costs import FloatArray
 
+from ._bound import (
+    MAX_SUBSET_VEHICLES,
+    SuffixTable,
+    VehicleTables,
+    allowed_min,
+    batched_matching,
+    greedy_clique,
+)
 from ._brute import BudgetExceeded
 from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
+from ._reduce import implied_windows, top_bidders
 from ._solver import Solver, register
 
 __all__ = ["Exact"]
 
-
-def _top_bidders(
-    cost: FloatArray, keep: int, vindex: IntArray
-) -> tuple[FloatArray, IntArray, IntArray]:
-    """Per grid point, the ``keep`` cheapest bidders: (cost, local vehicle, group vehicle).
-
-    Returned arrays have shape ``(keep', T, H)``, ``keep' = min(keep, V)``,
-    sorted by cost per point (ties: lower vehicle id first when ``V`` is
-    small; deterministic in any case, since bids arrive sorted by id).
-    """
-    n_v = cost.shape[0]
-    keep = min(keep, n_v)
-    if keep == n_v:
-        idx = np.argsort(cost, axis=0, kind="stable")
-    else:
-        part = np.argpartition(cost, keep - 1, axis=0)[:keep]
-        part.sort(axis=0)  # ties at equal cost: lower vehicle index first
-        sub = np.take_along_axis(cost, part, axis=0)
-        idx = np.take_along_axis(part, np.argsort(sub, axis=0, kind="stable"), axis=0)
-    idx = idx.astype(np.intp)
-    return np.take_along_axis(cost, idx, axis=0), idx, vindex[idx]
-
-
-def _implied_windows(group: Group) -> dict[tuple[int, int], tuple[float, float]]:
-    """Tightest ``(lo, hi)`` on ``t_b - t_a`` for every pair linked through time offsets."""
-    n = len(group.tasks)
-    dist = np.full((n, n), np.inf)
-    np.fill_diagonal(dist, 0.0)
-    for a, b, lo, hi in group.offsets:
-        dist[a, b] = min(dist[a, b], hi)  # t_b - t_a <= hi
-        dist[b, a] = min(dist[b, a], -lo)  # t_a - t_b <= -lo
-    for m in range(n):
-        dist = np.minimum(dist, dist[:, m : m + 1] + dist[m : m + 1, :])
-    out: dict[tuple[int, int], tuple[float, float]] = {}
-    for a in range(n):
-        for b in range(n):
-            if a != b and (math.isfinite(dist[a, b]) or math.isfinite(dist[b, a])):
-                out[(a, b)] = (-float(dist[b, a]), float(dist[a, b]))
-    return out
-
-
-def _matching(
-    tasks: list[int], rows: dict[int, FloatArray], clash: Callable[[int, int], bool]
-) -> float:
-    """Min-cost matching of a greedy clique of pairwise-clashing ``tasks`` to resources.
-
-    Tasks outside the clique contribute their own cheapest resource.
-    """
-    clique: list[int] = []
-    for j in tasks:
-        if all(clash(j, c) for c in clique):
-            clique.append(j)
-    total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
-    m = len(clique)
-    if m <= 1:
-        return total + sum(float(rows[j].min()) for j in clique)
-    cmat = np.stack([rows[j] for j in clique])  # (m, resources)
-    # Only each task's m cheapest resources can matter (exchange argument).
-    keep = np.unique(np.argsort(cmat, axis=1, kind="stable")[:, :m])
-    cmat = cmat[:, keep]
-    masks = np.arange(1 << m)
-    dp = np.full(1 << m, np.inf)
-    dp[0] = 0.0
-    for v in range(cmat.shape[1]):
-        new = dp.copy()
-        for j in range(m):
-            bit = 1 << j
-            without = masks[(masks & bit) == 0]
-            new[without | bit] = np.minimum(new[without | bit], dp[without] + cmat[j, v])
-        dp = new
-    return total + float(dp[(1 << m) - 1])
+_Tables = tuple[dict[int, FloatArray], dict[int, FloatArray]]
+"""Per task: cheapest bid per ``(vehicle, time)``, and per ``(time, heading)`` (or none)."""
 
 
 PROBE_NODES = 40
@@ -150,6 +99,10 @@ teams on the coarse grid) finish in a few nodes, and the 60-step price ascent
 would be most of their time; hard ones (k = 6 on the fine grid, small teams)
 take hundreds to thousands of nodes, where priced bounds cut the count.
 """
+
+
+class _Found(Exception):
+    """The ordering pass reached a plan of the optimal cost (internal to :class:`_Search`)."""
 
 
 class _ProbeOver(Exception):
@@ -204,11 +157,11 @@ class _Search:
         self.vloc: list[IntArray] = []
         self.vgrp: list[IntArray] = []
         for i, td in enumerate(group.tasks):
-            c, vl, vg = _top_bidders(td.cost, degree[i] + 1, group.vindex[i])
+            c, vl, vg = top_bidders(td.cost, degree[i] + 1, group.vindex[i])
             self.cost.append(c)
             self.vloc.append(vl)
             self.vgrp.append(vg)
-        implied = _implied_windows(group)
+        implied = implied_windows(group)
         slack = EPS * (n + 1)  # implied bounds add up several EPS-tolerant offsets
         self.tcomp: dict[tuple[int, int], BoolArray] = {}
         self.hcomp: dict[tuple[int, int], BoolArray] = {}
@@ -243,6 +196,13 @@ class _Search:
         if not any(any(row) for row in self.heading_clash):
             self.heading_clash = []
         self.order = self._bfs_order()
+        self.vtables = VehicleTables(self.vgrp)
+        # The time chain the priced bounds keep: consecutive tasks in search
+        # order, joined where an (implied) offset links them.
+        self.chain: list[tuple[int, BoolArray | None]] = [
+            (j, self.tcomp.get((self.order[p - 1], j)) if p else None)
+            for p, j in enumerate(self.order)
+        ]
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
         self.nodes = 0
@@ -255,6 +215,17 @@ class _Search:
         self.constant = 0.0
         self.priced = False
         self.node_limit: int | None = None
+        self.suffix: SuffixTable | None = None
+        self.suffix_clique: set[int] = set()
+        self.suffix_bit = np.zeros(0, dtype=np.intp)
+        self.chain_comp = {j: c for j, c in self.chain if c is not None}
+        self.extended = False
+        self.target: float | None = None
+        """The optimal cost during the ordering pass (see :meth:`run`), else ``None``."""
+        self.ccost: list[FloatArray] = self.cost
+        self.cconstant = 0.0
+        self.cpriced = False
+        """Whether the bounds that only prune are on (after the probe; see :meth:`run`)."""
 
     def _price(self) -> None:
         """Compute Lagrangian prices, steered by the incumbent if there is one."""
@@ -263,6 +234,40 @@ class _Search:
         self.mcost = list(priced.mcost)
         self.constant = priced.constant
         self.priced = priced.constant > 0.0
+        # Prices on the relaxation that keeps the time chain: tighter with
+        # offset windows, used only to prune (the order above keeps the
+        # decoupled prices it always had).
+        chained = prices(self.group, self.cost, self.vgrp, upper, self.chain)
+        self.ccost = list(chained.mcost)
+        self.cconstant = chained.constant
+        self.cpriced = chained.constant > 0.0
+        self._build_suffix()
+
+    def _build_suffix(self) -> None:
+        """The exact heading-free completions (:class:`SuffixTable`), where they are affordable."""
+        if self.suffix is not None or not self.group.distinct:
+            return
+        clique = set(greedy_clique(self.order, self.differ))
+        per_all = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
+        n_used = self.vtables.n_used
+        bit = np.arange(n_used, dtype=np.intp)
+        pooled: list[FloatArray | None] | None = None
+        per_vt = per_all
+        if n_used > MAX_SUBSET_VEHICLES:
+            # Track the vehicles the clique's tasks want most (cheapest best
+            # bids); the others share one reusable row (a relaxation).
+            score = np.zeros(n_used)
+            for j in clique:
+                score += np.minimum(per_all[j].min(axis=1), 1e300)
+            tracked = np.sort(np.argsort(score, kind="stable")[:MAX_SUBSET_VEHICLES])
+            bit = np.full(n_used, -1, dtype=np.intp)
+            bit[tracked] = np.arange(len(tracked))
+            rest = bit < 0
+            per_vt = [p[tracked] for p in per_all]
+            pooled = [p[rest].min(axis=0) for p in per_all]
+        self.suffix = SuffixTable(per_vt, self.chain, clique, int((bit >= 0).sum()), pooled)
+        self.suffix_clique = clique
+        self.suffix_bit = bit
 
     def _bfs_order(self) -> list[int]:
         n = len(self.group.tasks)
@@ -359,7 +364,22 @@ class _Search:
             # probe's incumbent (a real solution, so pruning with it is safe).
             self.node_limit = None
             self._price()
+            self.extended = True
+            probe = self.best_choice
+            # The cost pass: the optimum's cost, with every bound and the
+            # children in the order of the tightest one.
             self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+            if self.best_choice is not probe and self.best_choice is not None:
+                # The ordering pass.  Of several equally cheap plans the one
+                # returned has always been the first in the order of the
+                # lookahead keys (decoupled prices), so search that order
+                # again, now pruning everything that cannot reach the
+                # optimum's cost, and stop at the first plan that does.
+                self.target = self.best_total
+                self.best_total = self.target + 1e-9 * max(1.0, abs(self.target))
+                with contextlib.suppress(_Found):
+                    self._dfs(0, 0.0, 0.0, tmask, hmask, [None] * n)  # type: ignore[list-item]
+                self.target = None
         if self.best_choice is None:
             return GroupResult(None)
         out = []
@@ -367,14 +387,30 @@ class _Search:
             out.append((int(self.vloc[i][r, t, h]), t, h))
         return GroupResult(tuple(out))
 
-    def _matching_bound(
+    def _masked(
         self,
         tasks: list[int],
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         banned: list[list[int]],
         src: list[FloatArray],
-    ) -> float:
+    ) -> dict[int, FloatArray]:
+        """Per task, ``src`` with every bid outside its domain (or on a banned vehicle) ``inf``."""
+        out: dict[int, FloatArray] = {}
+        for j in tasks:
+            dom = tmask[j][None, :, None] & hmask[j][None, None, :]
+            for g in banned[j]:
+                dom = dom & (self.vgrp[j] != g)
+            out[j] = np.where(dom, src[j], np.inf)
+        return out
+
+    def _tables(self, masked: dict[int, FloatArray]) -> _Tables:
+        """Per task, its cheapest masked bid per ``(vehicle, time)`` and per ``(time, heading)``."""
+        vt = {j: self.vtables.per_vehicle_time(j, m) for j, m in masked.items()}
+        ht = {j: m.min(axis=0) for j, m in masked.items()} if self.heading_clash else {}
+        return vt, ht
+
+    def _matching_bound(self, tasks: list[int], tables: _Tables) -> float:
         """Lower bound on the cost of ``tasks`` that keeps one all-different, dropping the rest.
 
         Two relaxations, of which the larger is returned.  (a) Tasks that
@@ -383,45 +419,184 @@ class _Search:
         min-cost matching to vehicles.  (b) Tasks whose heading separations
         forbid equal headings: the same with headings as the resource.
         Every solution is feasible for both relaxations, so both are lower
-        bounds; matchings are solved exactly by DP over subsets (k is small).
+        bounds (see :mod:`._bound`).
         """
-        n = len(self.group.tasks)
-        masked: dict[int, FloatArray] = {}
-        for j in tasks:
-            m = np.where(tmask[j][None, :, None] & hmask[j][None, None, :], src[j], np.inf)
-            if banned[j]:
-                m = np.where(np.isin(self.vgrp[j], banned[j]), np.inf, m)
-            masked[j] = m
-        # (a) vehicles
-        vrows: dict[int, FloatArray] = {}
-        for j in tasks:
-            per_v = np.full(self.n_vehicles, np.inf)
-            np.minimum.at(per_v, self.vgrp[j].ravel(), masked[j].ravel())
-            vrows[j] = per_v
-        best = _matching(tasks, vrows, lambda a, b: self.differ[a][b])
-        # (b) headings
-        if self.heading_clash and n > 1:
-            hrows = {j: masked[j].min(axis=(0, 1)) for j in tasks}
-            best = max(best, _matching(tasks, hrows, lambda a, b: self.heading_clash[a][b]))
+        vt, ht = tables
+        best = self._match1(tasks, {j: vt[j].min(axis=1) for j in tasks}, self.differ)
+        if ht:
+            hb = self._match1(tasks, {j: ht[j].min(axis=0) for j in tasks}, self.heading_clash)
+            best = max(best, hb)
         return best
+
+    @staticmethod
+    def _match1(tasks: list[int], rows: dict[int, FloatArray], clash: list[list[bool]]) -> float:
+        clique = greedy_clique(tasks, clash)
+        total = math.fsum(float(rows[j].min()) for j in tasks if j not in clique)
+        mat = np.stack([rows[j] for j in clique])
+        arg = np.argmin(mat, axis=1)
+        if len(set(arg.tolist())) == len(clique):  # cheapest resources differ: the matching
+            return total + math.fsum(mat[np.arange(len(clique)), arg].tolist())
+        return total + float(batched_matching(mat[None])[0])
+
+    def _time_bound(
+        self,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+        tables: _Tables,
+    ) -> FloatArray:
+        """``(len(t_idx),)``: the matching bound of ``[i, *rest]`` with task ``i``'s time fixed.
+
+        For each candidate time of task ``i``, every other task's times are
+        restricted to those compatible with it (see :mod:`._bound`).
+        """
+        vt, ht = tables
+        tasks = [i, *rest]
+        allowed: dict[int, tuple[IntArray, BoolArray] | None] = {}
+        for j in rest:
+            tc = self.tcomp.get((i, j))
+            cols = np.flatnonzero(tmask[j])
+            allowed[j] = None if tc is None else (cols, tc[t_idx][:, cols])
+
+        def rows_of(table: dict[int, FloatArray], by_time: bool) -> dict[int, FloatArray]:
+            # table[j]: (X, T) when by_time (vehicles), else (T, X) (headings).
+            out: dict[int, FloatArray] = {}
+            for j in tasks:
+                tab = table[j] if by_time else table[j].T
+                if j == i:
+                    out[j] = tab[:, t_idx].T
+                    continue
+                al = allowed[j]
+                if al is None:
+                    out[j] = np.broadcast_to(tab.min(axis=1)[None], (len(t_idx), tab.shape[0]))
+                else:
+                    out[j] = allowed_min(tab[:, al[0]], al[1])
+            return out
+
+        best = self._match_batch(tasks, rows_of(vt, True), self.differ)
+        if ht:
+            best = np.maximum(
+                best, self._match_batch(tasks, rows_of(ht, False), self.heading_clash)
+            )
+        return best
+
+    @staticmethod
+    def _match_batch(
+        tasks: list[int], rows: dict[int, FloatArray], clash: list[list[bool]]
+    ) -> FloatArray:
+        clique = greedy_clique(tasks, clash)
+        total = np.zeros(next(iter(rows.values())).shape[0])
+        for j in tasks:
+            if j not in clique:
+                total = total + rows[j].min(axis=1)
+        return total + batched_matching(np.stack([rows[j] for j in clique], axis=1))
+
+    def _node_suffix(
+        self,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+        h_idx: IntArray,
+        vt: dict[int, FloatArray],
+        used: int,
+    ) -> FloatArray:
+        """``(R, len(t_idx), len(h_idx))``: :class:`SuffixTable` again, on this node's domains.
+
+        ``vt`` holds each task's cheapest bid per ``(vehicle, time)`` inside
+        its domain (headings and times compatible with the assigned tasks,
+        their vehicles banned); ``used`` is the assigned tasks' vehicle bits.
+        The free tracked vehicles are renumbered, so the table shrinks by
+        half with every assigned task.
+        """
+        bit = self.suffix_bit
+        free = np.flatnonzero((bit >= 0) & ((used >> np.maximum(bit, 0)) & 1 == 0))
+        other = np.setdiff1d(np.arange(len(bit)), free)
+        fbit = np.full(len(bit), -1, dtype=np.intp)
+        fbit[free] = np.arange(len(free))
+        per_vt: dict[int, FloatArray] = {i: np.zeros((len(free), len(t_idx)))}
+        pooled: dict[int, FloatArray | None] = {i: None}
+        chain: list[tuple[int, BoolArray | None]] = [(i, None)]
+        prev_cols = t_idx
+        for j in rest:
+            cols = np.flatnonzero(tmask[j])
+            per_vt[j] = vt[j][free][:, cols]
+            pooled[j] = vt[j][other][:, cols].min(axis=0) if len(other) else None
+            comp = self.chain_comp.get(j)
+            chain.append((j, None if comp is None else comp[prev_cols][:, cols]))
+            prev_cols = cols
+        n = len(self.group.tasks)
+        dummy = np.zeros((len(free), 1))
+        table = SuffixTable(
+            [per_vt.get(j, dummy) for j in range(n)],
+            chain,
+            self.suffix_clique,
+            len(free),
+            [pooled.get(j) for j in range(n)],
+        ).table[i]  # (len(t_idx), 2 ** F)
+        sets = np.zeros((1, len(t_idx), 1), dtype=np.intp)
+        if i in self.suffix_clique:
+            fb = fbit[self.vtables.compact[i][:, t_idx][:, :, h_idx]]
+            sets = np.where(fb >= 0, 1 << np.maximum(fb, 0), 0)
+        out: FloatArray = table[np.arange(len(t_idx))[None, :, None], sets]
+        return np.broadcast_to(out, (self.cost[i].shape[0], len(t_idx), len(h_idx)))
+
+    def _chain_look(
+        self,
+        i: int,
+        rest: list[int],
+        masked: dict[int, FloatArray],
+        tmask: list[BoolArray],
+        t_idx: IntArray,
+    ) -> FloatArray:
+        """``(len(t_idx),)``: per candidate time of task ``i``, the cheapest time-consistent
+        completion of ``rest`` on ``masked`` (priced) costs, keeping only the
+        time offsets between consecutive tasks of the search order and each
+        task's times compatible with ``i``'s (a dynamic programme along that
+        chain; headings and vehicles relaxed, their prices stand in).
+        """
+        n_b = len(t_idx)
+        g: FloatArray | None = None  # (B, T of the next task's domain)
+        g_task = -1
+        total = np.zeros(n_b)
+        for j in reversed(rest):
+            cols = np.flatnonzero(tmask[j])
+            if len(cols) == 0:
+                return np.full(n_b, np.inf)
+            val = np.broadcast_to(masked[j].min(axis=(0, 2))[cols][None, :], (n_b, len(cols)))
+            tc = self.tcomp.get((i, j))
+            if tc is not None:
+                val = np.where(tc[t_idx][:, cols], val, np.inf)
+            if g is not None:
+                link = self.tcomp.get((j, g_task))
+                if link is None:
+                    total = total + g.min(axis=1)
+                else:
+                    ncols = np.flatnonzero(tmask[g_task])
+                    cont = np.where(link[cols][:, ncols][None], g[:, None, :], np.inf)
+                    val = val + cont.min(axis=2)
+            g, g_task = val, j
+        if g is not None:
+            total = total + g.min(axis=1)
+        return total
 
     def _lookahead(
         self,
         i: int,
         rest: list[int],
+        masked_all: dict[int, FloatArray],
         tmask: list[BoolArray],
         hmask: list[BoolArray],
         t_idx: IntArray,
         h_idx: IntArray,
         vcand: IntArray,
-        banned: list[list[int]],
-        src: list[FloatArray],
     ) -> FloatArray:
         """``(R, len(t_idx), len(h_idx))``: for each candidate of task ``i``, the sum
-        over ``rest`` of each task's cheapest bid (costs ``src``) inside its
-        domain, compatible with the candidate's time and heading, on a vehicle
-        not banned by the assigned tasks and -- when the two must differ --
-        other than the candidate's vehicle ``vcand``.
+        over ``rest`` of each task's cheapest bid (``masked_all``: costs inside
+        its domain, on a vehicle not banned by the assigned tasks) compatible
+        with the candidate's time and heading and -- when the two must
+        differ -- on a vehicle other than the candidate's vehicle ``vcand``.
 
         With one task left this is its exact best completion.  Vehicle
         awareness uses the classic "best and best with another label" pair:
@@ -431,20 +606,24 @@ class _Search:
         """
         total = np.zeros(vcand.shape)
         for j in rest:
-            layers = src[j]
-            dom = tmask[j][None, :, None] & hmask[j][None, None, :]
-            if banned[j]:
-                dom = dom & ~np.isin(self.vgrp[j], banned[j])
-            masked = np.where(dom, layers, np.inf)  # (R, T, H)
+            # Only task j's domain matters: every bid outside it is inf.
+            tj = np.flatnonzero(tmask[j])
+            hj = np.flatnonzero(hmask[j])
+            if len(tj) == 0 or len(hj) == 0:
+                total += np.inf
+                continue
+            masked = masked_all[j][:, tj][:, :, hj]  # (R, tj, hj)
             arg = np.argmin(masked, axis=0)
             b1 = np.take_along_axis(masked, arg[None], axis=0)[0]
-            lab = np.take_along_axis(self.vgrp[j], arg[None], axis=0)[0]
+            lab = np.take_along_axis(self.vgrp[j][:, tj][:, :, hj], arg[None], axis=0)[0]
             if masked.shape[0] > 1:
                 b2 = np.partition(masked, 1, axis=0)[1]
             else:
                 b2 = np.full_like(b1, np.inf)
-            m1, l1, m2 = self._reduce(b1, lab, b2, self.hcomp.get((i, j)), h_idx, axis=1)
-            m1, l1, m2 = self._reduce(m1, l1, m2, self.tcomp.get((i, j)), t_idx, axis=0)
+            hc = self.hcomp.get((i, j))
+            tc = self.tcomp.get((i, j))
+            m1, l1, m2 = self._reduce(b1, lab, b2, None if hc is None else hc[:, hj], h_idx, axis=1)
+            m1, l1, m2 = self._reduce(m1, l1, m2, None if tc is None else tc[:, tj], t_idx, axis=0)
             if self.differ[i][j]:
                 total += np.where(vcand == l1[None], m2[None], m1[None])
             else:
@@ -541,33 +720,33 @@ class _Search:
             flat = so_far + cost.ravel()
             k = int(np.argmin(flat))
             if flat[k] < self.best_total:
+                if self.target is not None and not flat[k] <= self.target:
+                    return  # ordering pass: only a plan of the optimal cost will do
                 r, ti, hi = np.unravel_index(k, cost.shape)
                 choice[i] = (int(r), int(t_idx[ti]), int(h_idx[hi]))
                 self.best_total = float(flat[k])
                 self.best_choice = list(choice)
+                if self.target is not None:
+                    raise _Found
             return
         banned = [
             [int(self.vgrp[a][choice[a]]) for a in self.order[:level] if self.differ[a][j]]
             for j in range(len(self.group.tasks))
         ]
-        if self.group.distinct or self.heading_clash:
-            if self._prunes_real(
-                so_far + self._matching_bound([i, *rest], tmask, hmask, banned, self.cost)
-            ):
-                return
-            if self.priced and self._prunes(
-                priced + self._matching_bound([i, *rest], tmask, hmask, banned, self.mcost)
-            ):
-                return
+        tasks = [i, *rest]
+        masked = self._masked(tasks, tmask, hmask, banned, self.cost)
+        coupled = bool(self.group.distinct or self.heading_clash)
+        tables = self._tables(masked) if coupled else None
+        if tables is not None and self._prunes_real(so_far + self._matching_bound(tasks, tables)):
+            return
+        # (Matchings on priced costs were measured to prune no further node.)
+        pmasked = self._masked(tasks, tmask, hmask, banned, self.mcost) if self.priced else masked
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
+        look = self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
             # completion, so only the best child can improve the incumbent.
-            exact = (
-                so_far
-                + cost
-                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
-            )
+            exact = so_far + cost + look
             k = int(np.argmin(exact))
             if not exact.flat[k] < self.best_total:
                 return
@@ -577,30 +756,35 @@ class _Search:
             new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
             self._dfs(level + 1, so_far + float(cost[r, ti, hi]), 0.0, new_t, new_h, choice)
             return
-        # Two valid lower bounds on each child's real cost: on real costs,
-        # and (when prices were found) on priced costs minus the constant.
-        # Their max is valid too and never looser than either.
-        bound = (
-            so_far
-            + cost
-            + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.cost)
-        )
+        # The children's ORDER: the lookahead on real costs and (when prices
+        # were found) on priced costs minus the constant, their max.  This
+        # order decides which of several equally cheap plans is returned
+        # (the first found), so it stays what it always was.
+        key = so_far + cost + look
         mcost = self.mcost[i][:, t_idx][:, :, h_idx]
         mcost = np.where(np.isfinite(cost), mcost, np.inf)
         if self.priced:
             pbound = (
                 priced
                 + mcost
-                + self._lookahead(i, rest, tmask, hmask, t_idx, h_idx, vcand, banned, self.mcost)
+                + self._lookahead(i, rest, pmasked, tmask, hmask, t_idx, h_idx, vcand)
                 - self.constant
             )
-            bound = np.maximum(bound, pbound)
-        flat = bound.ravel()
+            key = np.maximum(key, pbound)
+        prune = self._more_bounds(
+            level, i, rest, tmask, hmask, banned, t_idx, h_idx, cost, so_far, tables, choice
+        )
+        flat = key.ravel()
+        pflat = flat if prune is None else np.maximum(key, prune).ravel()
+        if self.extended and self.target is None:
+            flat = pflat  # the cost pass: tightest bounds first, any order will do
         order = np.argsort(flat, kind="stable")
         for k in order:
             if self._prunes_real(float(flat[k])):
-                break  # every later child's bound is at least as high
-            r, ti, hi = np.unravel_index(int(k), bound.shape)
+                break  # every later child's key is at least as high
+            if self._prunes_real(float(pflat[k])):
+                continue  # a tighter bound: this child's subtree holds nothing better
+            r, ti, hi = np.unravel_index(int(k), key.shape)
             t, h = int(t_idx[ti]), int(h_idx[hi])
             choice[i] = (int(r), t, h)
             new_t, new_h = self._propagate(i, t, h, rest, tmask, hmask)
@@ -612,6 +796,61 @@ class _Search:
                 new_h,
                 choice,
             )
+
+    def _more_bounds(
+        self,
+        level: int,
+        i: int,
+        rest: list[int],
+        tmask: list[BoolArray],
+        hmask: list[BoolArray],
+        banned: list[list[int]],
+        t_idx: IntArray,
+        h_idx: IntArray,
+        cost: FloatArray,
+        so_far: float,
+        tables: _Tables | None,
+        choice: list[tuple[int, int, int]],
+    ) -> FloatArray | None:
+        """Per child, the max of the bounds that only prune (``None`` during the probe).
+
+        The matching per candidate time, the subset tables (once per group
+        and on this node's domains) and the priced time chain: all lower
+        bounds on the child's best completion, so skipping a child whose
+        bound reaches the incumbent never skips a strictly better plan, and
+        never changes which of several equally cheap plans comes first.
+        """
+        if not self.extended:
+            return None
+        bound = np.full(cost.shape, -np.inf)
+        if tables is not None and len(t_idx) > 1:
+            tb = so_far + self._time_bound(i, rest, tmask, t_idx, tables)
+            bound = np.maximum(bound, tb[None, :, None])
+        if self.suffix is not None:
+            used = 0
+            for a in self.order[:level]:
+                b = int(self.suffix_bit[self.vtables.compact[a][choice[a]]])
+                if a in self.suffix_clique and b >= 0:
+                    used |= 1 << b
+            sets = np.full(cost.shape, used, dtype=np.intp)
+            if i in self.suffix_clique:
+                bits = self.suffix_bit[self.vtables.compact[i][:, t_idx][:, :, h_idx]]
+                sets = sets | np.where(bits >= 0, 1 << np.maximum(bits, 0), 0)
+            after = self.suffix.table[i][t_idx[None, :, None], sets]
+            bound = np.maximum(bound, so_far + cost + after)
+            if level > 0 and tables is not None:
+                node = self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used)
+                bound = np.maximum(bound, so_far + cost + node)
+        if self.cpriced:
+            cmasked = self._masked([i, *rest], tmask, hmask, banned, self.ccost)
+            ccost = self.ccost[i][:, t_idx][:, :, h_idx]
+            vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
+            cprice = sum(float(self.ccost[a][choice[a]]) for a in self.order[:level])
+            ahead = self._lookahead(i, rest, cmasked, tmask, hmask, t_idx, h_idx, vcand)
+            bound = np.maximum(bound, cprice + ccost + ahead - self.cconstant)
+            chained = cprice + self._chain_look(i, rest, cmasked, tmask, t_idx) - self.cconstant
+            bound = np.maximum(bound, chained[None, :, None] + ccost)
+        return bound
 
 
 register(Exact())
