@@ -171,7 +171,7 @@ class AssigneeRole:
             if s.assignee == self.ctx.id:
                 s.assignee, s.values = "", {}
             return False
-        task = g.task(item.index)
+        task = g.tasks[item.index]
         commitments = self.ctx.commitments(exclude=(g.id, item.index))
         mine = frozenset(c.task_id for c in commitments)
         cf: CostFunction | None

@@ -80,7 +80,7 @@ class BidderRole:
         for i in m.indices:
             if g.slots[i].done:
                 continue
-            task = g.task(i)
+            task = g.tasks[i]
             if any(c.task_id == f"{g.id}/{i}" for c in commitments):
                 continue
             if self.too_large(task, budget):

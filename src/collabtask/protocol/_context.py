@@ -39,7 +39,6 @@ from ._wire import (
     Solicitation,
     WireRequest,
     encode,
-    task_to_wire,
 )
 
 log = logging.getLogger("collabtask.protocol")
@@ -433,7 +432,7 @@ class Context:
         for g in self.groups.values():
             for i, s in enumerate(g.slots):
                 if s.mine is st.Assignee.ASSIGNED and (g.id, i) != exclude:
-                    out.append(Commitment(f"{g.id}/{i}", g.task(i), dict(s.values)))
+                    out.append(Commitment(f"{g.id}/{i}", g.tasks[i], dict(s.values)))
         return out
 
     def answer_tombstone(self, group: str, now: float) -> bool:
@@ -466,4 +465,4 @@ class Context:
             dec = self.decompose(request, now)
         except ValueError:
             return None
-        return {_signature(task_to_wire(t)) for t in dec.tasks}
+        return {_signature(t) for t in dec.tasks}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from collabtask.costs import CostFunction
@@ -23,7 +24,9 @@ from ._wire import (
     WireTask,
     compact_map,
     constraint_from_wire,
+    constraint_to_wire,
     task_from_wire,
+    task_to_wire,
 )
 
 
@@ -89,8 +92,10 @@ class _Group:
     request: WireRequest
     epoch: int = 0
     lead: str = ""
-    tasks: list[WireTask] = field(default_factory=list)
-    constraints: tuple[WireConstraint, ...] = ()
+    tasks: list[ExecutableTask] = field(default_factory=list)
+    """The executable tasks ``request`` decomposes into, as the domain type."""
+    constraints: tuple[Constraint, ...] = ()
+    """Their coupling constraints, as the domain type."""
     slots: list[_Slot] = field(default_factory=list)
     lead_heard: float = 0.0
     """Last activity about a not yet decomposed group (re-arms the peer monitor)."""
@@ -106,38 +111,60 @@ class _Group:
     """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
     plan: int = 0
     planner: str = ""
-    domain: dict[int, tuple[WireTask, ExecutableTask]] = field(
+    """The plan the slots belong to and its author (``GroupRecord.plan``)."""
+    wire_tasks: dict[int, tuple[ExecutableTask, WireTask]] = field(
         default_factory=dict, repr=False, compare=False
     )
-    """Each task as the domain type, converted once from the wire form it came in."""
-    domain_coupling: tuple[tuple[WireConstraint, ...], int, tuple[Constraint, ...]] | None = field(
+    """The wire form of each task: as it came in a record, or as first sent; valid
+    while the task it belongs to (by identity) is still ``tasks[i]``."""
+    wire_coupling: tuple[tuple[Constraint, ...], tuple[WireConstraint, ...]] | None = field(
         default=None, repr=False, compare=False
     )
-    """The plan the slots belong to and its author (``GroupRecord.plan``)."""
+    """The wire form of ``constraints`` (kept as ``wire_tasks`` is)."""
 
-    def task(self, i: int) -> ExecutableTask:
-        """Task ``i`` as the domain type.
+    def learn(self, tasks: Sequence[WireTask], constraints: Sequence[WireConstraint]) -> None:
+        """Take a record's tasks and constraints (validated): converted here, once.
 
-        Records carry ``tasks`` in their wire form, re-sent verbatim; the domain
-        form is converted from it once, and again only when a record replaces it.
+        The wire forms are kept and re-sent verbatim. For what an honest node
+        sends that is exactly what :meth:`record` would encode again; a form
+        that is not canonical (a hostile peer's ``5.0`` for ``5``, capabilities
+        out of order) is re-sent as it came, not normalised, so that what the
+        team relays does not depend on who relays it.
         """
-        wire = self.tasks[i]
-        hit = self.domain.get(i)
-        if hit is None or hit[0] is not wire:
-            hit = self.domain[i] = (wire, task_from_wire(wire))
+        self.tasks = [task_from_wire(t) for t in tasks]
+        self.wire_tasks = {
+            i: (t, w) for i, (t, w) in enumerate(zip(self.tasks, tasks, strict=True))
+        }
+        n = len(tasks)
+        self.constraints = tuple(constraint_from_wire(c, n) for c in constraints)
+        self.wire_coupling = (self.constraints, tuple(constraints))
+
+    def learn_task(self, i: int, wire: WireTask) -> None:
+        """Take task ``i`` from a record (as :meth:`learn` does)."""
+        task = self.tasks[i] = task_from_wire(wire)
+        self.wire_tasks[i] = (task, wire)
+
+    def wire_task(self, i: int) -> WireTask:
+        """Task ``i`` as it goes on the wire (see :meth:`learn`)."""
+        task = self.tasks[i]
+        hit = self.wire_tasks.get(i)
+        if hit is None or hit[0] is not task:
+            hit = self.wire_tasks[i] = (task, task_to_wire(task))
         return hit[1]
 
-    def coupling(self) -> list[Constraint]:
-        """The group's coupling constraints as domain types (converted once, as tasks are)."""
-        n = len(self.tasks)
-        hit = self.domain_coupling
-        if hit is None or hit[0] is not self.constraints or hit[1] != n:
-            hit = self.domain_coupling = (
+    def record_tasks(self) -> tuple[WireTask, ...]:
+        """Every task as it goes on the wire, in order."""
+        return tuple(self.wire_task(i) for i in range(len(self.tasks)))
+
+    def wire_constraints(self) -> tuple[WireConstraint, ...]:
+        """The coupling constraints as they go on the wire (see :meth:`learn`)."""
+        hit = self.wire_coupling
+        if hit is None or hit[0] is not self.constraints:
+            hit = self.wire_coupling = (
                 self.constraints,
-                n,
-                tuple(constraint_from_wire(wc, n) for wc in self.constraints),
+                tuple(constraint_to_wire(c) for c in self.constraints),
             )
-        return list(hit[2])
+        return hit[1]
 
     def watch_lead(self, event: str, now: float) -> None:
         """The watch over the group's lead, moved by ``event`` at ``now`` (LEAD_WATCH).
@@ -171,8 +198,8 @@ class _Group:
             request=self.request,
             epoch=self.epoch,
             lead=self.lead,
-            tasks=tuple(self.tasks),
-            constraints=self.constraints,
+            tasks=self.record_tasks(),
+            constraints=self.wire_constraints(),
             slots=tuple(s.wire(i) for i, s in enumerate(self.slots)),
             plan=self.plan,
             planner=self.planner,
@@ -264,5 +291,10 @@ def _note_ask(s: _Slot) -> None:
     s.completion_asks += 1
 
 
-def _signature(task: WireTask) -> tuple[str, float, float, str]:
-    return (task.kind, float(task.x), float(task.y), task.name)
+def _signature(task: ExecutableTask) -> tuple[str, float, float, str]:
+    """What identifies an executable task across versions of a request: kind, place, role.
+
+    ``+ 0.0`` makes ``-0.0`` ``0.0``, as the wire form (:func:`compact`) does.
+    """
+    x, y = task.location
+    return (task.kind, float(x) + 0.0, float(y) + 0.0, task.name)

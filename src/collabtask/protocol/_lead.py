@@ -32,8 +32,6 @@ from ._wire import (
     WireRelaxation,
     compact,
     compact_map,
-    constraint_to_wire,
-    task_to_wire,
 )
 
 
@@ -96,8 +94,8 @@ class LeadRole:
         g.epoch, g.lead, g.request, g.pending = epoch, self.ctx.id, request, None
         g.plan, g.planner = 0, self.ctx.id
         g.history = performed
-        g.tasks = [task_to_wire(t) for t in dec.tasks]
-        g.constraints = tuple(constraint_to_wire(c) for c in dec.constraints)
+        g.tasks = list(dec.tasks)
+        g.constraints = tuple(dec.constraints)
         g.slots = [_Slot(last_heard=now) for _ in g.tasks]
         self.carry_performed(g, now)
         todo = tuple(i for i, s in enumerate(g.slots) if not s.done)
@@ -139,14 +137,14 @@ class LeadRole:
             epoch = self.replan(g, indices, now)
         tasks: dict[int, ExecutableTask] = {}
         for i in indices:
-            task = g.task(i)
+            task = g.tasks[i]
             lo, hi, _ = windows[i]
             stale = any(a.name == "time" and a.stop < now for a in task.axes)
             if fixed or epoch > 0 or stale:
                 axes = pb.round_axes(self.ctx.config, g, i, lo, hi, now)
                 if axes is not None:
                     task = _with_axes(task, axes)
-                    g.tasks[i] = task_to_wire(task)
+                    g.tasks[i] = task
             tasks[i] = task
         self.ctx.rid += 1
         r = _Round(self.ctx.rid, g.id, g.epoch, epoch, indices, tasks, now + self.ctx.config.t_bid)
@@ -305,7 +303,7 @@ class LeadRole:
         so that what is flown is never silently off the template).
         """
         found = coupling_violations(
-            g.coupling(),
+            list(g.constraints),
             {
                 i: Placement(s.assignee, s.values)
                 for i, s in enumerate(g.slots)
@@ -468,7 +466,7 @@ class LeadRole:
         records any relaxation), instead of flying a mixture of two plans.
         """
         found = coupling_violations(
-            g.coupling(),
+            list(g.constraints),
             {
                 i: Placement(x.assignee, x.values)
                 for i, x in enumerate(g.slots)

@@ -71,8 +71,8 @@ class Knowledge:
         known = self.ctx.groups.get(rec.group)
         # Status reports repeat the same tasks and constraints every few seconds: what
         # equals what we already hold was checked when it first arrived.
-        same = known is not None and tuple(known.tasks) == rec.tasks
-        if not (same and known is not None and known.constraints == rec.constraints):
+        same = known is not None and known.record_tasks() == rec.tasks
+        if not (same and known is not None and known.wire_constraints() == rec.constraints):
             for c in rec.constraints:
                 constraint_from_wire(c, n)
         seen = set()
@@ -158,7 +158,8 @@ class Knowledge:
         if claim is not None and claim.epoch <= rec.epoch:
             self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
         old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
-        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead, list(rec.tasks), rec.constraints)
+        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead)
+        g2.learn(rec.tasks, rec.constraints)
         g2.plan, g2.planner = rec.plan, rec.planner
         if g is not None:
             g2.history = g.performed()
@@ -258,7 +259,7 @@ class Knowledge:
         if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.ctx.id:
             self.assignee.release(g, ws.index, "superseded")
         s.take(ws)
-        g.tasks[ws.index] = rec.tasks[ws.index]
+        g.learn_task(ws.index, rec.tasks[ws.index])
         s.last_heard = now
 
     def same_task_epoch(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
@@ -346,7 +347,7 @@ class Knowledge:
             s.done = ws.done
             if ws.done:
                 self.learnt_done(g, ws, now)
-            g.tasks[i] = rec.tasks[i]
+            g.learn_task(i, rec.tasks[i])
             s.last_heard = now
         if discarded:
             self.ctx.stats["plan.discarded"] += 1

@@ -137,7 +137,7 @@ class Persistence:
                 sl = g.slots[i]
                 sl.assignee_move("restored")
                 sl.accepted_at, sl.status_k = now, 0
-                task = g.task(i)
+                task = g.tasks[i]
                 self.ctx.events.append(TaskAssigned(f"{g.id}/{i}", task, dict(sl.values), sl.epoch))
                 self.ctx.send(Status(g.record(), i, sl.values.get("time", 0.0)))
                 self.assignee.schedule_status(g, i, now)

@@ -22,9 +22,6 @@ from collabtask.tasks import (
 
 from ._context import GATE_ASKS, NodeConfig
 from ._knowledge import _Group, _Round, _Slot
-from ._wire import (
-    axes_from_wire,
-)
 
 
 def _with_axes(task: ExecutableTask, axes: tuple[Axis, ...]) -> ExecutableTask:
@@ -57,7 +54,7 @@ def round_windows(
     One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_constraints`;
     relaxed rounds keep only the bounds that order the tasks.
     """
-    coupling = g.coupling()
+    coupling = list(g.constraints)
     assigned = {j: s.values for j, s in fixed.items()}
     return {i: reoffer_constraints(coupling, assigned, i, order_only=relax >= 1) for i in indices}
 
@@ -114,7 +111,7 @@ def round_axes(
 
     One implementation for leads and for tools: :func:`collabtask.tasks.reoffer_axes`.
     """
-    return reoffer_axes(axes_from_wire(g.tasks[i].axes), lo, hi, now, config.grid)
+    return reoffer_axes(g.tasks[i].axes, lo, hi, now, config.grid)
 
 
 def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = None) -> Solution:
@@ -138,7 +135,7 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
     windows = round_windows(g, open_idx, fixed, r.relaxed)
     constraints: list[Constraint] = []
     banned: dict[int, set[str]] = {i: set() for i in open_idx}
-    for c in g.coupling():
+    for c in list(g.constraints):
         if isinstance(c, TimeOffset):
             if c.first in local and c.second in local:
                 constraints.append(TimeOffset(local[c.first], local[c.second], c.lo, c.hi))
@@ -192,7 +189,7 @@ def coupled(g: _Group, idx: int) -> tuple[list[int], list[int]]:
     those the template puts before it (offsets with ``lo >= 0`` leading to it), and the rest."""
     links: dict[int, set[int]] = {}
     earlier: dict[int, set[int]] = {}
-    for c in g.coupling():
+    for c in list(g.constraints):
         if isinstance(c, TimeOffset) and c.first != c.second:
             links.setdefault(c.first, set()).add(c.second)
             links.setdefault(c.second, set()).add(c.first)
