@@ -117,9 +117,16 @@ def test_every_constraint_kind_round_trips() -> None:
         assert _bytes(constraint_to_wire(constraint_from_wire(wc, 3))) == _bytes(wc)
 
 
+def _learn(g: _Group, tasks: tuple[WireTask, ...], constraints: tuple[WireConstraint, ...]) -> None:
+    """What the merge does with a validated record's tasks and constraints."""
+    n = len(tasks)
+    domain = [task_from_wire(t) for t in tasks]
+    g.learn(domain, tasks, [constraint_from_wire(c, n) for c in constraints], constraints)
+
+
 def _group_record(tasks: tuple[WireTask, ...], constraints: tuple[WireConstraint, ...]) -> bytes:
     g = _Group("g1", WireRequest("three-phase", 0, 0))
-    g.learn(tasks, constraints)
+    _learn(g, tasks, constraints)
     rec = g.record()
     assert isinstance(rec, GroupRecord)
     return _bytes(rec.tasks) + _bytes(rec.constraints)
@@ -156,7 +163,8 @@ def test_a_non_canonical_form_is_resent_verbatim_not_normalised() -> None:
 def test_a_changed_task_is_encoded_afresh() -> None:
     dec = TaskLibrary.default().decompose("relay", (0.0, 0.0), now=0.0)
     g = _Group("g1", WireRequest("relay", 0, 0))
-    g.learn(
+    _learn(
+        g,
         tuple(task_to_wire(t) for t in dec.tasks),
         tuple(constraint_to_wire(c) for c in dec.constraints),
     )
@@ -178,7 +186,7 @@ def test_records_still_travel_in_one_datagram() -> None:
     back = decode(encode(env))
     assert isinstance(back.body, Status)
     g2 = _Group("g1", back.body.record.request)
-    g2.learn(back.body.record.tasks, back.body.record.constraints)
+    _learn(g2, back.body.record.tasks, back.body.record.constraints)
     assert g2.tasks == list(dec.tasks)
     assert g2.constraints == tuple(dec.constraints)
     assert _bytes(g2.record()) == _bytes(back.body.record)

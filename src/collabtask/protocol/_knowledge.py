@@ -23,9 +23,7 @@ from ._wire import (
     WireSlot,
     WireTask,
     compact_map,
-    constraint_from_wire,
     constraint_to_wire,
-    task_from_wire,
     task_to_wire,
 )
 
@@ -122,8 +120,14 @@ class _Group:
     )
     """The wire form of ``constraints`` (kept as ``wire_tasks`` is)."""
 
-    def learn(self, tasks: Sequence[WireTask], constraints: Sequence[WireConstraint]) -> None:
-        """Take a record's tasks and constraints (validated): converted here, once.
+    def learn(
+        self,
+        tasks: Sequence[ExecutableTask],
+        wire: Sequence[WireTask],
+        constraints: Sequence[Constraint],
+        wire_constraints: Sequence[WireConstraint],
+    ) -> None:
+        """Take a record's tasks and constraints, converted from its ``wire`` forms.
 
         The wire forms are kept and re-sent verbatim. For what an honest node
         sends that is exactly what :meth:`record` would encode again; a form
@@ -131,17 +135,14 @@ class _Group:
         out of order) is re-sent as it came, not normalised, so that what the
         team relays does not depend on who relays it.
         """
-        self.tasks = [task_from_wire(t) for t in tasks]
-        self.wire_tasks = {
-            i: (t, w) for i, (t, w) in enumerate(zip(self.tasks, tasks, strict=True))
-        }
-        n = len(tasks)
-        self.constraints = tuple(constraint_from_wire(c, n) for c in constraints)
-        self.wire_coupling = (self.constraints, tuple(constraints))
+        self.tasks = list(tasks)
+        self.wire_tasks = {i: tw for i, tw in enumerate(zip(self.tasks, wire, strict=True))}
+        self.constraints = tuple(constraints)
+        self.wire_coupling = (self.constraints, tuple(wire_constraints))
 
-    def learn_task(self, i: int, wire: WireTask) -> None:
+    def learn_task(self, i: int, task: ExecutableTask, wire: WireTask) -> None:
         """Take task ``i`` from a record (as :meth:`learn` does)."""
-        task = self.tasks[i] = task_from_wire(wire)
+        self.tasks[i] = task
         self.wire_tasks[i] = (task, wire)
 
     def wire_task(self, i: int) -> WireTask:

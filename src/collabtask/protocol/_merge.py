@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+
+from collabtask.tasks import Constraint, ExecutableTask
 
 from . import _admission as adm
 from . import _state as st
@@ -28,6 +31,36 @@ from ._wire import (
 )
 
 
+@dataclass
+class _Incoming:
+    """A record's tasks and constraints as domain types, each converted at most once.
+
+    The record is the boundary: validation converts what it checks, and the
+    merge rules that take tasks from the record take these conversions.
+    """
+
+    rec: GroupRecord
+    tasks: dict[int, ExecutableTask] = field(default_factory=dict)
+    coupling: tuple[Constraint, ...] | None = None
+
+    def task(self, i: int) -> ExecutableTask:
+        """Task ``i`` of the record; raises ``ValueError`` on nonsense values."""
+        t = self.tasks.get(i)
+        if t is None:
+            t = self.tasks[i] = task_from_wire(self.rec.tasks[i])
+        return t
+
+    def all_tasks(self) -> list[ExecutableTask]:
+        return [self.task(i) for i in range(len(self.rec.tasks))]
+
+    def constraints(self) -> tuple[Constraint, ...]:
+        """The record's constraints; raises ``ValueError`` on bad arity, indices or numbers."""
+        if self.coupling is None:
+            n = len(self.rec.tasks)
+            self.coupling = tuple(constraint_from_wire(c, n) for c in self.rec.constraints)
+        return self.coupling
+
+
 class Knowledge:
     """Merge the records peers send into this node's knowledge, by rules every node shares."""
 
@@ -47,6 +80,14 @@ class Knowledge:
         self.claim = claim
         self.monitor = monitor
         self.injector = injector
+        self.entering: _Incoming | None = None
+        """The record being merged, as domain types (see :meth:`incoming`)."""
+
+    def incoming(self, rec: GroupRecord) -> _Incoming:
+        """``rec`` as domain types, converted once however many rules read it."""
+        if self.entering is None or self.entering.rec is not rec:
+            self.entering = _Incoming(rec)
+        return self.entering
 
     def validate(self, rec: GroupRecord) -> None:
         try:
@@ -73,8 +114,7 @@ class Knowledge:
         # equals what we already hold was checked when it first arrived.
         same = known is not None and known.record_tasks() == rec.tasks
         if not (same and known is not None and known.wire_constraints() == rec.constraints):
-            for c in rec.constraints:
-                constraint_from_wire(c, n)
+            self.incoming(rec).constraints()
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:
@@ -86,8 +126,8 @@ class Knowledge:
                 raise RemoteProtocolError(*problem)
             seen.add(s.index)
         if not same:
-            for t in rec.tasks:
-                task_from_wire(t)
+            for i, t in enumerate(rec.tasks):
+                self.incoming(rec).task(i)
                 problem = adm.task_problem(
                     t, self.ctx.config.area, self.ctx.config.max_task_seconds, latest
                 )
@@ -159,7 +199,8 @@ class Knowledge:
             self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
         old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
         g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead)
-        g2.learn(rec.tasks, rec.constraints)
+        inc = self.incoming(rec)
+        g2.learn(inc.all_tasks(), rec.tasks, inc.constraints(), rec.constraints)
         g2.plan, g2.planner = rec.plan, rec.planner
         if g is not None:
             g2.history = g.performed()
@@ -259,7 +300,7 @@ class Knowledge:
         if s.mine is st.Assignee.ASSIGNED and ws.assignee != self.ctx.id:
             self.assignee.release(g, ws.index, "superseded")
         s.take(ws)
-        g.learn_task(ws.index, rec.tasks[ws.index])
+        g.learn_task(ws.index, self.incoming(rec).task(ws.index), rec.tasks[ws.index])
         s.last_heard = now
 
     def same_task_epoch(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
@@ -347,7 +388,7 @@ class Knowledge:
             s.done = ws.done
             if ws.done:
                 self.learnt_done(g, ws, now)
-            g.learn_task(i, rec.tasks[i])
+            g.learn_task(i, self.incoming(rec).task(i), rec.tasks[i])
             s.last_heard = now
         if discarded:
             self.ctx.stats["plan.discarded"] += 1
