@@ -14,8 +14,9 @@ import msgspec
 from hypothesis import given, settings
 from hypothesis import strategies as hs
 
+from _harness import Net
 from collabtask.costs import Axis
-from collabtask.protocol import GroupRecord, WireConstraint, decode, encode
+from collabtask.protocol import GroupRecord, Status, WireConstraint, decode, encode
 from collabtask.protocol._knowledge import _Group, _signature
 from collabtask.protocol._wire import (
     WireAxis,
@@ -34,6 +35,7 @@ from collabtask.tasks import (
     TimeOffset,
     TimeWindow,
 )
+from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 
 _names = hs.text(hs.characters(min_codepoint=33, max_codepoint=0x2FF), min_size=1, max_size=12)
 # Whole numbers as floats and as ints, halves, and arbitrary finite floats.
@@ -177,7 +179,7 @@ def test_a_changed_task_is_encoded_afresh() -> None:
 
 
 def test_records_still_travel_in_one_datagram() -> None:
-    from collabtask.protocol import PROTOCOL_VERSION, Envelope, Status
+    from collabtask.protocol import PROTOCOL_VERSION, Envelope
 
     dec = TaskLibrary.default().decompose("multi-angle-inspection", (250.0, 75.0), now=0.0)
     g = _Group("g1", WireRequest("multi-angle-inspection", 250, 75))
@@ -190,3 +192,30 @@ def test_records_still_travel_in_one_datagram() -> None:
     assert g2.tasks == list(dec.tasks)
     assert g2.constraints == tuple(dec.constraints)
     assert _bytes(g2.record()) == _bytes(back.body.record)
+
+
+def _team_after_award() -> Net:
+    net = Net()
+    for vid, s in paper_vehicles().items():
+        net.vehicle(vid, s.x, s.y, s.heading)
+    net.console("op")
+    net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(30.0)
+    return net
+
+
+def test_every_node_relays_the_leads_record_byte_for_byte() -> None:
+    # Each node knows the group as domain types, converted from the records it
+    # heard; the record each would send encodes exactly as the lead's does.
+    net = _team_after_award()
+    sent = [s.body for s in net.sent if s.kind == "Status" and isinstance(s.body, Status)]
+    assert sent
+    by_group = {s.record.group: s.record for s in sent}
+    checked = 0
+    for node in net.nodes.values():
+        for gid, g in node._ctx.groups.items():
+            if gid in by_group and g.slots and g.epoch == by_group[gid].epoch:
+                assert _bytes(g.record().tasks) == _bytes(by_group[gid].tasks)
+                assert _bytes(g.record().constraints) == _bytes(by_group[gid].constraints)
+                checked += 1
+    assert checked >= 3, checked
