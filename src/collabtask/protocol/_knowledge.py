@@ -47,7 +47,10 @@ class _Slot:
     """(epoch, awarded time) whose missing completion report has been asked for, by
     this node or by a peer it heard."""
     relaxed: tuple[WireRelaxation, ...] = ()
-    """Coupling constraints the award breaks because no assignment could keep them."""
+    """Coupling constraints the award breaks because no assignment could keep them.
+
+    Kept in the wire form the lead wrote: the node relays them and never reasons
+    over them, so converting them would buy nothing and risk the bytes."""
     heard_from: float = -math.inf
     """When the assignee itself was last heard about this task (its status or completion)."""
     gate_asks: tuple[int, str, int, float] = (0, "", 0, math.inf)
