@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import logging
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
@@ -45,14 +46,20 @@ from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 class BrokenNode(Node):
     """A node one of whose handlers trips over its own state table."""
 
-    def _on_Status(self, m: Status, sender: str, now: float) -> None:
+    def _status(self, m: Status, sender: str, now: float) -> None:
         raise LocalProtocolError("assignee: no transition from released on 'challenged'")
 
-    def _on_timer_boom(self, now: float) -> None:
+    def _boom(self, now: float) -> None:
         raise LocalProtocolError("lead: no transition from done on 'reply_by_passed'")
 
-    def _on_timer_after(self, now: float) -> None:
+    def _after(self, now: float) -> None:
         self.stats["test.after_fired"] += 1
+
+    HANDLER_OVERRIDES: ClassVar[Mapping[Any, Callable[..., None]]] = {
+        Status: _status,
+        "boom": _boom,
+        "after": _after,
+    }
 
 
 def _status_datagram() -> bytes:

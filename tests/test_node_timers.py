@@ -9,7 +9,8 @@ live timers.  Timers are private, so these tests drive ``_set_timer`` and
 from __future__ import annotations
 
 import random
-from typing import Any
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -31,8 +32,10 @@ class ProbeNode(Node):
         super().__init__("probe", NodeConfig(), rng=random.Random(0))
         self.fired: list[tuple[int, float]] = []
 
-    def _on_timer_probe(self, now: float, i: int) -> None:
+    def _probe(self, now: float, i: int) -> None:
         self.fired.append((i, now))
+
+    HANDLER_OVERRIDES: ClassVar[Mapping[Any, Callable[..., None]]] = {"probe": _probe}
 
 
 def bounded(node: Node) -> bool:

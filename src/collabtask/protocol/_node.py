@@ -64,7 +64,7 @@ from __future__ import annotations
 import heapq
 import random
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any, ClassVar
 
@@ -246,21 +246,10 @@ class _Ports:
 class Node:
     """One CTM instance (vehicle or console).  See the module docstring."""
 
-    _overrides: ClassVar[dict[str, Callable[..., None]]] = {}
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        """Let a subclass (a test double) replace a handler or add a timer kind.
-
-        A subclass method ``_on_<Message>`` replaces that message's handler and
-        ``_on_timer_<kind>`` handles timers of ``kind``; they are collected once
-        here, from the class body, into the overrides the tables are built with.
-        """
-        super().__init_subclass__(**kwargs)
-        overrides = dict(cls._overrides)
-        for name, fn in vars(cls).items():
-            if name.startswith("_on_") and callable(fn):
-                overrides[name.removeprefix("_on_")] = fn
-        cls._overrides = overrides
+    HANDLER_OVERRIDES: ClassVar[Mapping[type[Message] | str, Callable[..., None]]] = {}
+    """For a subclass (a test double): handlers that replace a message type's, or
+    handle a timer kind (a string), each called as ``fn(node, *args)``.  Named
+    here, explicitly, like the tables they amend."""
 
     def __init__(
         self,
@@ -314,10 +303,9 @@ class Node:
         table: dict[type[Message], MessageHandler] = {
             kind: partial(fn, roles[role]) for kind, (role, fn) in MESSAGE_HANDLERS.items()
         }
-        for kind in MESSAGE_HANDLERS:
-            override = self._overrides.get(kind.__name__)
-            if override is not None:
-                table[kind] = partial(override, self)
+        for kind, fn in self.HANDLER_OVERRIDES.items():
+            if not isinstance(kind, str):
+                table[kind] = partial(fn, self)
         return table
 
     def _timer_table(self) -> dict[str, TimerHandler]:
@@ -325,9 +313,9 @@ class Node:
         table: dict[str, TimerHandler] = {
             kind: partial(fn, roles[role]) for kind, (role, fn) in TIMER_HANDLERS.items()
         }
-        for name, fn in self._overrides.items():
-            if name.startswith("timer_"):
-                table[name.removeprefix("timer_")] = partial(fn, self)
+        for kind, fn in self.HANDLER_OVERRIDES.items():
+            if isinstance(kind, str):
+                table[kind] = partial(fn, self)
         return table
 
     def _role_objects(self) -> dict[type[Any], object]:
