@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -26,6 +27,9 @@ __all__ = ["configure", "run"]
 PROG = "collabtask router"
 
 log = logging.getLogger("collabtask.net")
+
+CLOSE_SECONDS = 5.0
+"""How long a stopping router waits for Zenoh to close its links."""
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -77,9 +81,26 @@ def run(args: argparse.Namespace) -> int:
             flush=True,
         )
     try:
-        stop.wait()
+        # Wake now and then: a signal may land on one of Zenoh's threads, and
+        # Python runs its handler only when the main thread next wakes.
+        while not stop.wait(0.5):
+            pass
     finally:
-        session.close()
+        closed = _close_within(session, CLOSE_SECONDS)
     if not args.quiet:
-        print("collabtask router: stopped", file=sys.stderr)
-    return 0
+        how = "stopped" if closed else f"stopped (zenoh had not closed after {CLOSE_SECONDS:g} s)"
+        print(f"collabtask router: {how}", file=sys.stderr, flush=True)
+    # A link to a router that went first can hold close() for its lease (10 s by
+    # default), and Zenoh's runtime threads interpreter exit after it: a router
+    # asked to stop must not hang on either, and it has nothing left to write.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
+def _close_within(session: Any, seconds: float) -> bool:
+    """Close the Zenoh session, waiting at most ``seconds``; whether it closed."""
+    t = threading.Thread(target=session.close, name="zenoh-close", daemon=True)
+    t.start()
+    t.join(seconds)
+    return not t.is_alive()
