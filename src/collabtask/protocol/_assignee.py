@@ -22,7 +22,6 @@ from ._wire import (
     AwardAck,
     AwardItem,
     Challenge,
-    Complete,
     Status,
 )
 
@@ -87,17 +86,7 @@ class AssigneeRole:
         s.assignee_move("executing")
         s.done = True
         self.ctx.cancel_timer(("status", g.id, idx))
-        self.ctx.send(
-            Complete(
-                g.id,
-                g.epoch,
-                idx,
-                s.epoch,
-                self.ctx.id,
-                float(s.values.get("time", now)),
-                s.values.get("heading"),
-            )
-        )
+        self.ctx.send(g.completion(idx, self.ctx.id, now))
         self.ctx.events.append(TaskCompleted(task_id, self.ctx.id, now))
 
     def on_Award(self, m: Award, sender: str, now: float) -> None:

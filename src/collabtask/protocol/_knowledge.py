@@ -16,6 +16,7 @@ from . import _state as st
 from ._wire import (
     AwardItem,
     Bid,
+    Complete,
     GroupRecord,
     WireConstraint,
     WireRelaxation,
@@ -207,6 +208,20 @@ class _Group:
             slots=tuple(s.wire(i) for i, s in enumerate(self.slots)),
             plan=self.plan,
             planner=self.planner,
+        )
+
+    def completion(self, idx: int, vehicle: str, default_time: float) -> Complete:
+        """The completion report of task ``idx`` by ``vehicle``, at its awarded time and
+        heading (``default_time`` if it has no awarded time)."""
+        s = self.slots[idx]
+        return Complete(
+            self.id,
+            self.epoch,
+            idx,
+            s.epoch,
+            vehicle,
+            float(s.values.get("time", default_time)),
+            s.values.get("heading"),
         )
 
     def done(self) -> bool:

@@ -351,18 +351,7 @@ class MonitorRole:
         if now - last < self.ctx.config.t_retry:
             return
         self.ctx.answered[(group, idx)] = now
-        vehicle = s.assignee or self.ctx.id
-        self.ctx.send(
-            Complete(
-                g.id,
-                g.epoch,
-                idx,
-                s.epoch,
-                vehicle,
-                float(s.values.get("time", 0.0)),
-                s.values.get("heading"),
-            )
-        )
+        self.ctx.send(g.completion(idx, s.assignee or self.ctx.id, 0.0))
 
     def answer_record(self, g: _Group, now: float) -> None:
         key = ("answer_record", g.id)
