@@ -1,0 +1,113 @@
+"""The geographic frame: WGS84 positions for people, local east-north-up metres for arithmetic.
+
+Theory of operation
+-------------------
+A person (an operator, a scenario file, an autopilot) gives and reads
+positions as WGS84 latitude, longitude (degrees) and altitude (metres above
+the ellipsoid).  The protocol, the cost functions and the assigner do their
+arithmetic in metres on a plane: a *local tangent frame* about a declared
+team origin, x east, y north, z up (ENU).  :class:`Frame` converts between
+the two through pymap3d (WGS84 ellipsoid), exactly and both ways.
+
+Headings.  Inside the plane, headings keep the paper's convention: degrees
+counter-clockwise from +x (east), which :func:`true_bearing` turns into what
+an aviator reads, a *true bearing* -- degrees clockwise from true north,
+labelled ``°T`` (:func:`format_bearing`).  In a tangent frame grid north
+and true north agree at the origin; they part by the meridian convergence
+away from it (under 0.01 degree per kilometre at mid latitudes), which
+:meth:`Frame.bearing_at` accounts for where a bearing must be true at the
+target itself (an autopilot's approach).
+
+This module is pure: no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pymap3d
+
+__all__ = [
+    "Frame",
+    "GeoPoint",
+    "format_bearing",
+    "math_heading",
+    "true_bearing",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class GeoPoint:
+    """A WGS84 position."""
+
+    lat: float
+    """Latitude (degrees north, -90..90)."""
+    lon: float
+    """Longitude (degrees east, -180..180)."""
+    alt: float = 0.0
+    """Altitude above the WGS84 ellipsoid (m)."""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.lat) and -90.0 <= self.lat <= 90.0):
+            raise ValueError(f"latitude must be in [-90, 90] degrees, got {self.lat!r}")
+        if not (math.isfinite(self.lon) and -180.0 <= self.lon <= 180.0):
+            raise ValueError(f"longitude must be in [-180, 180] degrees, got {self.lon!r}")
+        if not math.isfinite(self.alt):
+            raise ValueError(f"altitude must be finite, got {self.alt!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """A local east-north-up frame about ``origin`` (x east, y north, z up, metres)."""
+
+    origin: GeoPoint
+
+    def to_local(self, point: GeoPoint) -> tuple[float, float, float]:
+        """``point`` as (east, north, up) metres about the origin."""
+        o = self.origin
+        e, n, u = pymap3d.geodetic2enu(point.lat, point.lon, point.alt, o.lat, o.lon, o.alt)
+        return float(e), float(n), float(u)
+
+    def to_geo(self, east: float, north: float, up: float = 0.0) -> GeoPoint:
+        """The WGS84 position of local (east, north, up) metres."""
+        o = self.origin
+        lat, lon, alt = pymap3d.enu2geodetic(east, north, up, o.lat, o.lon, o.alt)
+        return GeoPoint(float(lat), _wrap_lon(float(lon)), float(alt))
+
+    def bearing_at(self, east: float, north: float, heading: float) -> float:
+        """The true bearing at local (east, north) of a plane ``heading`` (paper convention).
+
+        Grid north of the frame and true north at a point part by the
+        meridian convergence; this returns the bearing a compass at that
+        point would read for a track along ``heading``.
+        """
+        here = self.to_geo(east, north)
+        step = 1.0  # metre along the heading, far below any curvature effect
+        rad = math.radians(heading)
+        ahead = self.to_geo(east + step * math.cos(rad), north + step * math.sin(rad))
+        # The step as seen in the tangent frame at the point itself.
+        e, n, _ = Frame(here).to_local(ahead)
+        return math.degrees(math.atan2(e, n)) % 360.0
+
+
+def true_bearing(heading: float) -> float:
+    """A plane heading (paper: degrees counter-clockwise from +x/east) as a true bearing.
+
+    True bearings are degrees clockwise from north, in [0, 360).
+    """
+    return (90.0 - heading) % 360.0
+
+
+def math_heading(bearing: float) -> float:
+    """A true bearing (degrees clockwise from north) as the paper's plane heading, in [0, 360)."""
+    return (90.0 - bearing) % 360.0
+
+
+def format_bearing(bearing: float) -> str:
+    """A true bearing as a person reads it: ``'045°T'`` (rounded to the degree, 360 -> 000)."""
+    return f"{round(bearing) % 360:03d}°T"
+
+
+def _wrap_lon(lon: float) -> float:
+    return (lon + 180.0) % 360.0 - 180.0 if not -180.0 <= lon <= 180.0 else lon
