@@ -529,3 +529,37 @@ def test_an_unsigned_datagram_sent_far_from_our_clock_is_dropped_as_a_stale_capt
     net.call(vid, lambda n, now: n.receive(fresh, now))
     assert node.stats["drop.stale"] == 2
     assert [r.epoch for r in node.known_groups() if r.group == gid] == [record.epoch + 1]
+
+
+def test_a_part_learnt_as_performed_from_a_record_keeps_what_was_flown() -> None:
+    """A node whose copy of a part was opened by a re-offer (no assignee, no values)
+    then hears a record saying the part was performed learns who flew it and how: the
+    part's time and heading are what a later re-offer of its siblings must hold fixed.
+    (Until this was fixed it kept the part done but empty, and a lead re-offering the
+    rest planned as if it had never flown: act 90 s after verify, on a heading 45 deg
+    from it, by verify's own vehicle -- soak seed 3234, authenticated, hostile 1x.)"""
+    net = paper_team()
+    gid = net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(5.0)
+    got = assignments(net)
+    flier, flown = got[f"{gid}/0"]
+    other = got[f"{gid}/2"][0]  # assess's vehicle: it monitors verify
+    node = net.nodes[other]
+    [record] = [r for r in node.known_groups() if r.group == gid]
+    lead = record.lead
+    slots = list(record.slots)
+    opened = msgspec.structs.replace(slots[0], epoch=slots[0].epoch + 1, assignee="", values={})
+    reoffer = msgspec.structs.replace(
+        record, epoch=record.epoch + 1, slots=(opened, *slots[1:]), plan=record.plan
+    )
+    done = msgspec.structs.replace(opened, assignee=flier, values=dict(flown), done=True)
+    performed = msgspec.structs.replace(reoffer, slots=(done, *slots[1:]))
+    for seq, rec in ((10**6, reoffer), (10**6 + 1, performed)):
+        data = encode(
+            Envelope(PROTOCOL_VERSION, lead, seq, net.now, Challenge(rec, 0, claim=False))
+        )
+        net.call(other, lambda n, now, d=data: n.receive(d, now))
+    [now_known] = [r for r in node.known_groups() if r.group == gid]
+    first = now_known.slots[0]
+    assert first.done
+    assert (first.assignee, dict(first.values)) == (flier, dict(flown))

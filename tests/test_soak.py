@@ -220,6 +220,38 @@ def test_soak_seed_2828_a_completion_nobody_heard_is_not_redone() -> None:
     assert report.node_stats.get("drop.semantic", 0) == 0
 
 
+def _kept_or_declared(name: str, seed: int) -> None:
+    report = run(load_scenario(DATA / f"{name}.toml"), seed, log_events=False)
+    assert report.tasks.lost == 0 and report.tasks.duplicated == 0
+    broken = [
+        (c.label, v.detail) for c in report.composites for v in c.violations if not v.unavoidable
+    ]
+    assert broken == [], broken
+
+
+def test_soak_seed_3234_a_part_learnt_performed_from_a_record_is_held_fixed() -> None:
+    # Authenticated team, hostile 1x: a peer learnt "verify performed" from a record
+    # and kept it done but without its time and heading; re-offering act and assess, it
+    # planned as if verify had never flown -- act 90 s after it, 45 deg from its
+    # heading, by verify's own vehicle -- and declared no relaxation.
+    _kept_or_declared("soak-3234", 3234)
+
+
+def test_soak_seed_1473_a_predecessor_answered_for_but_not_performed_stops_its_successor() -> None:
+    # Open team (no keys), hostile 1x: a spoofer answering for verify's lost vehicle
+    # kept it "alive", act flew before verify, and verify could never be flown in order
+    # again.  The coupling gate asks after a part due earlier until its completion
+    # report comes: a sign of life past its time is not a crossing.
+    _kept_or_declared("soak-1473", 1473)
+
+
+def test_soak_seed_651_a_new_lead_of_the_whole_group_keeps_what_was_flown() -> None:
+    # Open team, hostile 1x: a peer that took the lead of the whole group carried the
+    # parts already performed as done but without their values, and gave assess to
+    # act's own vehicle 35 s after act -- no relaxation declared.
+    _kept_or_declared("soak-651", 651)
+
+
 def test_hostile_rate_is_per_second_or_a_multiple_of_the_team() -> None:
     assert hostile_rate("5") == HostileRate(5.0, False, "5")
     assert hostile_rate("1x") == HostileRate(1.0, True, "1x")

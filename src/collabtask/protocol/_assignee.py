@@ -259,9 +259,15 @@ class AssigneeRole:
                 sj = g.slots[j]
                 due = sj.values.get("time")
                 asks, first = sj.asks()
-                if not sj.assignee or due is None or sj.heard_from >= first:
+                if not sj.assignee or due is None:
                     continue
-                if (j in before and now >= due) or now - sj.last_heard > quiet:
+                # A part due before ours is asked after until its completion report
+                # comes: a sign of life past its time is not a crossing (a vehicle that
+                # missed it, or in an open team someone answering for a lost one).
+                overdue = j in before and now >= due
+                if not overdue and sj.heard_from >= first:
+                    continue
+                if overdue or now - sj.last_heard > quiet:
                     if j in before:
                         _note_ask(sj)
                     sj.gate_asks = (sj.epoch, sj.assignee, asks + 1, min(first, now))
@@ -272,7 +278,7 @@ class AssigneeRole:
         # around this part may yet move the whole mission, and a release missed now
         # would fly this part out of order.
         fallen = [j for j in before + after if not g.slots[j].assignee]
-        fallen += [j for j in before + after if pb.presumed_lost(g, j)]
+        fallen += [j for j in before + after if pb.fallen_away(g, j)]
         if not fallen:
             return
         self.ctx.stats["gate.given_back"] += 1

@@ -87,6 +87,19 @@ class _Slot:
         self.epoch, self.assignee, self.values = ws.epoch, ws.assignee, dict(ws.values)
         self.lead, self.relaxed = ws.lead, ws.relaxed
 
+    def take_performed(self, ws: WireSlot) -> None:
+        """A record says this part was performed: learn what was flown, and keep it done.
+
+        The record's vehicle and values are what was flown; a record without values
+        (an older sender's) leaves ours.  A re-offer that moves the parts still ahead
+        holds exactly these fixed, so they must not be lost here: a done part without
+        values would constrain nothing, and the rest would be planned as if it had
+        never flown.
+        """
+        if ws.values or not self.values:
+            self.take(ws)
+        self.done = True
+
 
 @dataclass
 class _Group:
@@ -109,7 +122,9 @@ class _Group:
     stays the version ``tasks`` and ``slots`` belong to, so records stay consistent."""
     pending_heard: float = 0.0
     """Last sign that someone leads ``pending`` (its claim, the injector's answer)."""
-    history: dict[tuple[str, float, float, str], str] = field(default_factory=dict)
+    history: dict[tuple[str, float, float, str], tuple[str, dict[str, float]]] = field(
+        default_factory=dict
+    )
     """Executable tasks of earlier versions known performed: (kind, x, y, role) -> by whom."""
     plan: int = 0
     planner: str = ""
@@ -185,12 +200,13 @@ class _Group:
         if event == "challenged":
             self.challenged_at = now
 
-    def performed(self) -> dict[tuple[str, float, float, str], str]:
-        """Every executable task of any version this node knows was performed, and by whom."""
+    def performed(self) -> dict[tuple[str, float, float, str], tuple[str, dict[str, float]]]:
+        """Every executable task of any version this node knows was performed: by whom,
+        and with what values (its time and heading, which a new plan must hold fixed)."""
         done = dict(self.history)
         for t, s in zip(self.tasks, self.slots, strict=False):
             if s.done:
-                done[_signature(t)] = s.assignee
+                done[_signature(t)] = (s.assignee, dict(s.values))
         return done
 
     def latest(self) -> WireRequest:

@@ -52,13 +52,15 @@ class LeadRole:
         learns it before awarding.
         """
         for i, t in enumerate(g.tasks):
-            by = g.history.get(_signature(t))
+            flown = g.history.get(_signature(t))
             s = g.slots[i]
-            if by is None or s.done:
+            if flown is None or s.done:
                 continue
             if s.mine is st.Assignee.ASSIGNED:
                 self.assignee.release(g, i, "superseded")
-            s.done, s.assignee, s.values = True, by or self.ctx.id, {}
+            # What was flown travels on: the parts still ahead are planned around it.
+            by, values = flown
+            s.done, s.assignee, s.values = True, by or self.ctx.id, dict(values)
             self.ctx.ports.answer_done(g, i, now)
 
     def abandon_rounds(self, group: str, below: int) -> None:

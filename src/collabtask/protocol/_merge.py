@@ -212,6 +212,9 @@ class Knowledge:
             s.take(ws)
             s.done = ws.done
             prev = old_mine.get(ws.index)
+            if ws.done and not ws.values and prev is not None and prev.done and prev.values:
+                # A record that lost what was flown (an older sender's) keeps ours.
+                s.assignee, s.values = prev.assignee, dict(prev.values)
             if ws.done and not (prev is not None and prev.done):
                 self.learnt_done(g2, ws, now)
             if (
@@ -289,7 +292,7 @@ class Knowledge:
     def slot_was_performed(self, g: _Group, ws: WireSlot, now: float) -> None:
         """Performed stays performed: learn it, and stop if it was ours."""
         s = g.slots[ws.index]
-        s.done = True
+        s.take_performed(ws)
         self.learnt_done(g, ws, now)
         if s.mine is st.Assignee.ASSIGNED:
             self.assignee.release(g, ws.index, "superseded")
@@ -415,8 +418,7 @@ class Knowledge:
             if ws.done and not s.done:
                 if s.mine is st.Assignee.ASSIGNED:
                     self.assignee.release(g, ws.index, "superseded")
-                s.take(ws)
-                s.done = True
+                s.take_performed(ws)
                 self.learnt_done(g, ws, self.ctx.now)
 
     def learnt_done(self, g: _Group, ws: WireSlot, now: float) -> None:

@@ -306,16 +306,17 @@ class MonitorRole:
         self.ctx.cancel_timer(("answer_done", g.id, m.index))
         s.heard_from = now
         if s.done:
+            if "time" not in s.values and m.vehicle == s.assignee:
+                s.values = _flown(m)  # learnt done from a record that did not say how
             return
         if s.mine is st.Assignee.ASSIGNED and m.vehicle != self.ctx.id:
             self.assignee.release(g, m.index, "superseded")
         outside = m.vehicle != s.assignee
-        if outside:
+        if outside or "time" not in s.values:
             # Performed by a vehicle this plan did not give the part to (one that missed
-            # its release): the record says what was done, not what was planned.
-            s.values = {"time": float(m.time)}
-            if m.heading is not None and math.isfinite(m.heading):
-                s.values["heading"] = float(m.heading) % 360.0
+            # its release), or by one whose award we never learnt: the report says what
+            # was done, not what was planned.
+            s.values = _flown(m)
         s.done = True
         s.assignee = m.vehicle
         if s.peer is not st.Peer.CLOSED:
@@ -378,3 +379,11 @@ class MonitorRole:
             self.ctx.send(Status(g.record(), -1, 0.0))
         else:
             self.ctx.send(Status(g.record(), idx, g.slots[idx].values.get("time", 0.0)))
+
+
+def _flown(m: Complete) -> dict[str, float]:
+    """The values a completion report says were flown: its time, and heading if it has one."""
+    values = {"time": float(m.time)}
+    if m.heading is not None and math.isfinite(m.heading):
+        values["heading"] = float(m.heading) % 360.0
+    return values

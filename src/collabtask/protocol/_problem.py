@@ -83,7 +83,7 @@ def with_open_siblings(g: _Group, indices: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(
         i
         for i, s in enumerate(g.slots)
-        if i in indices or not (s.done or (s.assignee and not presumed_lost(g, i)))
+        if i in indices or not (s.done or (s.assignee and not fallen_away(g, i)))
     )
 
 
@@ -100,7 +100,7 @@ def replannable(
         i
         for i, s in enumerate(g.slots)
         if i in indices
-        or (not s.done and (s.values.get("time", math.inf) > soon or presumed_lost(g, i)))
+        or (not s.done and (s.values.get("time", math.inf) > soon or fallen_away(g, i)))
     )
 
 
@@ -214,3 +214,21 @@ def presumed_lost(g: _Group, j: int) -> bool:
     s = g.slots[j]
     asks, first = s.asks()
     return not s.done and asks >= GATE_ASKS and s.heard_from < first
+
+
+def missed(g: _Group, j: int) -> bool:
+    """Task ``j`` was asked after three times from its awarded time on, and no completion
+    report came back: it was not performed, whoever still answers for its assignee.
+
+    Any node that saw the crossing answers such an ask with the completion report,
+    so three unanswered asks past the time mean the crossing did not happen.
+    """
+    s = g.slots[j]
+    asks, first = s.asks()
+    due = s.values.get("time")
+    return not s.done and asks >= GATE_ASKS and due is not None and first >= due
+
+
+def fallen_away(g: _Group, j: int) -> bool:
+    """Task ``j`` cannot be counted on: its assignee is presumed lost, or it was missed."""
+    return presumed_lost(g, j) or missed(g, j)
