@@ -563,3 +563,30 @@ def test_a_part_learnt_as_performed_from_a_record_keeps_what_was_flown() -> None
     first = now_known.slots[0]
     assert first.done
     assert (first.assignee, dict(first.values)) == (flier, dict(flown))
+
+
+def test_a_part_no_vehicle_can_fly_before_its_deadline_is_given_up_and_said_so() -> None:
+    """A verify 40 km from every vehicle with a 60 s deadline: no bid is feasible, the
+    lead re-offers while time is left, and once the deadline has passed it gives the
+    part up -- an Alert naming the role and why, the record saying so to every node
+    (``WireSlot.failed``) -- instead of re-offering it for ever."""
+    net = paper_team()
+    far = (PAPER_TARGET[0] + 40_000.0, PAPER_TARGET[1])
+    gid = net.inject("op", "verify", far, deadline=60.0)
+    net.run_until(400.0)
+    assert net.executions() == {}
+    failed = [(t, ev) for t, _, ev in net.events if isinstance(ev, Alert) and ev.kind == "failed"]
+    assert failed, "the lead never gave the part up"
+    first = min(t for t, _ in failed)
+    assert first >= 60.0, "given up before its deadline passed"
+    assert "verify" in failed[0][1].detail
+    assert net.stat("lead.gave_up") == 1
+    later = [
+        ev
+        for t, _, ev in net.events
+        if t > first + 1.0 and isinstance(ev, Alert) and ev.kind in ("infeasible", "reoffer")
+    ]
+    assert later == [], later
+    for nid in PAPER:
+        [rec] = [r for r in net.nodes[nid].known_groups() if r.group == gid]
+        assert rec.slots[0].done and rec.slots[0].failed, (nid, rec.slots[0])

@@ -101,6 +101,7 @@ SUMMARY_KEYS = {
     "injected",
     "completed",
     "lost",
+    "given_up",
     "duplicated",
     "duplicated_unavoidable",
     "violated",

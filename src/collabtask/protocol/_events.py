@@ -81,7 +81,8 @@ class Alert:
 
     kind: str
     """``challenge``, ``claim``, ``reoffer``, ``duplicate``, ``infeasible``, ``relaxed``,
-    ``overdue`` (a console noticed missing status reports)."""
+    ``given_back``, ``failed`` (a part the team gave up, and why), ``overdue`` (a console
+    noticed missing status reports)."""
     group: str
     index: int
     detail: str = ""

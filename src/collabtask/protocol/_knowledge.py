@@ -47,6 +47,8 @@ class _Slot:
     """How many asks for ``asked_for``'s completion report this node made or heard."""
     """(epoch, awarded time) whose missing completion report has been asked for, by
     this node or by a peer it heard."""
+    failed: str = ""
+    """Why a lead gave the part up (``WireSlot.failed``); set only with ``done``."""
     relaxed: tuple[WireRelaxation, ...] = ()
     """Coupling constraints the award breaks because no assignment could keep them.
 
@@ -80,15 +82,16 @@ class _Slot:
             self.done,
             self.lead,
             self.relaxed,
+            self.failed,
         )
 
     def take(self, ws: WireSlot) -> None:
         """Take the assignment a record gives this slot."""
         self.epoch, self.assignee, self.values = ws.epoch, ws.assignee, dict(ws.values)
-        self.lead, self.relaxed = ws.lead, ws.relaxed
+        self.lead, self.relaxed, self.failed = ws.lead, ws.relaxed, ws.failed
 
     def take_performed(self, ws: WireSlot) -> None:
-        """A record says this part was performed: learn what was flown, and keep it done.
+        """A record says this part was closed (performed, or given up): learn it, keep it.
 
         The record's vehicle and values are what was flown; a record without values
         (an older sender's) leaves ours.  A re-offer that moves the parts still ahead
@@ -96,9 +99,14 @@ class _Slot:
         values would constrain nothing, and the rest would be planned as if it had
         never flown.
         """
-        if ws.values or not self.values:
+        if ws.values or ws.failed or not self.values:
             self.take(ws)
         self.done = True
+
+    def closed_news(self, ws: WireSlot) -> bool:
+        """Whether a record's slot closes this part for us: it was open here, or given
+        up here and the record says it was performed after all (performed wins)."""
+        return ws.done and (not self.done or bool(self.failed and not ws.failed))
 
 
 @dataclass
@@ -205,7 +213,7 @@ class _Group:
         and with what values (its time and heading, which a new plan must hold fixed)."""
         done = dict(self.history)
         for t, s in zip(self.tasks, self.slots, strict=False):
-            if s.done:
+            if s.done and not s.failed:
                 done[_signature(t)] = (s.assignee, dict(s.values))
         return done
 

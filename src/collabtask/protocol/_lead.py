@@ -137,6 +137,21 @@ class LeadRole:
                 break
             indices, relax = step
             epoch = self.replan(g, indices, now)
+        why = (
+            "the parts already flown leave no time in the template's order"
+            if fixed
+            else "its time window has passed"
+        )
+        if hopeless and all(s.done for s in fixed.values()):
+            # Even the most relaxed windows are past, nothing is left to move, and what
+            # holds them is performed (or there is nothing but their deadline): no plan
+            # can fly these parts any more, now or later.  Give them up, say why, and
+            # fly what remains of the mission in its order.
+            self.give_up(g, hopeless, why)
+            indices = tuple(i for i in indices if i not in hopeless)
+            if not indices:
+                return
+            hopeless = []
         tasks: dict[int, ExecutableTask] = {}
         for i in indices:
             task = g.tasks[i]
@@ -156,14 +171,10 @@ class LeadRole:
             self.ctx.round_of[(g.id, i)] = r.rid
             g.slots[i].last_heard = now
         if hopeless:
-            # Even the relaxed windows are past: the order cannot be kept any more.
+            # Held by a sibling about to cross (it may yet be given back): wait and see.
             r.move("no_feasible_assignment")
             names = ", ".join(g.tasks[i].name or f"part {i + 1}" for i in hopeless)
-            why = (
-                "the parts already flown leave no time in the template's order"
-                if fixed
-                else "its time window has passed"
-            )
+            why = "the parts held fixed leave no time in the template's order"
             self.ctx.events.append(Alert("infeasible", g.id, hopeless[0], f"{names}: {why}"))
             self.ctx.set_timer(("resolicit", r.rid), now + self.backoff(g.id, indices))
             return
@@ -174,6 +185,25 @@ class LeadRole:
         self.ctx.set_timer(("lead_status", r.rid), now + self.ctx.config.t_status)
         # The lead is one of the team: it bids on its own solicitation like everyone else.
         self.ctx.ports.bid_on(sol, self.ctx.id, now)
+
+    def give_up(self, g: _Group, parts: Sequence[int], why: str) -> None:
+        """Close ``parts`` as failed: never re-offered, announced with the reason.
+
+        The record carries it (``WireSlot.failed``), so every node and console
+        sees the same outcome; a completion report heard later still wins.
+        """
+        for i in parts:
+            s = g.slots[i]
+            if s.mine is st.Assignee.ASSIGNED:
+                self.assignee.release(g, i, "failed")
+            s.assignee, s.values, s.relaxed, s.lead = "", {}, (), self.ctx.id
+            s.done, s.failed = True, why
+            self.ctx.stats["lead.gave_up"] += 1
+        names = ", ".join(g.tasks[i].name or f"part {i + 1}" for i in parts)
+        self.ctx.events.append(
+            Alert("failed", g.id, parts[0], f"{names}: {why}; given up, not re-offered")
+        )
+        self.ctx.send(Status(g.record(), -1, 0.0))
 
     def replan(self, g: _Group, indices: tuple[int, ...], now: float) -> int:
         """Take every task of ``indices`` back for one new round of this node's; its epoch."""

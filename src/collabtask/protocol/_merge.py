@@ -278,10 +278,10 @@ class Knowledge:
     def merge_slot(self, g: _Group, rec: GroupRecord, ws: WireSlot, now: float) -> None:
         """One slot of a record of our own plan, by its task epoch."""
         s = g.slots[ws.index]
-        if s.done:
-            return
-        if ws.done:
+        if s.closed_news(ws):
             self.slot_was_performed(g, ws, now)
+        elif s.done:
+            return
         elif ws.epoch > s.epoch:
             self.newer_task_epoch_wins(g, rec, ws, now)
         elif ws.epoch == s.epoch:
@@ -380,7 +380,7 @@ class Knowledge:
         discarded = False
         for i, s in enumerate(g.slots):
             ws = given.get(i, WireSlot(i, 0))
-            if s.done:
+            if s.done and not s.closed_news(ws):
                 continue  # performed is performed, whatever the plan
             same = ws.assignee == s.assignee and dict(ws.values) == s.values
             if s.assignee and not same and ws.epoch <= s.epoch:
@@ -415,14 +415,20 @@ class Knowledge:
         """Take from a record of a plan that lost only which of its parts were performed."""
         for ws in rec.slots:
             s = g.slots[ws.index]
-            if ws.done and not s.done:
+            if s.closed_news(ws):
                 if s.mine is st.Assignee.ASSIGNED:
                     self.assignee.release(g, ws.index, "superseded")
                 s.take_performed(ws)
                 self.learnt_done(g, ws, self.ctx.now)
 
     def learnt_done(self, g: _Group, ws: WireSlot, now: float) -> None:
-        """Say so when a record teaches this node that a part was performed."""
+        """Say so when a record teaches this node that a part was performed (or given up)."""
+        if ws.failed:
+            name = g.tasks[ws.index].name if ws.index < len(g.tasks) else ""
+            self.ctx.events.append(
+                Alert("failed", g.id, ws.index, f"{name or f'part {ws.index + 1}'}: {ws.failed}")
+            )
+            return
         self.ctx.events.append(
             TaskCompleted(f"{g.id}/{ws.index}", ws.assignee, float(ws.values.get("time", now)))
         )

@@ -305,6 +305,10 @@ class MonitorRole:
         s = g.slots[m.index]
         self.ctx.cancel_timer(("answer_done", g.id, m.index))
         s.heard_from = now
+        if s.failed:
+            # Given up, and yet performed (a vehicle that flew it after all): performed
+            # wins, and the report says what was flown.
+            s.failed, s.done, s.assignee, s.values = "", False, "", {}
         if s.done:
             if "time" not in s.values and m.vehicle == s.assignee:
                 s.values = _flown(m)  # learnt done from a record that did not say how
@@ -348,6 +352,9 @@ class MonitorRole:
         if g is None or not g.slots[idx].done:
             return
         s = g.slots[idx]
+        if s.failed:
+            self.throttled_status(g, -1, now)  # given up: the record says so and why
+            return
         last = self.ctx.answered.get((group, idx), -math.inf)
         if now - last < self.ctx.config.t_retry:
             return

@@ -192,12 +192,16 @@ class WireSlot(Struct, array_like=True, frozen=True):
     values: dict[Name, Num] = {}
     """Awarded constraint values (``time``, ``heading``, ...)."""
     done: bool = False
-    """Reported complete."""
+    """Closed: reported complete, or given up by a lead when ``failed`` says why."""
     lead: Short = ""
     """Lead of the current single-task re-offer, if any."""
     relaxed: tuple[WireRelaxation, ...] = ()
     """Coupling constraints this award was allowed to break, and by how much: set by a
     lead that found no assignment honouring them (docs/protocol.md, re-offers)."""
+    failed: Short = ""
+    """Why the team gave the part up (with ``done``): no plan can fly it any more --
+    its deadline passed, or the parts already flown leave it no time in the template's
+    order.  Never re-offered; a completion report heard later still wins."""
 
 
 class GroupRecord(Struct, array_like=True, frozen=True):

@@ -727,6 +727,7 @@ class Simulation:
         runs: dict[str, int] = {}
         for e in self.executions:
             runs[e.task] = runs.get(e.task, 0) + 1
+        given_up = self._given_up()
         for record in self._composites.values():
             retracted = record.retracted_at is not None
             for part in record.parts:
@@ -739,8 +740,22 @@ class Simulation:
                 if n >= 2:
                     counts.duplicated += 1
                 if n == 0 and not retracted:
-                    counts.lost += 1
+                    if part in given_up:
+                        counts.given_up += 1
+                    else:
+                        counts.lost += 1
         return counts
+
+    def _given_up(self) -> set[str]:
+        """Parts a running node's record says the team gave up (``WireSlot.failed``)."""
+        out: set[str] = set()
+        for slot in self._running:
+            known = getattr(slot.node, "known_groups", None)
+            if known is None:
+                continue
+            for rec in known():
+                out.update(f"{rec.group}/{s.index}" for s in rec.slots if s.done and s.failed)
+        return out
 
 
 def _award_record(node: object, task_id: str, epoch: int) -> tuple[str, tuple[Relaxation, ...]]:

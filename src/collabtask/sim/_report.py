@@ -26,7 +26,10 @@ class TaskCounts(msgspec.Struct, kw_only=True):
     ``completed`` counts tasks executed at least once; ``duplicated`` those
     executed more than once (by more than one vehicle, or by one vehicle
     before and after a restart); ``lost`` those injected, not retracted and
-    never executed by the end of the run (the paper's "fall on the floor").
+    never executed by the end of the run with nobody saying so (the paper's "fall
+    on the floor"); ``given_up`` those never executed that the team gave up and
+    announced (``WireSlot.failed``: a deadline passed, or no time was left in the
+    template's order).
     """
 
     injected: int = 0
@@ -34,6 +37,7 @@ class TaskCounts(msgspec.Struct, kw_only=True):
     lost: int = 0
     duplicated: int = 0
     retracted: int = 0
+    given_up: int = 0
 
 
 class CopyCounts(msgspec.Struct, kw_only=True):

@@ -77,10 +77,13 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
     )
 
     t = Table(title="Tasks (executable)")
-    for col in ("injected", "completed", "lost", "duplicated", "retracted"):
+    for col in ("injected", "completed", "lost", "given_up", "duplicated", "retracted"):
         t.add_column(col, justify="right")
     t.add_row(
-        *(str(tasks[c]) for c in ("injected", "completed", "lost", "duplicated", "retracted"))
+        *(
+            str(tasks[c])
+            for c in ("injected", "completed", "lost", "given_up", "duplicated", "retracted")
+        )
     )
     console.print(t)
 

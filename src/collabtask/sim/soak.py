@@ -71,6 +71,9 @@ class SeedResult(msgspec.Struct, kw_only=True):
     injected: int = 0
     completed: int = 0
     lost: int = 0
+    given_up: int = 0
+    """Parts never flown that the team gave up and announced (a deadline passed, or no
+    time was left in the template's order): not lost, but a soak failure all the same."""
     duplicated: int = 0
     duplicated_unavoidable: int = 0
     given_back: int = 0
@@ -97,6 +100,7 @@ class SeedResult(msgspec.Struct, kw_only=True):
         decoupled = self.violated - self.violated_unavoidable
         return bool(
             self.lost
+            or self.given_up
             or avoidable
             or decoupled
             or self.semantic_drops
@@ -326,6 +330,7 @@ def run_seed(
             injected=report.tasks.injected,
             completed=report.tasks.completed,
             lost=report.tasks.lost,
+            given_up=report.tasks.given_up,
             duplicated=report.tasks.duplicated,
             given_back=report.given_back,
             semantic_drops=report.node_stats.get("drop.semantic", 0),
@@ -464,6 +469,7 @@ _SUMMED = (
     "injected",
     "completed",
     "lost",
+    "given_up",
     "duplicated",
     "duplicated_unavoidable",
     "violated",
@@ -575,6 +581,7 @@ def run(args: argparse.Namespace) -> int:
         "injected": totals.injected,
         "completed": totals.completed,
         "lost": totals.lost,
+        "given_up": totals.given_up,
         "duplicated": totals.duplicated,
         "duplicated_unavoidable": totals.duplicated_unavoidable,
         "violated": totals.violated,
@@ -603,7 +610,15 @@ def _print_summary(
     table = Table(title=f"soak: {args.seeds} seeds of {args.kind}, loss <= {args.loss}")
     table.add_column("measure")
     table.add_column("count", justify="right")
-    for key in ("runs", "injected", "completed", "lost", "duplicated", "duplicated_unavoidable"):
+    for key in (
+        "runs",
+        "injected",
+        "completed",
+        "lost",
+        "given_up",
+        "duplicated",
+        "duplicated_unavoidable",
+    ):
         table.add_row(key.replace("_", " "), str(summary[key]))
     table.add_row(
         "avoidable duplicates", str(summary["duplicated"] - summary["duplicated_unavoidable"])
@@ -626,7 +641,7 @@ def _print_summary(
     console.print(table)
     for r in failures[:50]:
         why = r.error or (
-            f"lost {r.lost}, avoidable duplicates {r.duplicated - r.duplicated_unavoidable}, "
+            f"lost {r.lost}, given up {r.given_up}, avoidable duplicates {r.duplicated - r.duplicated_unavoidable}, "
             f"avoidably violated {r.violated - r.violated_unavoidable}, "
             f"semantic drops {r.semantic_drops}, internal errors {r.internal_errors}"
         )
