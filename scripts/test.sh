@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
 # Install everything the test suite needs, then run the whole suite.
-# Works on a fresh machine with python3 and pip (and apt-get, as root, for the browser).
+# Works on a fresh machine with a stock python3 (3.10 or later): it installs into
+# .venv (scripts/venv.sh), and, as root with apt-get, Debian's packages for the browser.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m pip install --quiet --disable-pip-version-check -e '.[test]'
+py="$(sh scripts/venv.sh)"
+"$py" -m pip install --quiet --disable-pip-version-check -e '.[test]'
 # Debian's Chromium for the console's browser tests, iproute2 and nftables for the
 # network-namespace test.
 sh scripts/install-system-deps.sh >/dev/null
 status=0
-python3 -m pytest "$@" || status=$?
+"$py" -m pytest "$@" || status=$?
 if [ "$status" -eq 5 ]; then
   echo "pytest collected no tests: failing" >&2
   exit 1

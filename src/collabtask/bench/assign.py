@@ -483,7 +483,8 @@ def run(args: argparse.Namespace) -> int:
         if r.solver != "exact":
             continue
         key = (r.vehicles, r.tasks, r.grid, r.constraints)
-        bf, gr = index[("brute-force", *key)], index[("greedy", *key)]
+        # Concatenated, not unpacked in the subscript: mypy reads that as 3.11 syntax.
+        bf, gr = index[("brute-force",) + key], index[("greedy",) + key]  # noqa: RUF005
         table.add_row(
             str(r.tasks), r.grid, r.constraints, str(r.vehicles),
             _fmt_ms(r), _fmt_ms(bf),

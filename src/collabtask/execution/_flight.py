@@ -99,8 +99,8 @@ def flight_model(kind: VehicleKind, *, reaction: float = REACTION) -> FlightMode
     return FLIGHT_MODELS[name](kind, reaction=reaction)
 
 
-class Mode(enum.StrEnum):
-    """What a :class:`FlightExecutor` is doing."""
+class Mode(str, enum.Enum):
+    """What a :class:`FlightExecutor` is doing (its value is its name in reports)."""
 
     IDLE = "idle"
     """No award to fly: the model's idle motion (a loiter, a hover, parked)."""
@@ -108,6 +108,9 @@ class Mode(enum.StrEnum):
     """Flying the plan to the current award's crossing."""
     EGRESS = "egress"
     """After a crossing, on the crossing heading (the task's corridor or its duration)."""
+
+    def __str__(self) -> str:
+        return self.value
 
 
 def _when(job: Job) -> float:

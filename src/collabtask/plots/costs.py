@@ -17,10 +17,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-import tomllib
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from collabtask._compat import tomllib
 
 __all__ = ["configure", "run"]
 

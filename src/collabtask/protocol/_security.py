@@ -44,7 +44,6 @@ import base64
 import binascii
 import hashlib
 import heapq
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +54,8 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import (
     Ed25519PublicKey,
 )
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
+
+from collabtask._compat import tomllib
 
 __all__ = [
     "SIGNATURE_BYTES",

@@ -27,13 +27,13 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import msgspec
 
+from collabtask._compat import tomllib
 from collabtask.execution import Vehicle, known_kinds
 from collabtask.tasks import TaskLibrary
 

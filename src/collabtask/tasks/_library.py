@@ -36,13 +36,13 @@ from __future__ import annotations
 import functools
 import math
 import re
-import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, TypeVar
 
+from collabtask._compat import tomllib
 from collabtask.costs import Axis
 
 from ._coupling import temporally_consistent

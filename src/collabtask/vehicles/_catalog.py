@@ -6,12 +6,13 @@ strategies a kind names), so neither imports the other's module back.
 
 from __future__ import annotations
 
-import tomllib
 from functools import cache
 from importlib import resources
 from pathlib import Path
 
 import msgspec
+
+from collabtask._compat import tomllib
 
 from ._estimators import ESTIMATORS
 from ._kinds import VehicleKind, VehicleKindError
@@ -23,7 +24,7 @@ _DEFAULT = "vehicles.toml"
 
 def _read(path: Path | None) -> tuple[str, dict[str, object]]:
     if path is None:
-        src = resources.files("collabtask").joinpath("data", _DEFAULT)
+        src = resources.files("collabtask").joinpath("data").joinpath(_DEFAULT)
         where = f"collabtask/data/{_DEFAULT}"
         text = src.read_text(encoding="utf-8")
     else:
