@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import argparse
 import math
+from typing import TYPE_CHECKING
 
-__all__ = ["positive", "positive_int", "probability", "seed"]
+if TYPE_CHECKING:
+    from collabtask.geo import GeoPoint
+
+__all__ = ["geo_point", "positive", "positive_int", "probability", "seed"]
 
 
 def seed(text: str) -> int:
@@ -52,3 +56,24 @@ def probability(text: str) -> float:
     if not 0.0 <= p <= 1.0:
         raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
     return p
+
+
+def geo_point(text: str) -> GeoPoint:
+    """A WGS84 position ``LAT,LON`` or ``LAT,LON,ALT`` (degrees, metres above the ellipsoid)."""
+    from collabtask.geo import GeoPoint  # pymap3d: only when a position is given
+
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected LAT,LON[,ALT] (degrees, metres), got {text!r}"
+        ) from None
+    if len(values) not in (2, 3):
+        raise argparse.ArgumentTypeError(
+            f"expected LAT,LON[,ALT]: 2 or 3 numbers, got {len(values)} in {text!r}"
+        )
+    try:
+        return GeoPoint(*values)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} in {text!r}") from None

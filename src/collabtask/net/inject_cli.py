@@ -20,6 +20,11 @@ import random
 import signal
 import sys
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from collabtask.protocol import TaskRequest
+    from collabtask.tasks import TaskLibrary
 
 __all__ = ["configure", "run"]
 
@@ -29,8 +34,13 @@ PROG = "collabtask inject"
 def configure(p: argparse.ArgumentParser) -> None:
     from ._options import add_security_args, add_transport_args
 
-    p.add_argument("template", help="task template or single task kind (e.g. three-phase)")
-    p.add_argument("--at", required=True, metavar="X,Y", help="target location (metres)")
+    p.add_argument(
+        "template",
+        nargs="?",
+        help="task template or single task kind (e.g. three-phase); with --from, the "
+        "template of FIRMS rows (default wildfire-hotspot) and of features naming none",
+    )
+    p.add_argument("--at", metavar="X,Y", help="target location (metres); or --from FILE")
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="template parameter"
     )
@@ -42,6 +52,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--id", help="console node id (default: the --identity file's, else op-<pid>)")
     p.add_argument("-v", "--verbose", action="count", default=0)
+    _configure_files(p)
     add_transport_args(p)
     add_security_args(p)
 
@@ -131,11 +142,15 @@ async def _main(args: argparse.Namespace) -> int:
     )
     from ._runtime import MissionClock, NodeRuntime
 
-    at = parse_floats(args.at, 2, "--at", "X,Y")
+    if args.from_file is None and (args.template is None or args.at is None):
+        raise UsageError("expected a TEMPLATE and --at X,Y, or --from FILE")
+    if args.from_file is not None and args.at is not None:
+        raise UsageError("--at and --from: give one target, or a file of them, not both")
+    at = parse_floats(args.at, 2, "--at", "X,Y") if args.from_file is None else (0.0, 0.0)
     timeout = _seconds(args.timeout, "--timeout")
     linger = _seconds(args.linger, "--linger")
     library = TaskLibrary.default()
-    if args.template not in library:
+    if args.template is not None and args.template not in library:
         known = ", ".join(sorted(library.templates))
         raise UsageError(f"unknown template or task kind {args.template!r} (templates: {known})")
     params: dict[str, float] = {}
@@ -153,6 +168,12 @@ async def _main(args: argparse.Namespace) -> int:
     epoch = parse_epoch(args)
     transport = transport_from_args(args, node_id)
     authenticator = authenticator_from_args(args, node_id, PROG)
+    # After the --insecure warning, the first line of output (docs/security.md).
+    requests = (
+        [(TaskRequest(args.template, (at[0], at[1]), params), "", "")]
+        if args.from_file is None
+        else _file_requests(args, library, params)
+    )
     setup_logging(node_id, args.verbose - 1)
 
     clock = MissionClock(epoch)
@@ -164,12 +185,15 @@ async def _main(args: argparse.Namespace) -> int:
         rng=random.Random(),
         authenticator=authenticator,
     )
-    acked: asyncio.Future[object] = asyncio.get_running_loop().create_future()
-    group = ""
+    if len(requests) > 1:
+        _check_all(requests, library, clock.now())  # nothing goes out unless all would
+    acks: dict[str, asyncio.Future[str]] = {}
 
     def on_event(ev: Event) -> None:
-        if isinstance(ev, LeadAcknowledged) and ev.group == group and not acked.done():
-            acked.set_result(ev.lead)
+        if isinstance(ev, LeadAcknowledged):
+            fut = acks.get(ev.group)
+            if fut is not None and not fut.done():
+                fut.set_result(ev.lead)
 
     runtime = NodeRuntime(node, transport, clock, on_event=on_event)
     heard = _Heard(node_id)
@@ -178,32 +202,141 @@ async def _main(args: argparse.Namespace) -> int:
     interrupted = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, interrupted.set)
+    stop: asyncio.Future[object] = asyncio.ensure_future(interrupted.wait())
     try:
         await runtime.start()
-        try:
-            group = node.inject(TaskRequest(args.template, (at[0], at[1]), params), clock.now())
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-        runtime.pump()
-        stop: asyncio.Future[object] = asyncio.ensure_future(interrupted.wait())
-        done, _ = await asyncio.wait(
-            {acked, stop}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
-        )
-        stop.cancel()
-        if acked not in done:
-            if interrupted.is_set():
-                why = "interrupted"
-            else:
-                hint = heard.diagnosis(node.stats, authenticated=authenticator is not None)
-                why = f"no vehicle claimed it within {timeout:g} s{hint}"
-            print(f"{PROG}: error: task {group} not acknowledged: {why}", file=sys.stderr)
-            return 1
-        lead = str(acked.result())
-        print(group)
-        print(f"{group}: led by {lead}", file=sys.stderr)
+        for n, (request, source, name) in enumerate(requests):
+            try:
+                group = node.inject(request, clock.now())
+            except ValueError as exc:
+                raise UsageError(f"{source}: {exc}" if source else str(exc)) from None
+            acked = acks[group] = loop.create_future()
+            runtime.pump()
+            done, _ = await asyncio.wait(
+                {acked, stop}, timeout=timeout, return_when=asyncio.FIRST_COMPLETED
+            )
+            if acked not in done:
+                if interrupted.is_set():
+                    why = "interrupted"
+                else:
+                    hint = heard.diagnosis(node.stats, authenticated=authenticator is not None)
+                    why = f"no vehicle claimed it within {timeout:g} s{hint}"
+                what = f"task {group}" + (f" ({source})" if source else "")
+                print(f"{PROG}: error: {what} not acknowledged: {why}", file=sys.stderr)
+                if len(requests) > 1:
+                    rest = ", ".join(src for _, src, _ in requests[n + 1 :]) or "none"
+                    print(
+                        f"{PROG}: error: {n} of {len(requests)} injected; not sent: {rest}",
+                        file=sys.stderr,
+                    )
+                return 1
+            lead = str(acked.result())
+            print(group, flush=True)
+            about = f"{source} ({name}): " if source else ""
+            print(f"{group}: {about}led by {lead}", file=sys.stderr)
         if linger > 0:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(interrupted.wait(), linger)
         return 0
     finally:
+        stop.cancel()
         await runtime.close()
+
+
+# --- mission files (--from; docs/missions.md) ---
+
+
+def _configure_files(p: argparse.ArgumentParser) -> None:
+    from collabtask.argtypes import geo_point
+    from collabtask.missions import DEFAULT_MIN_CONFIDENCE
+
+    g = p.add_argument_group("mission files (docs/missions.md)")
+    g.add_argument(
+        "--from",
+        dest="from_file",
+        metavar="FILE",
+        help="inject every mission of a GeoJSON (.geojson) or NASA FIRMS active-fire CSV "
+        "(.csv) file, one after another; the whole file is checked first",
+    )
+    g.add_argument(
+        "--min-confidence",
+        default=DEFAULT_MIN_CONFIDENCE,
+        metavar="CLASS|PERCENT",
+        help="FIRMS rows below this confidence are left out: low, nominal, high (l/n/h) or a "
+        f"MODIS percentage 0-100 (default {DEFAULT_MIN_CONFIDENCE})",
+    )
+    g.add_argument(
+        "--origin",
+        type=geo_point,
+        metavar="LAT,LON[,ALT]",
+        help="the WGS84 point the team's local metres (0, 0) stand for; required with --from",
+    )
+
+
+def _file_requests(
+    args: argparse.Namespace, library: TaskLibrary, params: Mapping[str, float]
+) -> list[tuple[TaskRequest, str, str]]:
+    """The file's missions as task requests in the team's local metres, or UsageError."""
+    from collabtask.geo import Frame
+    from collabtask.missions import MissionFileError, read_missions
+    from collabtask.protocol import TaskRequest
+
+    from ._options import UsageError
+
+    if args.origin is None:
+        raise UsageError(
+            "--from: --origin LAT,LON[,ALT] is required: the team works in local metres "
+            "about its origin, and the file's targets are latitude/longitude"
+        )
+    try:
+        batch = read_missions(
+            args.from_file,
+            min_confidence=args.min_confidence,
+            library=library,
+            template=args.template,
+            params=params,
+        )
+    except MissionFileError as exc:
+        raise UsageError(str(exc)) from None
+    for err in batch.skipped:
+        print(f"{PROG}: warning: {err}: row skipped", file=sys.stderr)
+    if batch.filtered:
+        where = ", ".join(f.source.rpartition(":")[2] for f in batch.filtered)
+        print(
+            f"{PROG}: {len(batch.filtered)} row(s) below --min-confidence "
+            f"{args.min_confidence} left out (lines {where})",
+            file=sys.stderr,
+        )
+    if not batch.missions:
+        raise UsageError(f"--from {args.from_file}: no mission left to inject")
+    frame = Frame(args.origin)
+    out = []
+    for m in batch.missions:
+        east, north, _ = frame.to_local(m.at)
+        out.append((TaskRequest(m.template, (east, north), dict(m.params)), m.source, m.name))
+    print(
+        f"{PROG}: {len(out)} mission(s) from {args.from_file} "
+        f"({len(batch.skipped)} bad row(s) skipped)",
+        file=sys.stderr,
+    )
+    return out
+
+
+def _check_all(
+    requests: list[tuple[TaskRequest, str, str]], library: TaskLibrary, now: float
+) -> None:
+    """Refuse the whole batch if any request would be refused, before the first goes out.
+
+    A scratch console node runs the very check ``Node.inject`` makes (it sends
+    nothing: no runtime drains it).
+    """
+    from collabtask.protocol import Node, NodeConfig
+
+    from ._options import UsageError
+
+    scratch = Node("check", NodeConfig(can_lead=False), library=library, rng=random.Random(0))
+    for request, source, _ in requests:
+        try:
+            scratch.inject(request, now)
+        except ValueError as exc:
+            raise UsageError(f"{source}: {exc}; nothing injected") from None

@@ -12,7 +12,7 @@ from ._hostile import HostileSimulation
 from ._report import Report
 from ._scenario import Scenario
 
-__all__ = ["run"]
+__all__ = ["run", "simulation"]
 
 
 def run(
@@ -30,16 +30,7 @@ def run(
     Deterministic: the same scenario and seed give the same report (except
     ``wall_time``).
     """
-    if scenario.hostiles or scenario.security.auth:  # issue 8: attackers, authentication
-        return HostileSimulation(
-            scenario,
-            seed,
-            node_factory=node_factory,
-            executors=executors,
-            library=library,
-            log_events=log_events,
-        ).run()
-    return Simulation(
+    return simulation(
         scenario,
         seed,
         node_factory=node_factory,
@@ -48,3 +39,34 @@ def run(
         log_events=log_events,
         tap=tap,
     ).run()
+
+
+def simulation(
+    scenario: Scenario,
+    seed: int | None = None,
+    *,
+    node_factory: NodeFactory | None = None,
+    executors: Mapping[str, ExecutorFactory] | None = None,
+    library: TaskLibrary | None = None,
+    log_events: bool = True,
+    tap: Tap | None = None,
+) -> Simulation:
+    """The simulation :func:`run` runs (to inspect its nodes after :meth:`Simulation.run`)."""
+    if scenario.hostiles or scenario.security.auth:  # issue 8: attackers, authentication
+        return HostileSimulation(
+            scenario,
+            seed,
+            node_factory=node_factory,
+            executors=executors,
+            library=library,
+            log_events=log_events,
+        )
+    return Simulation(
+        scenario,
+        seed,
+        node_factory=node_factory,
+        executors=executors,
+        library=library,
+        log_events=log_events,
+        tap=tap,
+    )

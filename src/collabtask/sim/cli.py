@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
-from collabtask.argtypes import seed
+from collabtask.argtypes import geo_point, seed
 
 __all__ = ["configure", "run"]
 
@@ -32,12 +33,31 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=[],
         help="extra task-language file or folder of *.toml (kinds, templates); repeatable",
     )
+    add_export_args(parser)
+
+
+def add_export_args(parser: argparse.ArgumentParser) -> None:
+    """``--export-plan DIR`` and ``--origin`` (``sim`` and ``demo``; docs/missions.md)."""
+    parser.add_argument(
+        "--export-plan",
+        type=Path,
+        metavar="DIR",
+        help="write the awarded plan: one QGroundControl .plan per vehicle and plan.geojson",
+    )
+    parser.add_argument(
+        "--origin",
+        type=geo_point,
+        metavar="LAT,LON[,ALT]",
+        help="the WGS84 point the scenario's local (0, 0) stands for (needed by --export-plan)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from collabtask.sim import ScenarioError, load_scenario
-    from collabtask.sim import run as simulate
     from collabtask.tasks import TaskLanguageError, TaskLibrary
+
+    from ._export import NO_ORIGIN, export_plan, scenario_origin
+    from ._run import simulation
 
     try:
         library = TaskLibrary.default().extended(*args.tasks) if args.tasks else None
@@ -46,10 +66,24 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         scenario = load_scenario(args.scenario, library=library)
-        report = simulate(scenario, args.seed, library=library, log_events=True)
+        origin = args.origin or scenario_origin(scenario)
+        if args.export_plan is not None and origin is None:
+            print(f"collabtask sim: error: {NO_ORIGIN}", file=sys.stderr)
+            return 2
+        sim = simulation(scenario, args.seed, library=library, log_events=True)
+        report = sim.run()
     except ScenarioError as exc:
         print(f"collabtask sim: error: {exc}", file=sys.stderr)
         return 2
+    if args.export_plan is not None and origin is not None:
+        try:
+            written = export_plan(sim, report, args.export_plan, origin)
+        except OSError as exc:
+            print(
+                f"collabtask sim: error: --export-plan {args.export_plan}: {exc}", file=sys.stderr
+            )
+            return 2
+        print("plan written: " + ", ".join(str(p) for p in written), file=sys.stderr)
     summary = report.summary(events=args.events)
     if args.json:
         print(json.dumps(summary, allow_nan=False, default=_finite))

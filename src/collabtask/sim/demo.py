@@ -52,6 +52,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--seed", type=seed, default=1, help="random seed (default: 1)")
     parser.add_argument("--no-figures", action="store_true", help="do not write figures")
+    from .cli import add_export_args
+
+    add_export_args(parser)
 
 
 def demo_scenario(seed: int = 1) -> Scenario:
@@ -204,7 +207,21 @@ def heading_error(assigned: float | None, actual: float | None) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ._export import NO_ORIGIN, export_plan
+
+    if args.export_plan is not None and args.origin is None:
+        print(f"collabtask demo: error: {NO_ORIGIN}", file=sys.stderr)
+        return 2
     result = run_demo(args.seed)
+    if args.export_plan is not None:
+        try:
+            written = export_plan(result.sim, result.report, args.export_plan, args.origin)
+        except OSError as exc:
+            print(
+                f"collabtask demo: error: --export-plan {args.export_plan}: {exc}", file=sys.stderr
+            )
+            return 2
+        print("plan written: " + ", ".join(str(p) for p in written), file=sys.stderr)
     figures: list[str] = []
     if not args.no_figures:
         try:
