@@ -128,7 +128,14 @@ class _Heard:
 
 
 async def _main(args: argparse.Namespace) -> int:
-    from collabtask.protocol import Event, LeadAcknowledged, Node, NodeConfig, TaskRequest
+    from collabtask.protocol import (
+        Event,
+        LeadAcknowledged,
+        LocalProtocolError,
+        Node,
+        NodeConfig,
+        TaskRequest,
+    )
     from collabtask.tasks import TaskLibrary
 
     from ._options import (
@@ -185,8 +192,8 @@ async def _main(args: argparse.Namespace) -> int:
         rng=random.Random(),
         authenticator=authenticator,
     )
-    if len(requests) > 1:
-        _check_all(requests, library, clock.now())  # nothing goes out unless all would
+    if args.from_file is not None:
+        requests = _admitted(requests, library, clock.now())  # before the first goes out
     acks: dict[str, asyncio.Future[str]] = {}
 
     def on_event(ev: Event) -> None:
@@ -208,7 +215,7 @@ async def _main(args: argparse.Namespace) -> int:
         for n, (request, source, name) in enumerate(requests):
             try:
                 group = node.inject(request, clock.now())
-            except ValueError as exc:
+            except (ValueError, LocalProtocolError) as exc:  # refused before anything is sent
                 raise UsageError(f"{source}: {exc}" if source else str(exc)) from None
             acked = acks[group] = loop.create_future()
             runtime.pump()
@@ -322,21 +329,28 @@ def _file_requests(
     return out
 
 
-def _check_all(
+def _admitted(
     requests: list[tuple[TaskRequest, str, str]], library: TaskLibrary, now: float
-) -> None:
-    """Refuse the whole batch if any request would be refused, before the first goes out.
+) -> list[tuple[TaskRequest, str, str]]:
+    """The requests a node would send, each refused one reported and skipped like a bad row.
 
-    A scratch console node runs the very check ``Node.inject`` makes (it sends
-    nothing: no runtime drains it).
+    A scratch console node runs the very check ``Node.inject`` makes (the
+    operating area, parameter bounds, the grid a bid must fit); it sends
+    nothing: no runtime drains it.  UsageError if none is left.
     """
-    from collabtask.protocol import Node, NodeConfig
+    from collabtask.protocol import LocalProtocolError, Node, NodeConfig
 
     from ._options import UsageError
 
     scratch = Node("check", NodeConfig(can_lead=False), library=library, rng=random.Random(0))
-    for request, source, _ in requests:
+    kept = []
+    for item in requests:
         try:
-            scratch.inject(request, now)
-        except ValueError as exc:
-            raise UsageError(f"{source}: {exc}; nothing injected") from None
+            scratch.inject(item[0], now)
+        except (ValueError, LocalProtocolError) as exc:
+            print(f"{PROG}: warning: {item[1]}: {exc}: row skipped", file=sys.stderr)
+            continue
+        kept.append(item)
+    if not kept:
+        raise UsageError("--from: every mission was refused; nothing injected")
+    return kept
