@@ -102,6 +102,7 @@ def test_the_confidence_threshold_keeps_classes_and_modis_percentages_as_documen
         (_row(lat="91.2"), "latitude: expected -90..90 degrees, got '91.2'"),
         (_row(lon="abc"), "longitude: expected a number, got 'abc'"),
         (_row(date="14/08/2026"), "acq_date: expected a date YYYY-MM-DD, got '14/08/2026'"),
+        (_row(date="2026-02-30"), "acq_date: expected a date YYYY-MM-DD, got '2026-02-30'"),
         (_row(time="2460"), "acq_time: expected a UTC time HHMM (e.g. 0942), got '2460'"),
         (_row(conf="x"), "confidence: expected a percentage 0-100 (MODIS) or l, n, h (VIIRS)"),
         (_row(frp="-3"), "frp: expected a fire radiative power >= 0 (MW), got '-3'"),

@@ -218,6 +218,7 @@ def test_missions_the_team_would_refuse_are_skipped_before_anything_is_sent(
         (["--from", "examples/missions.geojson"], "--origin LAT,LON[,ALT] is required"),
         (["--from", "nope.geojson", "--origin", "1,2"], "nope.geojson: no such file"),
         (["three-phase"], "expected a TEMPLATE and --at X,Y, or --from FILE"),
+        (["three-phase", "--at", "2000000,0"], "three-phase: target (2e+06, 0)"),
         (["--from", "f.csv", "--at", "1,2", "--origin", "1,2"], "--at and --from"),
         (
             ["--from", "examples/firms-hotspots.csv", "--origin", "1,2", "--min-confidence", "x"],

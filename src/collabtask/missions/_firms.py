@@ -30,6 +30,7 @@ Pure: parses text it is given, reads no file and no clock.
 from __future__ import annotations
 
 import csv
+import datetime as dt
 import io
 import math
 import re
@@ -60,7 +61,7 @@ CONFIDENCE_CLASSES: tuple[str, ...] = ("low", "nominal", "high")
 _CLASS_OF_LETTER = {"l": "low", "n": "nominal", "h": "high"}
 _MODIS_NOMINAL = 30.0
 _MODIS_HIGH = 80.0
-_DATE = re.compile(r"^(\d{4})-(\d{2})-(\d{2})$")
+_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}$")
 _TIME = re.compile(r"^\d{1,4}$")
 
 
@@ -214,8 +215,11 @@ def _row(
     if not -180.0 <= lon <= 180.0:
         return error(f"longitude: expected -180..180 degrees, got {cells['longitude']!r}")
     date = cells["acq_date"]
-    m = _DATE.match(date)
-    if m is None or not (1 <= int(m.group(2)) <= 12 and 1 <= int(m.group(3)) <= 31):
+    try:
+        ok = _DATE.match(date) is not None and bool(dt.date.fromisoformat(date))
+    except ValueError:
+        ok = False
+    if not ok:
         return error(f"acq_date: expected a date YYYY-MM-DD, got {date!r}")
     hhmm = cells["acq_time"]
     if not _TIME.match(hhmm) or int(hhmm) // 100 > 23 or int(hhmm) % 100 > 59:
