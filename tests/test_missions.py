@@ -405,9 +405,33 @@ def test_a_multirotor_plan_sets_ground_speed_and_one_plan_is_one_vehicle() -> No
         plan_to_qgc([])
 
 
+def assert_valid_geojson(doc: object) -> None:
+    """RFC 7946's rules for what the export writes: features of points and lines, lon first."""
+
+    def position(p: object) -> None:
+        assert isinstance(p, list) and len(p) in (2, 3), p
+        assert all(isinstance(v, float | int) and math.isfinite(v) for v in p), p
+        assert -180.0 <= p[0] <= 180.0 and -90.0 <= p[1] <= 90.0, p
+
+    def line(coords: object) -> None:
+        assert isinstance(coords, list) and len(coords) >= 2, coords
+        for p in coords:
+            position(p)
+
+    assert isinstance(doc, dict) and doc["type"] == "FeatureCollection"
+    assert isinstance(doc["features"], list)
+    for f in doc["features"]:
+        assert f["type"] == "Feature" and isinstance(f["properties"], dict)
+        g = f["geometry"]
+        {"Point": position, "LineString": line, "MultiLineString": lambda c: [line(x) for x in c]}[
+            g["type"]
+        ](g["coordinates"])
+
+
 def test_the_geojson_export_has_targets_corridors_and_routes_with_times_and_bearings() -> None:
     legs = _legs()
     doc = _read_back(plan_to_geojson(legs, epoch=1_786_000_000.0))
+    assert_valid_geojson(doc)
     assert doc["type"] == "FeatureCollection"
     features = doc["features"]
     assert isinstance(features, list)
@@ -441,6 +465,7 @@ def test_a_corridor_across_the_antimeridian_is_cut_there() -> None:
         run_in=1000.0,
     )
     doc = plan_to_geojson([leg])
+    assert_valid_geojson(doc)
     (corridor,) = [f for f in doc["features"] if f["properties"]["element"] == "corridor"]
     geometry = corridor["geometry"]
     assert geometry["type"] == "MultiLineString"

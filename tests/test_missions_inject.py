@@ -34,6 +34,7 @@ from collabtask.net import (
 from collabtask.protocol import GroupRecord, Node, NodeConfig
 from collabtask.sim import Injection, Operator, Scenario, Simulation
 from collabtask.tasks import GridSpec
+from test_missions import assert_valid_geojson
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 ORIGIN = GeoPoint(39.76, -121.62, 300.0)
@@ -295,6 +296,7 @@ def test_sim_export_plan_writes_a_plan_per_vehicle_that_reads_back_to_the_awards
         assert math.hypot(e - start[vehicle][0], n - start[vehicle][1]) < 1e-3
         assert _close(_plan_points(plan), _expected_points(*target, a["assigned_heading"]))
     geo = json.loads((tmp_path / "plan.geojson").read_text())
+    assert_valid_geojson(geo)
     targets = [f for f in geo["features"] if f["properties"]["element"] == "target"]
     assert {f["properties"]["vehicle"]: f["properties"]["time"] for f in targets} == {
         v: a["assigned_time"] for v, a in arrivals.items()
