@@ -223,7 +223,7 @@ def _properties(leg: PlannedLeg, epoch: float | None) -> dict[str, Any]:
         "done": leg.done,
     }
     if epoch is not None:
-        when = dt.datetime.fromtimestamp(epoch + leg.time, tz=dt.UTC)
+        when = dt.datetime.fromtimestamp(epoch + leg.time, tz=dt.timezone.utc)
         props["time_utc"] = when.isoformat(timespec="milliseconds").replace("+00:00", "Z")
     return props
 
