@@ -4,12 +4,18 @@ Each subcommand lives in the package that owns it, as a module exposing
 ``configure(parser)`` (add arguments) and ``run(args) -> int`` (exit code).
 This file only routes; it decides nothing.  Modules import their heavy
 dependencies inside ``run`` so that ``collabtask --help`` stays fast.
+
+What every command shares is here: ``--version``; every ``--help`` shows the
+defaults; an error is one line (``collabtask CMD: error: ...``, exit 2 for
+usage, 1 at run time), never a traceback unless ``--debug``; output into a
+closed pipe (``collabtask demo --json | head``) ends quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from types import ModuleType
@@ -52,6 +58,31 @@ def _load(module: str) -> ModuleType | None:
         raise
 
 
+class _Formatter(argparse.HelpFormatter):
+    """Shows an option's default unless its help already says it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text.lower()
+            or default in (None, False, argparse.SUPPRESS)
+            or not action.option_strings
+            or (isinstance(default, list | tuple) and not default)
+        ):
+            return action.help
+        return f"{text} (default: %(default)s)"
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("collabtask")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "unknown (not installed)"
+
+
 def _add_group(
     sub: argparse._SubParsersAction[argparse.ArgumentParser],
     table: dict[str, tuple[str, str]],
@@ -60,7 +91,7 @@ def _add_group(
         mod = _load(module)
         if mod is None:
             continue
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        p = sub.add_parser(name, help=help_text, description=help_text, formatter_class=_Formatter)
         mod.configure(p)
         p.set_defaults(_run=mod.run)
 
@@ -69,6 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="collabtask",
         description="Collaborative tasking of tightly constrained multi-robot missions.",
+        formatter_class=_Formatter,
+    )
+    parser.add_argument("--version", action="version", version=f"collabtask {_version()}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an unexpected error"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_group(sub, COMMANDS)
@@ -86,11 +122,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     if run is None:
         parser.print_help()
         return 2
+    name = " ".join(str(v) for k in ("command", "plot", "bench") if (v := getattr(args, k, None)))
     try:
         code: int = run(args)
+        sys.stdout.flush()
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader went away (``| head``): nothing left to say, and nothing to say it to.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141  # as a shell reports a process ended by SIGPIPE
+    except Exception as exc:
+        if args.debug:
+            raise
+        print(
+            f"collabtask {name}: error: {type(exc).__name__}: {exc} "
+            "(an unexpected error: --debug shows where; please report it)",
+            file=sys.stderr,
+        )
+        return 1
     return code
 
 

@@ -1,0 +1,90 @@
+"""What every command shares: --version, defaults in --help, one-line errors, quiet pipes."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from collabtask import cli
+
+EXAMPLES = Path(__file__).parent.parent / "examples"
+
+
+def test_version_names_the_installed_package(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["--version"])
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("collabtask ") and out.split()[1][0].isdigit()
+
+
+def test_every_help_shows_the_defaults_its_text_does_not() -> None:
+    parser = cli.build_parser()
+    checked = 0
+    for sub in _subparsers(parser):
+        text = sub.format_help()
+        for action in sub._actions:
+            if (
+                action.option_strings
+                and action.default not in (None, False, argparse.SUPPRESS, [], ())
+                and action.help
+            ):
+                checked += 1
+                assert "default" in text.lower(), (sub.prog, action.dest)
+                words = f"(default: {action.default})"
+                assert "default" in (action.help or "").lower() or words in " ".join(
+                    text.split()
+                ), (sub.prog, action.dest, action.default)
+    assert checked > 20
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    out = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for p in action.choices.values():
+                out.append(p)
+                out.extend(_subparsers(p))
+    return out
+
+
+def test_an_unexpected_error_is_one_line_unless_debug(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def broken(args: argparse.Namespace) -> int:
+        raise ZeroDivisionError("a bug of ours")
+
+    from collabtask.sim import cli as sim_cli
+
+    monkeypatch.setattr(sim_cli, "run", broken)
+    code = cli.main(["sim", str(EXAMPLES / "demo.toml")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("collabtask sim: error: ZeroDivisionError: a bug of ours")
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["--debug", "sim", str(EXAMPLES / "demo.toml")])
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["demo", "--json"], ["sim", str(EXAMPLES / "lossy-ten.toml"), "--events"]],
+    ids=["json", "tables"],
+)
+def test_output_into_a_closed_pipe_ends_quietly(argv: list[str]) -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "collabtask", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # what `| head` does once it has read enough; here before any output
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    # 141 as a shell reports SIGPIPE (ours), 1 from rich's own broken-pipe exit (tables).
+    assert proc.wait(timeout=120) in (1, 141)
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err
