@@ -100,6 +100,8 @@ SUMMARY_KEYS = {
     "template",
     "injected",
     "completed",
+    "retracted",
+    "withdrawn",
     "lost",
     "given_up",
     "duplicated",
@@ -134,6 +136,9 @@ def test_soak_json_summary_of_an_uncoupled_task(capsys: pytest.CaptureFixture[st
     out = json.loads(capsys.readouterr().out)
     assert set(out) == SUMMARY_KEYS
     assert out["runs"] == 12 and out["injected"] >= 12 and out["template"] == "verify"
+    # Every part is accounted for: flown, retracted before it flew, given up, or lost.
+    assert out["injected"] == (out["completed"] + out["withdrawn"] + out["given_up"] + out["lost"])
+    assert out["withdrawn"] <= out["retracted"]
     assert 0 <= out["given_back"] <= out["injected"] * 3
     assert (out["violated"], out["violated_unavoidable"], out["violations"]) == (0, 0, {})
     assert out["hostile"] is None

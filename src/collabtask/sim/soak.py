@@ -70,6 +70,10 @@ class SeedResult(msgspec.Struct, kw_only=True):
     seed: int
     injected: int = 0
     completed: int = 0
+    retracted: int = 0
+    """Parts withdrawn by their operator (flown or not: a retraction may come late)."""
+    withdrawn: int = 0
+    """Retracted parts never flown: ``injected = completed + withdrawn + given_up + lost``."""
     lost: int = 0
     given_up: int = 0
     """Parts never flown that the team gave up and announced (a deadline passed, or no
@@ -329,6 +333,11 @@ def run_seed(
             seed=seed,
             injected=report.tasks.injected,
             completed=report.tasks.completed,
+            retracted=report.tasks.retracted,
+            withdrawn=report.tasks.injected
+            - report.tasks.completed
+            - report.tasks.lost
+            - report.tasks.given_up,
             lost=report.tasks.lost,
             given_up=report.tasks.given_up,
             duplicated=report.tasks.duplicated,
@@ -468,6 +477,8 @@ def _results(args: argparse.Namespace) -> Iterator[SeedResult]:
 _SUMMED = (
     "injected",
     "completed",
+    "retracted",
+    "withdrawn",
     "lost",
     "given_up",
     "duplicated",
@@ -580,6 +591,8 @@ def run(args: argparse.Namespace) -> int:
         "template": args.template,
         "injected": totals.injected,
         "completed": totals.completed,
+        "retracted": totals.retracted,
+        "withdrawn": totals.withdrawn,
         "lost": totals.lost,
         "given_up": totals.given_up,
         "duplicated": totals.duplicated,
@@ -614,6 +627,8 @@ def _print_summary(
         "runs",
         "injected",
         "completed",
+        "retracted",
+        "withdrawn",
         "lost",
         "given_up",
         "duplicated",
