@@ -376,3 +376,13 @@ def test_a_duplicate_after_a_performer_lost_before_anyone_learnt_of_it_is_unavoi
     assert _unavoidable(lost, report(witness=False), 5.0) == 1  # nobody left who knew
     assert _unavoidable(lost, report(witness=True), 5.0) == 0  # v3 knew: should have said
     assert _unavoidable(alive, report(witness=False), 5.0) == 0  # v1 could have answered
+
+
+def test_a_team_too_small_for_its_template_is_refused_in_one_line_that_says_why(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    code = cli.main(["soak", "--seeds", "1", "--vehicles", "2", "--template", "three-phase"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1, err
+    assert "three-phase" in err and "at least 3" in err and "got 2" in err

@@ -89,6 +89,11 @@ def random_fault_scenario(
     if not 0 <= max_loss <= 1:
         raise ValueError(f"max_loss must be in [0, 1], got {max_loss}")
     keep = _template_size(template) if survivors is None else survivors
+    if survivors is None and keep > vehicles:
+        raise ValueError(
+            f"template {template!r} needs {keep} distinct vehicles alive to be flown, "
+            f"so the team needs at least {keep}; got {vehicles}"
+        )
     if not 1 <= keep <= vehicles:
         raise ValueError(f"survivors must be in [1, vehicles={vehicles}], got {keep}")
     rng = random.Random(f"random_fault_scenario:{seed}")

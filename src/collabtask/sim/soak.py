@@ -509,7 +509,7 @@ def run(args: argparse.Namespace) -> int:
     from collabtask.sim import random_fault_scenario
     from collabtask.tasks import TaskLibrary
 
-    err = Console(stderr=True)
+    err = Console(stderr=True, soft_wrap=True)  # an error stays one line
     library = TaskLibrary.default()
     if args.template not in library:
         err.print(
