@@ -18,6 +18,20 @@ away from it (under 0.01 degree per kilometre at mid latitudes), which
 :meth:`Frame.bearing_at` accounts for where a bearing must be true at the
 target itself (an autopilot's approach).
 
+The plane.  The planner is two-dimensional, and a point's east-north
+coordinates in a full ENU frame move with its altitude (the up axis is
+vertical only at the origin: 500 m of altitude 50 km out shifts them ~4 m).
+So the plane positions the protocol reasons over are :meth:`Frame.to_plane`
+-- east and north of the point *at the origin's altitude* -- a function of
+latitude and longitude alone; :meth:`Frame.from_plane` inverts it.  A
+vehicle above a target and the target are then at the same plane position,
+whatever their altitudes.
+
+Positions a person types.  :func:`parse_geo` reads the geographic form
+``geo:LAT,LON[,ALT]`` (RFC 5870's ``geo`` URI, WGS84, degrees and metres);
+anything else is metres.  The prefix keeps the two apart: ``45,7`` is never
+a latitude.
+
 This module is pure: no clock, no I/O.
 """
 
@@ -29,12 +43,18 @@ from dataclasses import dataclass
 import pymap3d
 
 __all__ = [
+    "GEO_PREFIX",
     "Frame",
     "GeoPoint",
     "format_bearing",
+    "format_geo",
     "math_heading",
+    "parse_geo",
     "true_bearing",
 ]
+
+GEO_PREFIX = "geo:"
+"""What marks a typed position as WGS84 (RFC 5870): ``geo:LAT,LON[,ALT]``."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +95,45 @@ class Frame:
         lat, lon, alt = pymap3d.enu2geodetic(east, north, up, o.lat, o.lon, o.alt)
         return GeoPoint(float(lat), _wrap_lon(float(lon)), float(alt))
 
+    def to_plane(self, point: GeoPoint) -> tuple[float, float]:
+        """``point``'s plane position: (east, north) metres of its latitude and longitude
+        at the origin's altitude (see the module docstring, "The plane")."""
+        o = self.origin
+        e, n, _ = pymap3d.geodetic2enu(point.lat, point.lon, o.alt, o.lat, o.lon, o.alt)
+        return float(e), float(n)
+
+    def from_plane(self, east: float, north: float, alt: float | None = None) -> GeoPoint:
+        """The WGS84 position at plane position (east, north) (:meth:`to_plane` inverted).
+
+        ``alt`` is the altitude the point is given (default: the origin's); it
+        does not move the plane position.
+        """
+        o = self.origin
+        # The plane point lies on the surface at the origin's altitude, which curves
+        # away below the tangent plane: find the up that lands on it (Newton, dh/du ~ 1).
+        up = 0.0
+        for _ in range(4):
+            lat, lon, h = pymap3d.enu2geodetic(east, north, up, o.lat, o.lon, o.alt)
+            miss = float(h) - o.alt
+            if abs(miss) < 1e-9:
+                break
+            up -= miss
+        return GeoPoint(float(lat), _wrap_lon(float(lon)), o.alt if alt is None else alt)
+
+    def grid_heading(self, east: float, north: float, bearing: float) -> float:
+        """The plane heading (paper convention) of a track on true ``bearing`` at (east, north).
+
+        Inverts :meth:`bearing_at`: the two differ by the meridian convergence
+        at the point (and, far out, by the plane's slight non-conformality).
+        """
+        convergence = self.bearing_at(east, north, 90.0)  # grid north's true bearing
+        heading = math_heading(bearing - convergence)
+        # Away from the origin the plane is not conformal to the millidegree: refine.
+        for _ in range(2):
+            miss = (self.bearing_at(east, north, heading) - bearing + 180.0) % 360.0 - 180.0
+            heading = (heading + miss) % 360.0
+        return heading
+
     def bearing_at(self, east: float, north: float, heading: float) -> float:
         """The true bearing at local (east, north) of a plane ``heading`` (paper convention).
 
@@ -107,6 +166,36 @@ def math_heading(bearing: float) -> float:
 def format_bearing(bearing: float) -> str:
     """A true bearing as a person reads it: ``'045°T'`` (rounded to the degree, 360 -> 000)."""
     return f"{round(bearing) % 360:03d}°T"
+
+
+def parse_geo(text: str) -> GeoPoint | None:
+    """``"geo:LAT,LON[,ALT]"`` as a :class:`GeoPoint`; None if ``text`` is not in that form.
+
+    Raises ``ValueError`` naming what is wrong when the prefix is there but the
+    rest is not two or three finite numbers in range.
+    """
+    body = text.strip()
+    if body[: len(GEO_PREFIX)].lower() != GEO_PREFIX:
+        return None
+    body = body[len(GEO_PREFIX) :].split(";", 1)[0]  # RFC 5870 parameters: not used
+    parts = [p.strip() for p in body.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(
+            f"expected geo:LAT,LON[,ALT] (degrees, degrees, metres), got {text!r}"
+        ) from None
+    if len(values) not in (2, 3):
+        raise ValueError(
+            f"expected geo:LAT,LON[,ALT]: 2 or 3 numbers, got {len(values)} in {text!r}"
+        )
+    return GeoPoint(*values)
+
+
+def format_geo(point: GeoPoint, *, digits: int = 6) -> str:
+    """``point`` as ``'geo:45.500000,-122.600000,30'`` (what :func:`parse_geo` reads back)."""
+    alt = f",{point.alt:g}" if point.alt else ""
+    return f"{GEO_PREFIX}{point.lat:.{digits}f},{point.lon:.{digits}f}{alt}"
 
 
 def _wrap_lon(lon: float) -> float:
