@@ -34,7 +34,7 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from collabtask.protocol import LocalProtocolError, TaskRequest
+from collabtask.protocol import LocalProtocolError, TaskRequest, WireGeo
 
 from ._binding import Binding, ConsoleError
 from ._world import MESSAGE_TYPES, TASK_STATES, World
@@ -159,6 +159,8 @@ class Console:
     def modify(self, body: Mapping[str, Any]) -> str:
         group = self._group(body)
         rec = next(r for r in self.binding.groups() if r.group == group)
+        if isinstance(rec.request.x, WireGeo):
+            raise BadRequest(f"{group}: a geographic target; this console edits targets in metres")
         base = TaskRequest(rec.request.template, (rec.request.x, rec.request.y), rec.request.params)
         request = self._request(body, base)
         try:

@@ -354,11 +354,12 @@ class LiveBinding:
                 performed_at = heard.performed.get(task_id) if heard else None
                 when = performed_at if performed_at is not None else slot.values.get("time", now)
                 heading = slot.values.get("heading")
+                x, y = self.node.plane_position(task.x, task.y)
                 points.setdefault(slot.assignee, []).append(
                     (
                         float(when),
-                        float(task.x),
-                        float(task.y),
+                        float(x),
+                        float(y),
                         None if heading is None else float(heading),
                         slot.done or performed_at is not None,
                         task_id,

@@ -51,7 +51,7 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from ._wire import Message, Solicitation, Status, WireRequest, WireTask
+from ._wire import Message, Num, Place, Solicitation, Status, WireGeo, WireRequest, WireTask
 
 __all__ = [
     "Area",
@@ -206,12 +206,30 @@ def _outside(x: float, y: float, area: Area | None) -> bool:
 _SECONDS_PARAMS = ("t_peer", "duration", "deadline")
 
 
+def _plane(x: Place, y: Num, at: tuple[float, float] | None) -> tuple[float, float] | None:
+    """Where a wire position lies in the plane: ``at`` (the node's conversion) if given,
+    the metres themselves, or None for a geographic position nobody converted."""
+    if at is not None:
+        return at
+    if isinstance(x, WireGeo):
+        return None
+    return x, y
+
+
 def request_problem(
-    request: WireRequest, area: Area | None, max_seconds: float
+    request: WireRequest,
+    area: Area | None,
+    max_seconds: float,
+    at: tuple[float, float] | None = None,
 ) -> tuple[str, str] | None:
-    """(reason, detail) if an operator's request is implausible, else None."""
-    if _outside(request.x, request.y, area):
-        return "out_of_area", f"target ({request.x:g}, {request.y:g})"
+    """(reason, detail) if an operator's request is implausible, else None.
+
+    ``at`` is the target in the node's plane (its frame's conversion of a
+    geographic request; default: the request's metres).
+    """
+    xy = _plane(request.x, request.y, at)
+    if xy is not None and _outside(*xy, area):
+        return "out_of_area", f"target ({xy[0]:g}, {xy[1]:g})"
     for key in _SECONDS_PARAMS:
         v = request.params.get(key)
         if v is not None and not abs(v) <= max_seconds:
@@ -220,15 +238,21 @@ def request_problem(
 
 
 def task_problem(
-    task: WireTask, area: Area | None, max_seconds: float, latest: float
+    task: WireTask,
+    area: Area | None,
+    max_seconds: float,
+    latest: float,
+    at: tuple[float, float] | None = None,
 ) -> tuple[str, str] | None:
     """(reason, detail) if an executable task as solicited is implausible, else None.
 
     ``latest`` is the furthest mission time a time axis may reach (now plus
-    what any lead's grid can ask for).
+    what any lead's grid can ask for); ``at`` the task's plane position, as
+    for :func:`request_problem`.
     """
-    if _outside(task.x, task.y, area):
-        return "out_of_area", f"task at ({task.x:g}, {task.y:g})"
+    xy = _plane(task.x, task.y, at)
+    if xy is not None and _outside(*xy, area):
+        return "out_of_area", f"task at ({xy[0]:g}, {xy[1]:g})"
     if not (task.t_peer <= max_seconds and task.duration <= max_seconds):
         return "implausible", f"t_peer {task.t_peer:g} s, duration {task.duration:g} s"
     for a in task.axes:

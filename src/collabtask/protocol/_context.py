@@ -13,6 +13,7 @@ from typing import Any, Protocol
 import msgspec
 
 from collabtask.costs import CostFunction
+from collabtask.geo import Frame, GeoPoint
 from collabtask.tasks import (
     Bidder,
     Commitment,
@@ -30,11 +31,14 @@ from ._events import (
     TaskRequest,
 )
 from ._knowledge import _BidState, _Claim, _Group, _Injector, _Round, _signature
+from ._places import METRES, PlaceMismatch, Places
 from ._wire import (
     PROTOCOL_VERSION,
     Envelope,
     GroupRecord,
     Message,
+    Num,
+    Place,
     Retract,
     Solicitation,
     WireRequest,
@@ -162,6 +166,10 @@ class NodeConfig:
     (None: anywhere)."""
     max_task_seconds: float = 3600.0
     """Longest ``t_peer``, duration or deadline a task may ask for."""
+    origin: GeoPoint | None = None
+    """The team's declared origin (WGS84): the plane is the local east-north frame about it
+    and targets travel as latitude/longitude (docs/geography.md).  None: the plane's
+    metres travel as they are, as they always have; ``area`` is metres about it either way."""
 
 
 # --------------------------------------------------------------------------
@@ -254,14 +262,43 @@ class Context:
         self.init_admission()
         self.auth_overhead = authenticator.overhead if authenticator is not None else 0
         self.sample_limit = bid_sample_limit(self.auth_overhead)
+        origin = self.config.origin
+        self.places = METRES if origin is None else Places(Frame(origin))
+        """How this node places wire positions in its plane (``protocol/_places.py``)."""
+
+    def plane_location(self, request: TaskRequest) -> tuple[float, float]:
+        """An operator's target in this node's plane (raises LocalProtocolError)."""
+        if request.geo is not None:
+            frame = self.places.frame
+            if frame is None:
+                raise st.LocalProtocolError(
+                    "a geographic target needs the team's origin (NodeConfig.origin, --origin)"
+                )
+            return frame.to_plane(request.geo)
+        x, y = request.location
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise st.LocalProtocolError(f"target location must be finite, got {request.location}")
+        return float(x), float(y)
+
+    def wire_location(self, request: TaskRequest) -> tuple[Place, Num]:
+        """An operator's target as this node sends it (plane metres, or WGS84 with an origin)."""
+        x, y = self.plane_location(request)
+        return self.places.wire(x, y, geo=request.geo)
+
+    def request_xy(self, request: WireRequest) -> tuple[float, float]:
+        """Where a request's target lies in this node's plane (raises RemoteProtocolError)."""
+        try:
+            return self.places.request_xy(request)
+        except PlaceMismatch as exc:
+            raise RemoteProtocolError("frame_mismatch", str(exc)) from None
+        except ValueError:
+            raise RemoteProtocolError("bad_record", "non-finite target location") from None
 
     def check_request(self, request: TaskRequest, now: float) -> None:
         """Refuse, before anything is sent, a request no lead could decompose."""
         if request.template not in self.library:
             raise st.LocalProtocolError(f"unknown template or task kind {request.template!r}")
-        x, y = request.location
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise st.LocalProtocolError(f"target location must be finite, got {request.location}")
+        x, y = self.plane_location(request)
         wreq = WireRequest(request.template, x, y, dict(request.params))
         problem = adm.request_problem(wreq, self.config.area, self.config.max_task_seconds)
         if problem is not None:
@@ -280,13 +317,12 @@ class Context:
         """An offered request no lead could decompose is refused, not claimed."""
         if request.version >= MAX_VERSION:
             raise RemoteProtocolError("bad_request", f"version {request.version}")
-        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds)
+        at = self.request_xy(request)
+        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds, at)
         if problem is not None:
             raise RemoteProtocolError(*problem)
         try:
-            self.check_request(
-                TaskRequest(request.template, (request.x, request.y), request.params), now
-            )
+            self.check_request(TaskRequest(request.template, at, request.params), now)
         except st.LocalProtocolError as exc:
             raise RemoteProtocolError("bad_request", str(exc)) from None
 
@@ -316,7 +352,8 @@ class Context:
         """A group id its issuer cannot have made, or an implausible request: a forgery."""
         if not adm.issuer_matches(group, request.issuer):
             raise RemoteProtocolError("bad_issuer", f"{group!r} issued by {request.issuer!r}")
-        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds)
+        at = self.request_xy(request)
+        problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds, at)
         if problem is not None:
             raise RemoteProtocolError(*problem)
 
@@ -451,7 +488,7 @@ class Context:
         """Decompose a request as a lead would (raises ``ValueError`` if it cannot)."""
         return self.library.decompose(
             request.template,
-            (request.x, request.y),
+            self.places.request_xy(request),
             now=now,
             grid=self.config.grid,
             params=request.params,

@@ -6,9 +6,11 @@ with :meth:`Node.report`.  Both are plain frozen dataclasses.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from collabtask.geo import GeoPoint
 from collabtask.tasks import ExecutableTask
 
 __all__ = [
@@ -34,7 +36,19 @@ class TaskRequest:
 
     template: str
     location: tuple[float, float]
+    """Plane metres (x east, y north); a node whose team declares an origin takes them as
+    about that origin (docs/geography.md)."""
     params: Mapping[str, float] = field(default_factory=dict)
+    geo: GeoPoint | None = None
+    """The target in WGS84, as the operator gave it (``location`` is then not read): a node
+    with an origin places it with its frame and sends it as it is; one without refuses it."""
+
+    @classmethod
+    def at(
+        cls, template: str, point: GeoPoint, params: Mapping[str, float] | None = None
+    ) -> TaskRequest:
+        """A request for ``template`` at the WGS84 position ``point``."""
+        return cls(template, (math.nan, math.nan), dict(params or {}), point)
 
 
 # ---- events (node -> executor / console)

@@ -19,7 +19,6 @@ from ._wire import (
     Retract,
     TaskOffer,
     WireRequest,
-    compact,
     compact_map,
 )
 
@@ -48,10 +47,11 @@ class InjectorRole:
         self.ctx.check_request(request, now)
         self.ctx.n_injected += 1
         group = f"{self.ctx.id}#{self.ctx.boot:04x}.{self.ctx.n_injected}"
+        x, y = self.ctx.wire_location(request)
         wreq = WireRequest(
             template=request.template,
-            x=compact(float(request.location[0])),
-            y=compact(float(request.location[1])),
+            x=x,
+            y=y,
             params=compact_map(request.params),
             version=0,
             issuer=self.ctx.id,
@@ -59,7 +59,9 @@ class InjectorRole:
         inj = _Injector(group, wreq, interval=self.ctx.config.t_retry)
         self.ctx.injected[group] = inj
         self.monitor.schedule_monitor(
-            self.ctx.groups.setdefault(group, _Group(group, wreq, lead_heard=now))
+            self.ctx.groups.setdefault(
+                group, _Group(group, wreq, lead_heard=now, places=self.ctx.places)
+            )
         )
         self.ctx.send(TaskOffer(group, wreq))
         self.ctx.set_timer(("offer", group), now + inj.interval)
@@ -92,10 +94,11 @@ class InjectorRole:
             raise st.LocalProtocolError(
                 f"task {group} was modified {MAX_VERSION - 1} times already"
             )
+        x, y = self.ctx.wire_location(request)
         wreq = WireRequest(
             template=request.template,
-            x=compact(float(request.location[0])),
-            y=compact(float(request.location[1])),
+            x=x,
+            y=y,
             params=compact_map(request.params),
             version=version,
             issuer=old.issuer if old else self.ctx.id,
@@ -108,7 +111,7 @@ class InjectorRole:
             inj.move("modify")
         inj.request, inj.modify, inj.interval, inj.lead = wreq, True, self.ctx.config.t_retry, ""
         if g is None:
-            g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now)
+            g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now, places=self.ctx.places)
         self.ctx.ports.learn_version(g, wreq, now)
         self.ctx.send(Modify(group, wreq))
         self.ctx.set_timer(("offer", group), now + inj.interval)
@@ -143,7 +146,9 @@ class InjectorRole:
         g = self.ctx.groups.get(m.group)
         if g is None:
             self.ctx.admit(m.group, m.request)
-            g = self.ctx.groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            g = self.ctx.groups[m.group] = _Group(
+                m.group, m.request, lead_heard=now, places=self.ctx.places
+            )
             self.monitor.schedule_monitor(g)
         elif g.lead or g.slots:
             # Already led: the injector missed our part of the handshake.  The lead
@@ -161,7 +166,9 @@ class InjectorRole:
         g = self.ctx.groups.get(m.group)
         if g is None:
             self.ctx.admit(m.group, m.request)
-            g = self.ctx.groups[m.group] = _Group(m.group, m.request, lead_heard=now)
+            g = self.ctx.groups[m.group] = _Group(
+                m.group, m.request, lead_heard=now, places=self.ctx.places
+            )
             self.claim.offer_claim(g, now)
             return
         if m.request.version <= g.latest().version:

@@ -13,6 +13,7 @@ from collabtask.tasks import (
 )
 
 from . import _state as st
+from ._places import METRES, Places
 from ._wire import (
     AwardItem,
     Bid,
@@ -25,7 +26,6 @@ from ._wire import (
     WireTask,
     compact_map,
     constraint_to_wire,
-    task_to_wire,
 )
 
 
@@ -123,6 +123,8 @@ class _Group:
         default=None, repr=False, compare=False
     )
     """The wire form of ``constraints`` (kept as ``wire_tasks`` is)."""
+    places: Places = field(default=METRES, repr=False, compare=False)
+    """The node's geography: how a task this node encodes afresh places its target."""
 
     def learn(
         self,
@@ -154,7 +156,7 @@ class _Group:
         task = self.tasks[i]
         hit = self.wire_tasks.get(i)
         if hit is None or hit[0] is not task:
-            hit = self.wire_tasks[i] = (task, task_to_wire(task))
+            hit = self.wire_tasks[i] = (task, self.places.task_to_wire(task, self.request))
         return hit[1]
 
     def record_tasks(self) -> tuple[WireTask, ...]:

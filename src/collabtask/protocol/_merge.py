@@ -20,6 +20,7 @@ from ._injector import InjectorRole
 from ._knowledge import _Group, _signature, _Slot
 from ._lead import LeadRole
 from ._monitor import MonitorRole
+from ._places import Places
 from ._wire import (
     GroupRecord,
     Modify,
@@ -27,7 +28,6 @@ from ._wire import (
     WireSlot,
     constraint_from_wire,
     plan_order,
-    task_from_wire,
 )
 
 
@@ -40,6 +40,7 @@ class _Incoming:
     """
 
     rec: GroupRecord
+    places: Places
     tasks: dict[int, ExecutableTask] = field(default_factory=dict)
     coupling: tuple[Constraint, ...] | None = None
 
@@ -47,7 +48,7 @@ class _Incoming:
         """Task ``i`` of the record; raises ``ValueError`` on nonsense values."""
         t = self.tasks.get(i)
         if t is None:
-            t = self.tasks[i] = task_from_wire(self.rec.tasks[i])
+            t = self.tasks[i] = self.places.task_from_wire(self.rec.tasks[i])
         return t
 
     def all_tasks(self) -> list[ExecutableTask]:
@@ -86,7 +87,7 @@ class Knowledge:
     def incoming(self, rec: GroupRecord) -> _Incoming:
         """``rec`` as domain types, converted once however many rules read it."""
         if self.entering is None or self.entering.rec is not rec:
-            self.entering = _Incoming(rec)
+            self.entering = _Incoming(rec, self.ctx.places)
         return self.entering
 
     def validate(self, rec: GroupRecord) -> None:
@@ -103,8 +104,7 @@ class Knowledge:
         n = len(rec.tasks)
         if n > MAX_GROUP_TASKS:
             raise RemoteProtocolError("bad_record", f"{n} tasks")
-        if not (math.isfinite(rec.request.x) and math.isfinite(rec.request.y)):
-            raise RemoteProtocolError("bad_record", "non-finite target location")
+        self.ctx.request_xy(rec.request)  # finite, and in this node's form (docs/geography.md)
         if not all(math.isfinite(v) for v in rec.request.params.values()):
             raise RemoteProtocolError("bad_record", "non-finite parameter")
         self.ctx.check_origin(rec.group, rec.request)
@@ -127,9 +127,9 @@ class Knowledge:
             seen.add(s.index)
         if not same:
             for i, t in enumerate(rec.tasks):
-                self.incoming(rec).task(i)
+                at = self.incoming(rec).task(i).location
                 problem = adm.task_problem(
-                    t, self.ctx.config.area, self.ctx.config.max_task_seconds, latest
+                    t, self.ctx.config.area, self.ctx.config.max_task_seconds, latest, at
                 )
                 if problem is not None:
                     raise RemoteProtocolError(*problem)
@@ -198,7 +198,7 @@ class Knowledge:
         if claim is not None and claim.epoch <= rec.epoch:
             self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
         old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
-        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead)
+        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead, places=self.ctx.places)
         inc = self.incoming(rec)
         g2.learn(inc.all_tasks(), rec.tasks, inc.constraints(), rec.constraints)
         g2.plan, g2.planner = rec.plan, rec.planner

@@ -118,6 +118,8 @@ from ._wire import (
     LeadAck,
     Message,
     Modify,
+    Num,
+    Place,
     Retract,
     Solicitation,
     Status,
@@ -554,6 +556,15 @@ class Node:
     def known_groups(self) -> list[GroupRecord]:
         """This node's current knowledge of every group, as records."""
         return [g.record() for g in self._ctx.groups.values()]
+
+    def plane_position(self, x: Place, y: Num) -> tuple[float, float]:
+        """A record's target (``x``, ``y`` of a request or task) in this node's plane.
+
+        Metres as they are; a :class:`WireGeo` through this node's frame
+        (docs/geography.md).  Raises ``ValueError`` for a position not in this
+        node's form (the node itself never keeps one: it drops such records).
+        """
+        return self._ctx.places.xy(x, y)
 
     def assigned(self) -> list[Commitment]:
         """Tasks this vehicle is assigned and has not yet performed."""

@@ -17,6 +17,14 @@ task's assignment.  Status reports and challenges carry it, which is what lets
 a vehicle that joins late start a peer monitor from any one of them (the
 paper's Claim 1 proof requires exactly this of both messages).
 
+Positions travel in one of two forms (docs/geography.md, "The wire"): a
+team that declares no origin sends plane metres, ``x`` and ``y``, exactly
+as it always has; a team with an origin sends each target's WGS84 position
+(:class:`WireGeo`, in ``x``; ``y`` is then 0), which every node converts
+into its own local frame where the record becomes domain types
+(:class:`collabtask.protocol._places.Places`).  Records stay in this form, so
+they are the same bytes on every node whatever origin it declared.
+
 Every encoded datagram must fit :data:`MAX_DATAGRAM` bytes (one UDP datagram
 on any path with a 1,280-byte IPv6 minimum MTU).  Bids larger than that are
 split by the bidder into several ``Bid`` parts (see ``docs/protocol.md``).
@@ -66,6 +74,7 @@ __all__ = [
     "WireConstraint",
     "WireCost",
     "WireError",
+    "WireGeo",
     "WireRelaxation",
     "WireRequest",
     "WireSlot",
@@ -101,6 +110,33 @@ Duration = Annotated[int, Meta(ge=0, le=10**6)] | Annotated[float, Meta(ge=0.0, 
 PeerTimeout = Annotated[int, Meta(gt=0, le=10**6)] | Annotated[float, Meta(gt=0.0, le=1e6)]
 
 
+Latitude = Annotated[float, Meta(ge=-90.0, le=90.0)]
+Longitude = Annotated[float, Meta(ge=-180.0, le=180.0)]
+Altitude = (
+    Annotated[int, Meta(ge=-100_000, le=10_000_000)] | Annotated[float, Meta(ge=-1e5, le=1e7)]
+)
+
+
+class WireGeo(Struct, array_like=True, frozen=True):
+    """A WGS84 position: how a team with an origin sends a target (docs/geography.md).
+
+    Latitude and longitude travel as float64 (9 bytes each: a float32 would be
+    a metre off at longitude 180); typed decoding refuses values off the globe,
+    NaN and infinities.
+    """
+
+    lat: Latitude
+    """Degrees north."""
+    lon: Longitude
+    """Degrees east."""
+    alt: Altitude = 0
+    """Metres above the WGS84 ellipsoid (an int when whole)."""
+
+
+Place = Num | WireGeo
+"""A target's ``x`` on the wire: plane metres (with ``y``), or a :class:`WireGeo` (``y`` 0)."""
+
+
 class WireError(ValueError):
     """A datagram could not be decoded; ``reason`` is a short counter key."""
 
@@ -129,10 +165,10 @@ class WireTask(Struct, array_like=True, frozen=True):
 
     kind: Name
     """Task kind name from the task library, e.g. ``"verify"``."""
-    x: Num
-    """Target x (metres)."""
+    x: Place
+    """Target x (metres east), or the target's WGS84 position in a team with an origin."""
     y: Num
-    """Target y (metres)."""
+    """Target y (metres north); 0 when ``x`` is a :class:`WireGeo`."""
     axes: tuple[WireAxis, ...]
     """Constraint axes the lead requests cost functions over."""
     capabilities: tuple[Name, ...] = ()
@@ -153,8 +189,10 @@ class WireRequest(Struct, array_like=True, frozen=True):
     """What an operator asked for: a template (or task kind) at a location."""
 
     template: Name
-    x: Num
+    x: Place
+    """Target x (metres east), or the target's WGS84 position in a team with an origin."""
     y: Num
+    """Target y (metres north); 0 when ``x`` is a :class:`WireGeo`."""
     params: dict[Name, Num] = {}
     version: Count = 0
     """Raised by every modification of the task."""
@@ -541,12 +579,14 @@ def axes_from_wire(axes: tuple[WireAxis, ...]) -> tuple[Axis, ...]:
     return tuple(Axis(a.name, a.start, a.step, a.count, a.periodic) for a in axes)
 
 
-def task_to_wire(task: ExecutableTask) -> WireTask:
+def task_to_wire(task: ExecutableTask, place: tuple[Place, Num] | None = None) -> WireTask:
+    """``task`` as solicited; ``place`` is its position's wire form (default: plane metres)."""
     x, y = task.location
+    px, py = place if place is not None else (compact(float(x)), compact(float(y)))
     return WireTask(
         kind=task.kind,
-        x=compact(float(x)),
-        y=compact(float(y)),
+        x=px,
+        y=py,
         axes=tuple(
             WireAxis(a.name, compact(a.start), compact(a.step), a.count, a.periodic)
             for a in task.axes
@@ -560,15 +600,23 @@ def task_to_wire(task: ExecutableTask) -> WireTask:
     )
 
 
-def task_from_wire(task: WireTask) -> ExecutableTask:
-    """Executable task from the wire; raises ``ValueError`` on nonsense values."""
-    numbers = (task.x, task.y, task.t_peer, task.duration, *task.consumes.values())
+def task_from_wire(task: WireTask, location: tuple[float, float] | None = None) -> ExecutableTask:
+    """Executable task from the wire; raises ``ValueError`` on nonsense values.
+
+    ``location`` is the task's plane position when the wire carries a
+    :class:`WireGeo` (the node's frame converts it); metres are taken as they are.
+    """
+    if location is None:
+        if isinstance(task.x, WireGeo):
+            raise ValueError("geographic position, but no frame to convert it")
+        location = (task.x, task.y)
+    numbers = (*location, task.t_peer, task.duration, *task.consumes.values())
     for v in (*numbers, *(a.start for a in task.axes), *(a.step for a in task.axes)):
         if not math.isfinite(v):
             raise ValueError("non-finite number in task")
     return ExecutableTask(
         kind=task.kind,
-        location=(task.x, task.y),
+        location=location,
         axes=axes_from_wire(task.axes),
         capabilities=frozenset(task.capabilities),
         consumes=dict(task.consumes),

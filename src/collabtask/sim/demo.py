@@ -128,7 +128,7 @@ class _Tap:
 
     def __call__(self, now: float, sender: str, dest: str | None, data: bytes) -> None:
         from collabtask.costs import Axis, CostEncodingError, decode_cost
-        from collabtask.protocol import Award, Bid, Solicitation, WireError, decode
+        from collabtask.protocol import Award, Bid, Solicitation, WireError, WireGeo, decode
 
         try:
             body = decode(data).body
@@ -138,7 +138,7 @@ class _Tap:
             record = body.record
             for i, t in enumerate(record.tasks):
                 tid = f"{record.group}/{i}"
-                if tid not in self.tasks:
+                if tid not in self.tasks and not isinstance(t.x, WireGeo):  # no origin here
                     axes = tuple(Axis(a.name, a.start, a.step, a.count, a.periodic) for a in t.axes)
                     self.tasks[tid] = SolicitedTask(tid, t.kind, (t.x, t.y), axes)
         if isinstance(body, Award):
