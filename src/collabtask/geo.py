@@ -135,16 +135,17 @@ class Frame:
         return heading
 
     def bearing_at(self, east: float, north: float, heading: float) -> float:
-        """The true bearing at local (east, north) of a plane ``heading`` (paper convention).
+        """The true bearing at plane position (east, north) of a plane ``heading`` (paper convention).
 
         Grid north of the frame and true north at a point part by the
         meridian convergence; this returns the bearing a compass at that
-        point would read for a track along ``heading``.
+        point would read for a track along ``heading`` in the plane
+        (:meth:`to_plane`).
         """
-        here = self.to_geo(east, north)
+        here = self.from_plane(east, north)
         step = 1.0  # metre along the heading, far below any curvature effect
         rad = math.radians(heading)
-        ahead = self.to_geo(east + step * math.cos(rad), north + step * math.sin(rad))
+        ahead = self.from_plane(east + step * math.cos(rad), north + step * math.sin(rad))
         # The step as seen in the tangent frame at the point itself.
         e, n, _ = Frame(here).to_local(ahead)
         return math.degrees(math.atan2(e, n)) % 360.0
@@ -193,8 +194,11 @@ def parse_geo(text: str) -> GeoPoint | None:
 
 
 def format_geo(point: GeoPoint, *, digits: int = 6) -> str:
-    """``point`` as ``'geo:45.500000,-122.600000,30'`` (what :func:`parse_geo` reads back)."""
-    alt = f",{point.alt:g}" if point.alt else ""
+    """``point`` as ``'geo:45.500000,-122.600000,30'`` (what :func:`parse_geo` reads back).
+
+    Six decimals of a degree are 0.11 m of latitude; the altitude is kept to the millimetre.
+    """
+    alt = f",{point.alt:.3f}".rstrip("0").rstrip(".") if point.alt else ""  # to the mm
     return f"{GEO_PREFIX}{point.lat:.{digits}f},{point.lon:.{digits}f}{alt}"
 
 

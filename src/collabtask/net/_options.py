@@ -6,6 +6,12 @@ explicit ``--insecure``, which it announces with one warning line.
 
 Values are parsed in ``run`` (not by argparse ``type=``) so that a bad value
 gives exactly one line, ``collabtask node: error: --at: ...``, and exit 2.
+
+Positions (docs/geography.md): ``--origin LAT,LON[,ALT]`` declares the
+team's origin; ``--at`` takes plane metres ``X,Y`` (a vehicle's
+``X,Y,HEADING``, the paper's heading) or, with an origin, the geographic
+form ``geo:LAT,LON[,ALT]`` (a vehicle's with ``--bearing``, its true
+heading).  The prefix, not the size of the numbers, tells them apart.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import random
 import sys
 from collections.abc import Sequence
 
+from collabtask.geo import GEO_PREFIX, Frame, GeoPoint, parse_geo
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Authenticator,
@@ -43,6 +50,7 @@ __all__ = [
     "INSECURE_WARNING",
     "UsageError",
     "add_node_config_args",
+    "add_origin_arg",
     "add_security_args",
     "add_transport_args",
     "authenticate",
@@ -52,6 +60,9 @@ __all__ = [
     "no_keys_message",
     "node_config",
     "parse_floats",
+    "parse_origin",
+    "parse_pose",
+    "parse_target",
     "setup_logging",
     "transport_from_args",
 ]
@@ -79,6 +90,96 @@ def parse_floats(text: str, n: int, option: str, names: str) -> tuple[float, ...
     if not all(math.isfinite(v) for v in values):
         raise UsageError(f"{option}: numbers must be finite, got {text!r}")
     return values
+
+
+def add_origin_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--origin LAT,LON[,ALT]``: the team's declared origin (docs/geography.md)."""
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON[,ALT]",
+        help="the team's origin (WGS84 degrees, metres): targets travel as latitude/longitude "
+        "and geo:LAT,LON positions are accepted; every node of a team declares one, or none",
+    )
+
+
+def parse_origin(text: str | None) -> GeoPoint | None:
+    """``--origin``'s value (``LAT,LON[,ALT]``, a ``geo:`` prefix allowed), or None if not given."""
+    if text is None:
+        return None
+    body = text.strip()
+    if body[: len(GEO_PREFIX)].lower() != GEO_PREFIX:
+        body = GEO_PREFIX + body
+    try:
+        point = parse_geo(body)
+    except ValueError as exc:
+        raise UsageError(f"--origin: {_geo_message(exc, text, 'LAT,LON[,ALT]')}") from None
+    assert point is not None  # the prefix is there
+    return point
+
+
+def _geo_message(exc: ValueError, text: str, form: str) -> str:
+    msg = str(exc)
+    if msg.startswith(("latitude", "longitude", "altitude")):
+        return f"{msg} in {text!r}"
+    return f"expected {form} (degrees, degrees, metres), got {text!r}"
+
+
+def _geo(text: str, option: str) -> GeoPoint | None:
+    try:
+        return parse_geo(text)
+    except ValueError as exc:
+        raise UsageError(f"{option}: {_geo_message(exc, text, 'geo:LAT,LON[,ALT]')}") from None
+
+
+def _needs_origin(option: str) -> UsageError:
+    return UsageError(
+        f"{option}: a geo: position needs the team's origin: pass --origin LAT,LON[,ALT] "
+        "(without one, positions are X,Y metres)"
+    )
+
+
+def parse_target(
+    text: str, origin: GeoPoint | None, option: str = "--at"
+) -> tuple[float, float] | GeoPoint:
+    """A target: ``X,Y`` plane metres, or ``geo:LAT,LON[,ALT]`` (which needs ``origin``)."""
+    point = _geo(text, option)
+    if point is None:
+        x, y = parse_floats(text, 2, option, "X,Y (metres) or geo:LAT,LON[,ALT]")
+        return x, y
+    if origin is None:
+        raise _needs_origin(option)
+    return point
+
+
+def parse_pose(
+    text: str, bearing: str | None, origin: GeoPoint | None
+) -> tuple[tuple[float, float, float], GeoPoint | None]:
+    """A vehicle's start pose in the plane, and its WGS84 position if given so.
+
+    ``X,Y,HEADING`` (metres, the paper's heading: degrees counter-clockwise
+    from east), or ``geo:LAT,LON[,ALT]`` with ``bearing`` (``--bearing``,
+    degrees clockwise from true north), which needs ``origin``.
+    """
+    point = _geo(text, "--at")
+    if point is None:
+        if bearing is not None:
+            raise UsageError(
+                "--bearing goes with --at geo:LAT,LON[,ALT]; X,Y,HEADING gives its own heading"
+            )
+        x, y, h = parse_floats(text, 3, "--at", "X,Y,HEADING (metres, metres, degrees)")
+        return (x, y, h), None
+    if origin is None:
+        raise _needs_origin("--at")
+    if bearing is None:
+        raise UsageError("--at geo:LAT,LON[,ALT] needs --bearing DEGREES (true, from north)")
+    b = parse_floats(bearing, 1, "--bearing", "DEGREES")[0]
+    if not 0.0 <= b < 360.0:
+        raise UsageError(
+            f"--bearing: expected degrees in [0, 360) from true north, got {bearing!r}"
+        )
+    frame = Frame(origin)
+    x, y = frame.to_plane(point)
+    return (x, y, frame.grid_heading(x, y, b)), point
 
 
 def add_transport_args(p: argparse.ArgumentParser) -> None:
@@ -279,6 +380,7 @@ def add_node_config_args(p: argparse.ArgumentParser) -> None:
         "--t-challenge", help="how long a challenger waits for an answer (s, default 1.5)"
     )
     g.add_argument("--seed", help="seed of the node's random stream (default: random)")
+    add_origin_arg(g)
 
 
 def _pos(value: str | None, option: str, *, allow_zero: bool = False) -> float | None:
@@ -318,7 +420,11 @@ def node_config(args: argparse.Namespace, **extra: object) -> NodeConfig:
     except GridTooLarge as exc:
         given = [f"--{k.replace('_', '-')}" for k in gchanges if k != "lead_time"]
         raise UsageError(f"{'/'.join(given) or '--time-horizon'}: {exc}") from None
-    changes: dict[str, object] = {"grid": grid, **extra}
+    changes: dict[str, object] = {
+        "grid": grid,
+        "origin": parse_origin(getattr(args, "origin", None)),
+        **extra,
+    }
     for opt in ("t_peer", "t_status", "t_bid", "t_challenge"):
         v = _pos(getattr(args, opt), "--" + opt.replace("_", "-"))
         if v is not None:
@@ -335,6 +441,8 @@ def node_rng(args: argparse.Namespace) -> random.Random:
 def config_argv(args: argparse.Namespace) -> list[str]:
     """The protocol options as given, to pass on to child processes."""
     out: list[str] = []
+    if getattr(args, "origin", None) is not None:
+        out += ["--origin", str(args.origin)]
     for opt in (
         "time_horizon",
         "time_step",

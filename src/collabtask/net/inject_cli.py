@@ -27,10 +27,16 @@ PROG = "collabtask inject"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from ._options import add_security_args, add_transport_args
+    from ._options import add_origin_arg, add_security_args, add_transport_args
 
     p.add_argument("template", help="task template or single task kind (e.g. three-phase)")
-    p.add_argument("--at", required=True, metavar="X,Y", help="target location (metres)")
+    p.add_argument(
+        "--at",
+        required=True,
+        metavar="X,Y | geo:LAT,LON[,ALT]",
+        help="target: metres east and north, or (with --origin) a WGS84 position",
+    )
+    add_origin_arg(p)
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="template parameter"
     )
@@ -126,12 +132,15 @@ async def _main(args: argparse.Namespace) -> int:
         identity_id,
         parse_epoch,
         parse_floats,
+        parse_origin,
+        parse_target,
         setup_logging,
         transport_from_args,
     )
     from ._runtime import MissionClock, NodeRuntime
 
-    at = parse_floats(args.at, 2, "--at", "X,Y")
+    origin = parse_origin(args.origin)
+    at = parse_target(args.at, origin)
     timeout = _seconds(args.timeout, "--timeout")
     linger = _seconds(args.linger, "--linger")
     library = TaskLibrary.default()
@@ -159,7 +168,7 @@ async def _main(args: argparse.Namespace) -> int:
     # A fresh random stream: its boot tag keeps task ids unique across consoles and runs.
     node = Node(
         node_id,
-        NodeConfig(can_lead=False),
+        NodeConfig(can_lead=False, origin=origin),
         library=library,
         rng=random.Random(),
         authenticator=authenticator,
@@ -181,7 +190,12 @@ async def _main(args: argparse.Namespace) -> int:
     try:
         await runtime.start()
         try:
-            group = node.inject(TaskRequest(args.template, (at[0], at[1]), params), clock.now())
+            request = (
+                TaskRequest(args.template, at, params)
+                if isinstance(at, tuple)
+                else TaskRequest.at(args.template, at, params)
+            )
+            group = node.inject(request, clock.now())
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         runtime.pump()

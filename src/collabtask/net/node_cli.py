@@ -17,7 +17,10 @@ import signal
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from collabtask.geo import GeoPoint
 
 __all__ = ["configure", "run", "stats_line"]
 
@@ -32,7 +35,16 @@ def configure(p: argparse.ArgumentParser) -> None:
         "--kind", default="ucav", help="vehicle kind (packaged kinds or 'simple'; default ucav)"
     )
     p.add_argument(
-        "--at", required=True, metavar="X,Y,HEADING", help="start pose: metres, metres, degrees"
+        "--at",
+        required=True,
+        metavar="X,Y,HEADING | geo:LAT,LON[,ALT]",
+        help="start pose: metres, metres and the paper's heading (degrees counter-clockwise "
+        "from east); or, with --origin, a WGS84 position and --bearing",
+    )
+    p.add_argument(
+        "--bearing",
+        metavar="DEGREES",
+        help="with --at geo:...: the start heading as a true bearing (clockwise from north)",
     )
     p.add_argument("--speed", help="cruise speed override (m/s)")
     p.add_argument(
@@ -123,6 +135,8 @@ async def _main(args: argparse.Namespace) -> int:
         node_rng,
         parse_epoch,
         parse_floats,
+        parse_origin,
+        parse_pose,
         setup_logging,
         transport_from_args,
     )
@@ -131,7 +145,7 @@ async def _main(args: argparse.Namespace) -> int:
     node_id: str = args.id
     if not node_id or len(node_id) > 64:
         raise UsageError(f"--id: expected 1..64 characters, got {node_id!r}")
-    at = parse_floats(args.at, 3, "--at", "X,Y,HEADING")
+    at, geo_at = parse_pose(args.at, args.bearing, parse_origin(args.origin))
     kinds = known_kinds()
     if args.kind not in kinds:
         raise UsageError(
@@ -192,12 +206,10 @@ async def _main(args: argparse.Namespace) -> int:
         await runtime.start()
 
         log.info(
-            "%s: %s at (%.0f, %.0f) heading %.0f, transport %s, mission t=%.2f, %s",
+            "%s: %s at %s, transport %s, mission t=%.2f, %s",
             node_id,
             args.kind,
-            at[0],
-            at[1],
-            at[2],
+            _pose_text(at, geo_at, config.origin),
             args.transport,
             clock.now(),
             "insecure" if authenticator is None else "authenticated",
@@ -212,3 +224,18 @@ async def _main(args: argparse.Namespace) -> int:
         log.info("%s", stats_line(node.id, node.stats))
     print(f"{node_id}: stopped", file=sys.stderr)
     return 0
+
+
+def _pose_text(
+    at: tuple[float, float, float], geo: GeoPoint | None, origin: GeoPoint | None
+) -> str:
+    """The start pose as its operator reads it: WGS84 and a true bearing when there is an
+    origin, plane metres otherwise; the paper's heading is named where it is shown."""
+    from collabtask.geo import Frame, format_bearing, format_geo, true_bearing
+
+    x, y, h = at
+    if origin is None:
+        return f"({x:.0f}, {y:.0f}) heading {format_bearing(true_bearing(h))} (paper {h:.0f}°)"
+    frame = Frame(origin)
+    point = geo if geo is not None else frame.from_plane(x, y)
+    return f"{format_geo(point)} ({x:.0f}, {y:.0f} m) bearing {format_bearing(frame.bearing_at(x, y, h))}"

@@ -14,6 +14,11 @@ roster of them all, and prints the exact ``inject`` and ``console`` command
 lines that use them.  Keys already there (a team restarted on the same
 ``--journal-dir``) are kept.  ``--insecure`` runs the vehicles without
 authentication, as before.
+
+With ``--origin LAT,LON[,ALT]`` the team is geographic (docs/geography.md):
+every vehicle and the printed ``inject`` declare the origin, vehicles start
+at ``geo:`` positions with true bearings, and ``--center`` may be given as
+``geo:LAT,LON`` too.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from collabtask.geo import Frame, GeoPoint, format_geo
 
 __all__ = ["OPERATORS", "configure", "make_keys", "positions", "run", "zenoh_endpoints"]
 
@@ -42,7 +49,13 @@ def configure(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--size", default="5", help="number of vehicles (default 5)")
     p.add_argument("--kind", default="ucav", help="vehicle kind (default ucav)")
-    p.add_argument("--center", default="0,0", metavar="X,Y", help="team centre (default 0,0)")
+    p.add_argument(
+        "--center",
+        default="0,0",
+        metavar="X,Y | geo:LAT,LON",
+        help="team centre: metres (default 0,0: the origin, with --origin), or a WGS84 "
+        "position (needs --origin)",
+    )
     p.add_argument("--radius", default="3000", help="start circle radius in metres (default 3000)")
     p.add_argument(
         "--journal-dir", metavar="DIR", help="journals here (default: a temporary directory)"
@@ -76,6 +89,14 @@ def positions(
         heading = (math.degrees(a) + 180.0) % 360.0
         out.append((round(x, 1), round(y, 1), round(heading, 1)))
     return out
+
+
+def _pose_argv(frame: Frame | None, x: float, y: float, heading: float) -> list[str]:
+    """``node --at`` for a start pose: metres and the paper's heading, or WGS84 and a bearing."""
+    if frame is None:
+        return [f"--at={x},{y},{heading}"]
+    bearing = round(frame.bearing_at(x, y, heading), 1) % 360.0
+    return [f"--at={format_geo(frame.from_plane(x, y))}", f"--bearing={bearing:g}"]
 
 
 def zenoh_endpoints(n: int, base: int) -> list[str]:
@@ -136,6 +157,8 @@ def run(args: argparse.Namespace) -> int:
         fail,
         node_config,
         parse_floats,
+        parse_origin,
+        parse_target,
         transport_from_args,
     )
 
@@ -143,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
         size = int(parse_floats(args.size, 1, "--size", "N")[0])
         if not 1 <= size <= 64 or str(size) != args.size.strip():
             raise UsageError(f"--size: expected an integer 1..64, got {args.size!r}")
-        cx, cy = parse_floats(args.center, 2, "--center", "X,Y")
+        origin = parse_origin(args.origin)
+        center = parse_target(args.center, origin, "--center")
         radius = parse_floats(args.radius, 1, "--radius", "METRES")[0]
         base = int(parse_floats(args.zenoh_port_base, 1, "--zenoh-port-base", "PORT")[0])
         if not 1024 <= base <= 65535 - size:
@@ -177,11 +201,17 @@ def run(args: argparse.Namespace) -> int:
             m: ["--identity", str(keys / f"{m}.key"), "--roster", str(roster)]
             for m in [*vehicles, *OPERATORS]
         }
+    frame = None if origin is None else Frame(origin)
+    if isinstance(center, GeoPoint):
+        assert frame is not None  # parse_target refuses geo: without an origin
+        cx, cy = frame.to_plane(center)
+    else:
+        cx, cy = center
     procs: list[subprocess.Popen[bytes]] = []
     for i, (x, y, h) in enumerate(positions(size, (cx, cy), radius)):
         argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", "--kind", args.kind]
         argv += ["--executor", args.executor]
-        argv += [f"--at={x},{y},{h}", "--journal", str(jdir / f"v{i}.db"), *common]
+        argv += [*_pose_argv(frame, x, y, h), "--journal", str(jdir / f"v{i}.db"), *common]
         argv += [*config_argv(args), *auth[f"v{i}"]]
         if args.transport == "zenoh":
             argv += ["--listen", endpoints[i]]
@@ -189,7 +219,12 @@ def run(args: argparse.Namespace) -> int:
             if others:
                 argv += ["--connect", ",".join(others)]
         procs.append(subprocess.Popen(argv))
-    inject = ["collabtask", "inject", "three-phase", f"--at={cx},{cy}", *common]
+    if frame is None:
+        inject = ["collabtask", "inject", "three-phase", f"--at={cx},{cy}", *common]
+    else:
+        at = format_geo(frame.from_plane(cx, cy))
+        inject = ["collabtask", "inject", "three-phase", f"--at={at}", *common]
+        inject += ["--origin", str(args.origin)]
     if args.transport == "zenoh":
         inject += ["--connect", ",".join(endpoints)]
     inject += auth["op"]

@@ -431,10 +431,13 @@ class Telemetry(Struct, tag=14, array_like=True, frozen=True):
     """
 
     kind: Short
-    x: Num
+    x: Place
+    """Metres east, or the vehicle's WGS84 position in a team with an origin."""
     y: Num
+    """Metres north; 0 when ``x`` is a :class:`WireGeo`."""
     heading: Num
-    """Degrees, 0 = +x, counter-clockwise."""
+    """Degrees, 0 = +x, counter-clockwise (the paper's convention); in a team with an
+    origin, about true north at the vehicle (``math_heading`` of its true bearing)."""
     speed: Num = 0
     """Metres per second."""
     fuel: Num | None = None

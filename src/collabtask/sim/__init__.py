@@ -53,6 +53,7 @@ from ._scenario import (
     ScenarioError,
     load_scenario,
     parse_scenario,
+    scenario_frame,
     validate_scenario,
 )
 
@@ -103,6 +104,7 @@ __all__ = [
     "parse_scenario",
     "random_fault_scenario",
     "run",
+    "scenario_frame",
     "validate_scenario",
     "vehicle_kind_of",
 ]

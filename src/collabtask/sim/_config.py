@@ -7,6 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from collabtask.geo import GeoPoint
 from collabtask.protocol import GridTooLarge, NodeConfig, check_grid
 from collabtask.tasks import TaskLibrary
 
@@ -24,16 +25,18 @@ def node_config(
     source: str = "<scenario>",
     library: TaskLibrary | None = None,
     auth_overhead: int = 0,
+    origin: GeoPoint | None = None,
 ) -> NodeConfig:
     """``NodeConfig()`` with a scenario's ``[config]`` overrides, checked field by field.
 
     The grid keys (:data:`GRID_KEYS`) set ``NodeConfig.grid``; a grid on which
     some template of ``library`` would need cost functions too large for one
     bid datagram is refused (:func:`collabtask.protocol.check_grid`).
+    ``origin`` is the scenario's (``NodeConfig.origin``: targets travel as WGS84).
     """
     defaults = NodeConfig()
     known = {f.name: f for f in dataclasses.fields(defaults)}
-    changes: dict[str, Any] = {}
+    changes: dict[str, Any] = {} if origin is None else {"origin": origin}
     grid: dict[str, float] = {}
     for key, value in overrides.items():
         path = f"{source}: config.{key}"
@@ -47,8 +50,14 @@ def node_config(
                 raise ScenarioError(f"{path}: expected a number >= 0, got {value!r}")
             grid[key] = float(value)
             continue
+        if key == "origin":
+            raise ScenarioError(
+                f"{path}: the origin is the scenario's top-level table, origin = {{ lat, lon, alt }}"
+            )
         if key not in known:
-            settable = ", ".join(k for k, v in known.items() if _scalar(getattr(defaults, k)))
+            settable = ", ".join(
+                k for k, v in known.items() if _scalar(getattr(defaults, k)) and k != "origin"
+            )
             raise ScenarioError(
                 f"{path}: unknown NodeConfig field (known: {settable}, {', '.join(GRID_KEYS)}, area)"
             )

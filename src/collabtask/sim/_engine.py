@@ -233,6 +233,7 @@ class Simulation:
             source=source,
             library=self.library,
             auth_overhead=SIGNATURE_BYTES if scenario.security.auth else 0,
+            origin=scenario.origin,
         )
         self._node_factory: NodeFactory = node_factory or Node
         self._executors = dict(EXECUTORS if executors is None else executors)

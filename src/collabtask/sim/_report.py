@@ -1,10 +1,17 @@
-"""What a simulation run reports: message and byte counts, task outcomes, records, log."""
+"""What a simulation run reports: message and byte counts, task outcomes, records, log.
+
+Headings keep the paper's convention (``*_heading``: degrees counter-clockwise
+from +x, east); :meth:`Report.summary` adds each as a true bearing
+(``*_bearing``: degrees clockwise from north, what a person reads as °T).
+"""
 
 from __future__ import annotations
 
 from typing import Any
 
 import msgspec
+
+from collabtask.geo import true_bearing
 
 __all__ = [
     "Arrival",
@@ -77,7 +84,9 @@ class Arrival(msgspec.Struct, frozen=True, kw_only=True):
     assigned_time: float | None
     actual_time: float
     assigned_heading: float | None
+    """The awarded approach heading, the paper's convention (degrees CCW from +x/east)."""
     actual_heading: float | None
+    """The heading it crossed on, same convention (summaries add both as true bearings)."""
     awarded_at: float | None = None
     """When the vehicle took the award it flew (its ``TaskAssigned``)."""
     epoch: int | None = None
@@ -197,5 +206,9 @@ class Report(msgspec.Struct, kw_only=True):
         out: dict[str, Any] = msgspec.to_builtins(self)
         if not events:
             out.pop("events", None)
+        for row in out["arrivals"]:
+            for key in ("assigned", "actual"):
+                h = row[f"{key}_heading"]
+                row[f"{key}_bearing"] = None if h is None else true_bearing(h)
         out["speedup"] = self.sim_time / self.wall_time if self.wall_time > 0 else None
         return out

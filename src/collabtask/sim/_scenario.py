@@ -18,6 +18,14 @@ names the file, the field path and what was expected, e.g.
 ``examples/bad.toml: vehicle[2].at: expected an array of length 3, got 2``.
 Array indices in field paths count from 0, in file order.
 
+Positions.  A position is metres in the plane, an array (``at = [x, y]``,
+a vehicle's ``[x, y, heading]``), as it always was; or, in a scenario that
+declares an ``origin``, a WGS84 table (``at = { lat = .., lon = .. }``, a
+vehicle's with ``bearing``, its true heading).  The table form is turned
+into plane metres about the origin as the file is read (:func:`parse_scenario`),
+so the run itself sees metres either way; the origin goes to every node,
+whose wire then carries latitude and longitude (docs/geography.md).
+
 Tests and tools build scenarios in code with the same structs, all fields but
 the essential ones defaulted, and call :func:`validate_scenario` (``run``
 does so too).
@@ -35,6 +43,7 @@ from typing import Annotated, Any, Literal
 import msgspec
 
 from collabtask.execution import Vehicle, known_kinds
+from collabtask.geo import Frame, GeoPoint
 from collabtask.tasks import TaskLibrary
 
 __all__ = [
@@ -49,6 +58,7 @@ __all__ = [
     "ScenarioError",
     "load_scenario",
     "parse_scenario",
+    "scenario_frame",
     "validate_scenario",
 ]
 
@@ -183,6 +193,10 @@ class Scenario(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
     """Mission time (s) at which the run ends."""
     seed: int = 0
     """Default seed (``run`` and ``collabtask sim --seed`` may override it)."""
+    origin: GeoPoint | None = None
+    """The team's declared origin (WGS84): the plane is east-north metres about it,
+    positions may be given as ``{ lat, lon }`` and targets travel as WGS84.  None:
+    a local-metre scenario, run exactly as before origins existed."""
     network: Network = Network()
     config: dict[str, float | int | bool | str | list[float]] = {}
     """Overrides of :class:`collabtask.protocol.NodeConfig` fields (``t_status``, ``t_peer``...;
@@ -258,7 +272,9 @@ def parse_scenario(
     """Convert decoded TOML (a mapping) into a validated :class:`Scenario`.
 
     Templates are checked against ``library`` (default: the packaged one).
+    Geographic positions are turned into plane metres about ``origin``.
     """
+    data = _plane_positions(data, source)
     try:
         scenario = msgspec.convert(dict(data), Scenario, strict=False)
     except msgspec.ValidationError as exc:
@@ -284,6 +300,94 @@ def load_scenario(path: str | Path, *, library: TaskLibrary | None = None) -> Sc
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
     return parse_scenario(data, source=source, library=library)
+
+
+# --------------------------------------------------------------------------- positions
+
+_GEO_KEYS = {"vehicle": ("lat", "lon", "alt", "bearing"), "inject": ("lat", "lon", "alt")}
+_GEO_KEYS["modify"] = _GEO_KEYS["inject"]
+
+
+def _origin(data: Mapping[str, Any], source: str) -> Frame | None:
+    raw = data.get("origin")
+    if raw is None:
+        return None
+    if not isinstance(raw, Mapping):
+        raise ScenarioError(f"{source}: origin: expected a table {{ lat, lon, alt }}, got {raw!r}")
+    point = _geo_table(raw, source, "origin", ("lat", "lon", "alt"))
+    return Frame(GeoPoint(point["lat"], point["lon"], point.get("alt", 0.0)))
+
+
+def _geo_table(
+    raw: Mapping[str, Any], source: str, path: str, keys: tuple[str, ...]
+) -> dict[str, float]:
+    """A ``{ lat, lon, ... }`` table checked key by key (errors name the key)."""
+    out: dict[str, float] = {}
+    for key, value in raw.items():
+        if key not in keys:
+            raise ScenarioError(
+                f"{source}: {path}.{key}: unknown field (a geographic position takes "
+                f"{', '.join(keys)})"
+            )
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise ScenarioError(f"{source}: {path}.{key}: expected a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ScenarioError(f"{source}: {path}.{key}: expected a finite number, got {value}")
+        out[key] = float(value)
+    required = ("lat", "lon", "bearing") if "bearing" in keys else ("lat", "lon")
+    for key in required:
+        if key not in out:
+            raise ScenarioError(f"{source}: {path}.{key}: missing required field")
+    if not -90.0 <= out["lat"] <= 90.0:
+        raise ScenarioError(
+            f"{source}: {path}.lat: expected a latitude in [-90, 90] degrees, got {out['lat']:g}"
+        )
+    if not -180.0 <= out["lon"] <= 180.0:
+        raise ScenarioError(
+            f"{source}: {path}.lon: expected a longitude in [-180, 180] degrees, got {out['lon']:g}"
+        )
+    if "bearing" in out and not 0.0 <= out["bearing"] < 360.0:
+        raise ScenarioError(
+            f"{source}: {path}.bearing: expected a true bearing in [0, 360) degrees, "
+            f"got {out['bearing']:g}"
+        )
+    return out
+
+
+def _plane_positions(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
+    """``data`` with every ``{ lat, lon }`` position turned into plane metres about the origin."""
+    frame = _origin(data, source)
+    out = dict(data)
+    for section, keys in _GEO_KEYS.items():
+        entries = data.get(section)
+        if not isinstance(entries, list):
+            continue
+        resolved = []
+        for i, entry in enumerate(entries):
+            at = entry.get("at") if isinstance(entry, Mapping) else None
+            if not isinstance(at, Mapping):
+                resolved.append(entry)
+                continue
+            path = f"{section}[{i}].at"
+            if frame is None:
+                raise ScenarioError(
+                    f"{source}: {path}: a geographic position needs the scenario's origin "
+                    "(origin = { lat = ..., lon = ... }); without one, positions are [x, y] metres"
+                )
+            geo = _geo_table(at, source, path, keys)
+            point = GeoPoint(geo["lat"], geo["lon"], geo.get("alt", frame.origin.alt))
+            east, north = frame.to_plane(point)
+            plane = [east, north]
+            if section == "vehicle":
+                plane.append(frame.grid_heading(east, north, geo["bearing"]))
+            resolved.append({**entry, "at": plane})
+        out[section] = resolved
+    return out
+
+
+def scenario_frame(scenario: Scenario) -> Frame | None:
+    """The frame of ``scenario``'s plane (None: local metres, no geography)."""
+    return None if scenario.origin is None else Frame(scenario.origin)
 
 
 # --------------------------------------------------------------------------- semantics

@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from collabtask.argtypes import seed
+from collabtask.geo import GeoPoint, format_bearing, format_geo
 
 __all__ = ["configure", "run"]
 
@@ -51,6 +52,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"collabtask sim: error: {exc}", file=sys.stderr)
         return 2
     summary = report.summary(events=args.events)
+    if scenario.origin is not None:
+        o = scenario.origin
+        summary["origin"] = {"lat": o.lat, "lon": o.lon, "alt": o.alt}
     if args.json:
         print(json.dumps(summary, allow_nan=False, default=_finite))
         return 0
@@ -75,6 +79,12 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
         f"sim {summary['sim_time']:g} s in {summary['wall_time']:.3f} s wall"
         + (f"  ({speedup:,.0f}x real time)" if speedup else "")
     )
+    if "origin" in summary:
+        o = summary["origin"]
+        console.print(
+            f"origin {format_geo(GeoPoint(o['lat'], o['lon'], o['alt']))}: "
+            "positions are metres east and north of it"
+        )
 
     t = Table(title="Tasks (executable)")
     for col in ("injected", "completed", "lost", "duplicated", "retracted"):
@@ -103,7 +113,8 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
 
     if summary["arrivals"]:
         a = Table(title="Executions")
-        for col in ("task", "vehicle", "assigned time", "time", "assigned heading", "heading"):
+        cols = ("task", "vehicle", "assigned time", "time", "assigned bearing", "bearing")
+        for col in cols:
             a.add_column(col, justify="right" if col != "task" else "left")
         for r in summary["arrivals"]:
             a.add_row(
@@ -111,10 +122,13 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
                 r["vehicle"],
                 _num(r["assigned_time"]),
                 _num(r["actual_time"]),
-                _num(r["assigned_heading"]),
-                _num(r["actual_heading"]),
+                _bearing(r["assigned_bearing"]),
+                _bearing(r["actual_bearing"]),
             )
         console.print(a)
+        console.print(
+            "bearings: true, clockwise from north (JSON *_heading: the paper's, CCW from east)"
+        )
     lost = [
         (rec["label"], part)
         for rec in summary["composites"]
@@ -147,3 +161,7 @@ def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
 
 def _num(v: float | None) -> str:
     return "-" if v is None else f"{v:.2f}"
+
+
+def _bearing(v: float | None) -> str:
+    return "-" if v is None else format_bearing(v)

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from collabtask.argtypes import seed
+from collabtask.geo import format_bearing, true_bearing
 
 if TYPE_CHECKING:
     from collabtask.costs import Axis, CostFunction
@@ -178,6 +179,7 @@ def run_demo(seed: int = 1) -> DemoResult:
                 "vehicle": vehicle,
                 "time": values.get("time"),
                 "heading": values.get("heading"),
+                "bearing": _true(values.get("heading")),
                 "cost": cost,
             }
         )
@@ -190,9 +192,16 @@ def run_demo(seed: int = 1) -> DemoResult:
                 "actual_time": a.actual_time,
                 "assigned_heading": a.assigned_heading,
                 "actual_heading": a.actual_heading,
+                "assigned_bearing": _true(a.assigned_heading),
+                "actual_bearing": _true(a.actual_heading),
             }
         )
     return result
+
+
+def _true(heading: float | None) -> float | None:
+    """A paper heading (degrees CCW from +x) as a true bearing (clockwise from north)."""
+    return None if heading is None else true_bearing(heading)
 
 
 def heading_error(assigned: float | None, actual: float | None) -> float | None:
@@ -264,10 +273,12 @@ def _print(result: DemoResult, figures: list[str]) -> None:
         if not bids:
             continue
         headings = _headings(task.axes)
-        b = Table(title=f"Bids for {task.task} ({task.kind}): best cost @ time, per heading")
+        b = Table(
+            title=f"Bids for {task.task} ({task.kind}): best cost @ time, per approach bearing"
+        )
         b.add_column("vehicle")
         for h in headings:
-            b.add_column(f"{h:g}°", justify="right")
+            b.add_column(format_bearing(true_bearing(h)), justify="right")
         for bid in bids:
             cells = []
             for cost, when in _per_heading(bid.cost):
@@ -276,7 +287,7 @@ def _print(result: DemoResult, figures: list[str]) -> None:
         console.print(b)
 
     a = Table(title="Assignment (the lead's award)")
-    for col in ("task", "kind", "vehicle", "time (s)", "heading (°)", "cost"):
+    for col in ("task", "kind", "vehicle", "time (s)", "bearing", "cost"):
         a.add_column(col, justify="left" if col in ("task", "kind", "vehicle") else "right")
     for row in result.assignment:
         a.add_row(
@@ -284,7 +295,7 @@ def _print(result: DemoResult, figures: list[str]) -> None:
             row["kind"],
             row["vehicle"],
             _num(row["time"]),
-            _num(row["heading"], 0),
+            "-" if row["bearing"] is None else format_bearing(row["bearing"]),
             _num(row["cost"], 1),
         )
     console.print(a)
@@ -296,25 +307,30 @@ def _print(result: DemoResult, figures: list[str]) -> None:
         "assigned t",
         "actual t",
         "error t",
-        "assigned h",
-        "actual h",
-        "error h",
+        "assigned °T",
+        "actual °T",
+        "error °",
     ):
         tl.add_column(col, justify="left" if col in ("task", "vehicle") else "right")
     for row in sorted(result.arrivals, key=lambda r: r["actual_time"]):
         dt = None if row["assigned_time"] is None else row["actual_time"] - row["assigned_time"]
-        dh = heading_error(row["assigned_heading"], row["actual_heading"])
+        # A bearing turns the other way from a paper heading: its error is the opposite.
+        dh = heading_error(row["assigned_bearing"], row["actual_bearing"])
         tl.add_row(
             row["task"],
             row["vehicle"],
             _num(row["assigned_time"]),
             _num(row["actual_time"]),
             "-" if dt is None else f"{dt:+.3f}",
-            _num(row["assigned_heading"], 1),
-            _num(row["actual_heading"], 1),
+            _num(row["assigned_bearing"], 1),
+            _num(row["actual_bearing"], 1),
             "-" if dh is None else f"{dh:+.2f}",
         )
     console.print(tl)
+    console.print(
+        "bearings: true, degrees clockwise from north (°T); the JSON's heading keys keep "
+        "the paper's convention, degrees counter-clockwise from +x (east)"
+    )
     c = report.tasks
     verdict = "[green]no task lost[/green]" if c.lost == 0 else f"[red]{c.lost} lost[/red]"
     console.print(
@@ -435,7 +451,7 @@ def write_figures(result: DemoResult, out: Path) -> list[Path]:
         if row["time"] is not None and row["heading"] is not None:
             ax.plot(row["heading"], row["time"], "r*", ms=12, label="awarded")
             ax.legend(loc="upper right", fontsize=8)
-        ax.set_xlabel("approach heading (deg)")
+        ax.set_xlabel("approach heading (deg, the paper's: counter-clockwise from +x)")
         ax.set_ylabel("performance time (s)")
         ax.set_title(f"{row['vehicle']}'s bid for {row['task']} ({row['kind']})")
         name = f"cost-{row['task'].rpartition('/')[2]}-{row['vehicle']}.png"
