@@ -98,7 +98,8 @@ def add_origin_arg(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None
         "--origin",
         metavar="LAT,LON[,ALT]",
         help="the team's origin (WGS84 degrees, metres): targets travel as latitude/longitude "
-        "and geo:LAT,LON positions are accepted; every node of a team declares one, or none",
+        "and geo:LAT,LON positions are accepted; every node of a team declares one, or none. "
+        "Write --origin=-33.9,151.2 (or geo:-33.9,151.2) when the latitude is negative",
     )
 
 
@@ -442,7 +443,7 @@ def config_argv(args: argparse.Namespace) -> list[str]:
     """The protocol options as given, to pass on to child processes."""
     out: list[str] = []
     if getattr(args, "origin", None) is not None:
-        out += ["--origin", str(args.origin)]
+        out.append(f"--origin={args.origin}")  # "=": a southern latitude starts with "-"
     for opt in (
         "time_horizon",
         "time_step",

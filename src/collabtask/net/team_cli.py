@@ -224,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         at = format_geo(frame.from_plane(cx, cy))
         inject = ["collabtask", "inject", "three-phase", f"--at={at}", *common]
-        inject += ["--origin", str(args.origin)]
+        inject.append(f"--origin={args.origin}")
     if args.transport == "zenoh":
         inject += ["--connect", ",".join(endpoints)]
     inject += auth["op"]
