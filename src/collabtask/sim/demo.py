@@ -11,10 +11,14 @@ from the ground-truth report, never from inside a node:
 * the **solicitation** (Figure 3): each executable task's kind, location and
   requested constraint axes;
 * each vehicle's **bid**: per task, its best cost and the time of that best
-  cost for every approach heading (Figures 4-6 reduced over time);
-* the **assignment** (the lead's award): vehicle, time, heading, cost per task;
-* the **timeline**: each crossing's actual time and heading against the award
+  cost for every approach bearing (Figures 4-6 reduced over time);
+* the **assignment** (the lead's award): vehicle, time, bearing, cost per task;
+* the **timeline**: each crossing's actual time and bearing against the award
   (Figure 7; the paper's vehicles were 1-2 s early).
+
+Tables show true bearings (``°T``, clockwise from north); the JSON keeps the
+paper's headings (degrees counter-clockwise from +x) under ``heading`` keys
+and adds ``bearing`` keys beside them.
 
 Figures go to ``--out`` (default ``out/demo``): ``map.png`` (tracks,
 corridors, target) and ``cost-<task>-<vehicle>.png`` (the winning bids).
