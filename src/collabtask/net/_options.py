@@ -167,7 +167,7 @@ def parse_pose(
             raise UsageError(
                 "--bearing goes with --at geo:LAT,LON[,ALT]; X,Y,HEADING gives its own heading"
             )
-        x, y, h = parse_floats(text, 3, "--at", "X,Y,HEADING (metres, metres, degrees)")
+        x, y, h = parse_floats(text, 3, "--at", "X,Y,HEADING")
         return (x, y, h), None
     if origin is None:
         raise _needs_origin("--at")

@@ -234,8 +234,10 @@ def _pose_text(
     from collabtask.geo import Frame, format_bearing, format_geo, true_bearing
 
     x, y, h = at
+    metres = f"{round(x) + 0.0:.0f}, {round(y) + 0.0:.0f}"  # whole metres, never "-0"
     if origin is None:
-        return f"({x:.0f}, {y:.0f}) heading {format_bearing(true_bearing(h))} (paper {h:.0f}°)"
+        return f"({metres}) heading {format_bearing(true_bearing(h))} (paper {h:.0f}°)"
     frame = Frame(origin)
     point = geo if geo is not None else frame.from_plane(x, y)
-    return f"{format_geo(point)} ({x:.0f}, {y:.0f} m) bearing {format_bearing(frame.bearing_at(x, y, h))}"
+    bearing = format_bearing(frame.bearing_at(x, y, h))
+    return f"{format_geo(point)} ({metres} m) bearing {bearing}"
