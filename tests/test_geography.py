@@ -172,3 +172,44 @@ def test_wire_geo_off_the_globe_does_not_decode() -> None:
 def test_a_geographic_task_round_trips_through_the_codec() -> None:
     task = WireTask("verify", WireGeo(-33.9, 151.2, 40), 0, (WireAxis("time", 0, 5, 21, False),))
     assert msgspec.msgpack.decode(msgspec.msgpack.encode(task), type=WireTask) == task
+
+
+def test_a_metre_team_never_converts_and_a_geographic_one_converts_each_position_once(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import pymap3d
+
+    calls = {"to_plane": 0}
+    real = Frame.to_plane
+
+    def counted(self: Frame, point: GeoPoint) -> tuple[float, float]:
+        calls["to_plane"] += 1
+        return real(self, point)
+
+    def refuse(*args: object, **kw: object) -> None:
+        raise AssertionError("a local-metre team called pymap3d")
+
+    with monkeypatch.context() as m:
+        m.setattr(pymap3d, "geodetic2enu", refuse)
+        m.setattr(pymap3d, "enu2geodetic", refuse)
+        net = Net(seed=2)
+        for i in range(3):
+            net.vehicle(f"v{i}", 1000.0 * i, 0.0)
+        net.console("op")
+        net.inject("op", "three-phase", (1200.0, 300.0))
+        net.run_until(120.0)
+        assert sorted(net.executions().values()) == [1, 1, 1]
+
+    monkeypatch.setattr(Frame, "to_plane", counted)
+    net = Net(seed=2)
+    for i in range(3):
+        net.vehicle(f"v{i}", 1000.0 * i, 0.0, config=NodeConfig(origin=O1))
+    net.console("op", NodeConfig(origin=O1))
+    net.call("op", lambda n, now: n.inject(TaskRequest.at("three-phase", TARGET), now))
+    net.run_until(120.0)
+    assert sorted(net.executions().values()) == [1, 1, 1]
+    received = sum(1 for s in net.sent if s.kind == "Status")
+    # One target, four nodes: each converts it once (the operator once more, as it
+    # sends it), however many status reports repeat it.
+    assert received > 10
+    assert 1 <= calls["to_plane"] <= 2 * len(net.nodes), calls

@@ -55,10 +55,6 @@ class Places:
         self.frame = frame
         self._cache: dict[WireGeo, tuple[float, float]] = {}
 
-    @property
-    def geographic(self) -> bool:
-        return self.frame is not None
-
     def xy(self, x: Place, y: Num) -> tuple[float, float]:
         """The plane position of a wire position (raises :class:`PlaceMismatch`, ``ValueError``)."""
         if isinstance(x, WireGeo):
@@ -115,12 +111,6 @@ class Places:
             return task_to_wire(task)
         x, y = task.location
         return task_to_wire(task, self.wire(float(x), float(y), near=near))
-
-    def geo(self, x: Place, y: Num) -> GeoPoint | None:
-        """A wire position as WGS84 (None: metres, which have no latitude)."""
-        if isinstance(x, WireGeo):
-            return GeoPoint(x.lat, x.lon, x.alt)
-        return None
 
 
 METRES = Places()

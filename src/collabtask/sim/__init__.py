@@ -53,7 +53,6 @@ from ._scenario import (
     ScenarioError,
     load_scenario,
     parse_scenario,
-    scenario_frame,
     validate_scenario,
 )
 
@@ -104,7 +103,6 @@ __all__ = [
     "parse_scenario",
     "random_fault_scenario",
     "run",
-    "scenario_frame",
     "validate_scenario",
     "vehicle_kind_of",
 ]

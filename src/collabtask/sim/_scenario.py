@@ -58,7 +58,6 @@ __all__ = [
     "ScenarioError",
     "load_scenario",
     "parse_scenario",
-    "scenario_frame",
     "validate_scenario",
 ]
 
@@ -383,11 +382,6 @@ def _plane_positions(data: Mapping[str, Any], source: str) -> Mapping[str, Any]:
             resolved.append({**entry, "at": plane})
         out[section] = resolved
     return out
-
-
-def scenario_frame(scenario: Scenario) -> Frame | None:
-    """The frame of ``scenario``'s plane (None: local metres, no geography)."""
-    return None if scenario.origin is None else Frame(scenario.origin)
 
 
 # --------------------------------------------------------------------------- semantics
