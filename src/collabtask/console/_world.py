@@ -64,6 +64,7 @@ from collabtask.protocol import (
     Telemetry,
     WireConstraint,
     WireError,
+    WireGeo,
     WireSlot,
     axes_from_wire,
     decode,
@@ -282,7 +283,7 @@ class World:
     def _describe(self, body: Any, sender: str, now: float) -> tuple[str, list[int], str]:
         if isinstance(body, TaskOffer):
             r = body.request
-            return body.group, [], f"offers {r.template} at ({r.x:.0f}, {r.y:.0f})"
+            return body.group, [], f"offers {r.template} at {_where(r.x, r.y)}"
         if isinstance(body, ClaimLead):
             if body.record is not None:
                 self._record(body.record, now)
@@ -393,7 +394,7 @@ class World:
             return body.group, [], "retracts the task"
         if isinstance(body, Modify):
             r = body.request
-            return body.group, [], f"modifies: {r.template} at ({r.x:.0f}, {r.y:.0f}) v{r.version}"
+            return body.group, [], f"modifies: {r.template} at {_where(r.x, r.y)} v{r.version}"
         return "", [], type(body).__name__  # pragma: no cover - every message is listed
 
     def _bid(self, body: Bid, sender: str) -> list[int]:
@@ -512,8 +513,7 @@ class World:
                         "id": f"{gid}/{i}",
                         "name": task.name or task.kind,
                         "kind": task.kind,
-                        "x": task.x,
-                        "y": task.y,
+                        **_position(task.x, task.y),
                         "state": state,
                         "assignee": assignee,
                         "time": values.get("time"),
@@ -530,8 +530,7 @@ class World:
                 {
                     "group": gid,
                     "template": r.request.template,
-                    "x": r.request.x,
-                    "y": r.request.y,
+                    **_position(r.request.x, r.request.y),
                     "params": dict(r.request.params),
                     "version": r.request.version,
                     "issuer": r.request.issuer,
@@ -636,3 +635,18 @@ def _values(values: Mapping[str, float]) -> str:
         else:
             parts.append(f"{k}={v:g}")
     return " ".join(parts)
+
+
+def _position(x: float | WireGeo, y: float) -> dict[str, float | None]:
+    """A wire position for the page: metres as ``x``/``y``; a WGS84 one (a team with an
+    origin) as ``lat``/``lon`` with ``x``/``y`` null, which this page does not draw yet."""
+    if isinstance(x, WireGeo):
+        return {"x": None, "y": None, "lat": x.lat, "lon": x.lon}
+    return {"x": x, "y": y}
+
+
+def _where(x: float | WireGeo, y: float) -> str:
+    """A wire position for the timeline: metres, or WGS84 (docs/geography.md)."""
+    if isinstance(x, WireGeo):
+        return f"geo:{x.lat:.6f},{x.lon:.6f}"
+    return f"({x:.0f}, {y:.0f})"
