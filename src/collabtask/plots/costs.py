@@ -179,6 +179,8 @@ def _plots(args: argparse.Namespace) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from collabtask.geo import format_bearing, true_bearing
+
     bidders, task, title = _build(args)
     costs = {vid: b.cost(task, now=0.0, commitments=[]) for vid, b in bidders.items()}
     args.out.mkdir(parents=True, exist_ok=True)
@@ -209,8 +211,9 @@ def _plots(args: argparse.Namespace) -> list[Path]:
             ax.plot([math.radians(best["heading"])], [best["time"]], "r*", markersize=12)
             ax.set_title(
                 f"{vid}: {task.kind} cost surface (paper Fig. 4)\n"
-                f"radius = performance time (s), angle = approach heading\n"
-                f"* min {cf.min():.1f} at t={best['time']:g} s, heading {best['heading']:g}",
+                f"radius = performance time (s), angle = approach heading (paper: CCW from +x)\n"
+                f"* min {cf.min():.1f} at t={best['time']:g} s, heading {best['heading']:g} "
+                f"({format_bearing(true_bearing(best['heading']))})",
                 fontsize=9,
             )
         ax.set_ylim(0, times[-1] + t_axis.step / 2)
