@@ -59,21 +59,15 @@ def probability(text: str) -> float:
 
 
 def geo_point(text: str) -> GeoPoint:
-    """A WGS84 position ``LAT,LON`` or ``LAT,LON,ALT`` (degrees, metres above the ellipsoid)."""
-    from collabtask.geo import GeoPoint  # pymap3d: only when a position is given
+    """A WGS84 position ``LAT,LON[,ALT]`` (degrees, metres above the ellipsoid); ``geo:`` allowed."""
+    from collabtask.geo import GEO_PREFIX, parse_geo  # pymap3d: only when a position is given
 
-    parts = [p.strip() for p in text.split(",")]
+    body = text.strip()
+    if body[: len(GEO_PREFIX)].lower() != GEO_PREFIX:
+        body = GEO_PREFIX + body
     try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected LAT,LON[,ALT] (degrees, metres), got {text!r}"
-        ) from None
-    if len(values) not in (2, 3):
-        raise argparse.ArgumentTypeError(
-            f"expected LAT,LON[,ALT]: 2 or 3 numbers, got {len(values)} in {text!r}"
-        )
-    try:
-        return GeoPoint(*values)
+        point = parse_geo(body)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{exc} in {text!r}") from None
+        raise argparse.ArgumentTypeError(str(exc).replace("geo:LAT", "LAT")) from None
+    assert point is not None  # the prefix is there
+    return point

@@ -26,8 +26,8 @@ from __future__ import annotations
 import math
 from collections.abc import Collection, Iterable, Mapping
 
-from collabtask.geo import Frame
-from collabtask.protocol import GroupRecord, WireSlot
+from collabtask.geo import Frame, GeoPoint
+from collabtask.protocol import GroupRecord, WireGeo, WireSlot
 
 from ._model import PlannedLeg
 
@@ -67,7 +67,12 @@ def legs_from_records(
             if not slot.assignee or "time" not in slot.values or index >= len(rec.tasks):
                 continue
             task = rec.tasks[index]
-            x, y = float(task.x), float(task.y)
+            if isinstance(task.x, WireGeo):  # a team with an origin (docs/geography.md)
+                target = GeoPoint(task.x.lat, task.x.lon, float(task.x.alt))
+                x, y = frame.to_plane(target)
+            else:
+                x, y = float(task.x), float(task.y)
+                target = frame.to_geo(x, y)
             heading = slot.values.get("heading")
             approach = exit_ = None
             bearing = None
@@ -82,7 +87,7 @@ def legs_from_records(
                     vehicle=slot.assignee,
                     mission=(names or {}).get(rec.group, rec.group),
                     role=task.name or task.kind,
-                    target=frame.to_geo(x, y),
+                    target=target,
                     time=float(slot.values["time"]),
                     bearing_deg_true=bearing,
                     approach=approach,

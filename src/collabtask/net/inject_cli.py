@@ -23,6 +23,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from collabtask.geo import GeoPoint
     from collabtask.protocol import TaskRequest
     from collabtask.tasks import TaskLibrary
 
@@ -32,7 +33,7 @@ PROG = "collabtask inject"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
-    from ._options import add_security_args, add_transport_args
+    from ._options import add_origin_arg, add_security_args, add_transport_args
 
     p.add_argument(
         "template",
@@ -40,7 +41,12 @@ def configure(p: argparse.ArgumentParser) -> None:
         help="task template or single task kind (e.g. three-phase); with --from, the "
         "template of FIRMS rows (default wildfire-hotspot) and of features naming none",
     )
-    p.add_argument("--at", metavar="X,Y", help="target location (metres); or --from FILE")
+    p.add_argument(
+        "--at",
+        metavar="X,Y | geo:LAT,LON[,ALT]",
+        help="target: metres east and north, or (with --origin) a WGS84 position; or --from FILE",
+    )
+    add_origin_arg(p)
     p.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="template parameter"
     )
@@ -144,6 +150,8 @@ async def _main(args: argparse.Namespace) -> int:
         identity_id,
         parse_epoch,
         parse_floats,
+        parse_origin,
+        parse_target,
         setup_logging,
         transport_from_args,
     )
@@ -153,7 +161,8 @@ async def _main(args: argparse.Namespace) -> int:
         raise UsageError("expected a TEMPLATE and --at X,Y, or --from FILE")
     if args.from_file is not None and args.at is not None:
         raise UsageError("--at and --from: give one target, or a file of them, not both")
-    at = parse_floats(args.at, 2, "--at", "X,Y") if args.from_file is None else (0.0, 0.0)
+    origin = parse_origin(args.origin)
+    at = parse_target(args.at, origin) if args.from_file is None else (0.0, 0.0)
     timeout = _seconds(args.timeout, "--timeout")
     linger = _seconds(args.linger, "--linger")
     library = TaskLibrary.default()
@@ -176,24 +185,25 @@ async def _main(args: argparse.Namespace) -> int:
     transport = transport_from_args(args, node_id)
     authenticator = authenticator_from_args(args, node_id, PROG)
     # After the --insecure warning, the first line of output (docs/security.md).
-    requests = (
-        [(TaskRequest(args.template, (at[0], at[1]), params), "", "")]
-        if args.from_file is None
-        else _file_requests(args, library, params)
-    )
+    if args.from_file is not None:
+        requests = _file_requests(args, library, params, origin)
+    elif isinstance(at, tuple):
+        requests = [(TaskRequest(args.template, at, params), "", "")]
+    else:
+        requests = [(TaskRequest.at(args.template, at, params), "", "")]
     setup_logging(node_id, args.verbose - 1)
 
     clock = MissionClock(epoch)
     # A fresh random stream: its boot tag keeps task ids unique across consoles and runs.
     node = Node(
         node_id,
-        NodeConfig(can_lead=False),
+        NodeConfig(can_lead=False, origin=origin),
         library=library,
         rng=random.Random(),
         authenticator=authenticator,
     )
     if args.from_file is not None:
-        requests = _admitted(requests, library, clock.now())  # before the first goes out
+        requests = _admitted(requests, library, clock.now(), origin)  # before the first goes out
     acks: dict[str, asyncio.Future[str]] = {}
 
     def on_event(ev: Event) -> None:
@@ -254,7 +264,6 @@ async def _main(args: argparse.Namespace) -> int:
 
 
 def _configure_files(p: argparse.ArgumentParser) -> None:
-    from collabtask.argtypes import geo_point
     from collabtask.missions import DEFAULT_MIN_CONFIDENCE
 
     g = p.add_argument_group("mission files (docs/missions.md)")
@@ -272,28 +281,28 @@ def _configure_files(p: argparse.ArgumentParser) -> None:
         help="FIRMS rows below this confidence are left out: low, nominal, high (l/n/h) or a "
         f"MODIS percentage 0-100 (default {DEFAULT_MIN_CONFIDENCE})",
     )
-    g.add_argument(
-        "--origin",
-        type=geo_point,
-        metavar="LAT,LON[,ALT]",
-        help="the WGS84 point the team's local metres (0, 0) stand for; required with --from",
-    )
 
 
 def _file_requests(
-    args: argparse.Namespace, library: TaskLibrary, params: Mapping[str, float]
+    args: argparse.Namespace,
+    library: TaskLibrary,
+    params: Mapping[str, float],
+    origin: GeoPoint | None,
 ) -> list[tuple[TaskRequest, str, str]]:
-    """The file's missions as task requests in the team's local metres, or UsageError."""
-    from collabtask.geo import Frame
+    """The file's missions as task requests at their WGS84 targets, or UsageError.
+
+    The team declares the same ``--origin``: its nodes place each target in
+    their own plane (docs/geography.md).
+    """
     from collabtask.missions import MissionFileError, read_missions
     from collabtask.protocol import TaskRequest
 
     from ._options import UsageError
 
-    if args.origin is None:
+    if origin is None:
         raise UsageError(
-            "--from: --origin LAT,LON[,ALT] is required: the team works in local metres "
-            "about its origin, and the file's targets are latitude/longitude"
+            "--from: --origin LAT,LON[,ALT] is required: the file's targets are "
+            "latitude/longitude, which a team places about its declared origin"
         )
     try:
         batch = read_missions(
@@ -316,11 +325,9 @@ def _file_requests(
         )
     if not batch.missions:
         raise UsageError(f"--from {args.from_file}: no mission left to inject")
-    frame = Frame(args.origin)
-    out = []
-    for m in batch.missions:
-        east, north, _ = frame.to_local(m.at)
-        out.append((TaskRequest(m.template, (east, north), dict(m.params)), m.source, m.name))
+    out = [
+        (TaskRequest.at(m.template, m.at, dict(m.params)), m.source, m.name) for m in batch.missions
+    ]
     print(
         f"{PROG}: {len(out)} mission(s) from {args.from_file} "
         f"({len(batch.skipped)} bad row(s) skipped)",
@@ -330,7 +337,10 @@ def _file_requests(
 
 
 def _admitted(
-    requests: list[tuple[TaskRequest, str, str]], library: TaskLibrary, now: float
+    requests: list[tuple[TaskRequest, str, str]],
+    library: TaskLibrary,
+    now: float,
+    origin: GeoPoint | None,
 ) -> list[tuple[TaskRequest, str, str]]:
     """The requests a node would send, each refused one reported and skipped like a bad row.
 
@@ -342,7 +352,9 @@ def _admitted(
 
     from ._options import UsageError
 
-    scratch = Node("check", NodeConfig(can_lead=False), library=library, rng=random.Random(0))
+    scratch = Node(
+        "check", NodeConfig(can_lead=False, origin=origin), library=library, rng=random.Random(0)
+    )
     kept = []
     for item in requests:
         try:
