@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 import textwrap
-import tomllib
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from collabtask._compat import tomllib
 from collabtask.cli import main
 from collabtask.geo import Frame, GeoPoint
 from collabtask.sim import ScenarioError, load_scenario, parse_scenario, run
