@@ -173,7 +173,9 @@ def test_control_pauses_and_sets_speed() -> None:
     b = binding()
     with client(b) as c:
         r = c.post("/api/control", json={"paused": False, "speed": 5})
-        assert r.json() == {
+        clock = r.json()
+        assert isinstance(clock.pop("epoch"), float)  # UNIX time of mission time 0
+        assert clock == {
             "paused": False,
             "speed": 5.0,
             "controllable": True,
@@ -272,8 +274,13 @@ def test_world_shows_challenge_and_reoffer_when_an_assignee_is_lost() -> None:
         state = c.get("/api/state").json()
     kinds = {a["kind"] for a in state["alerts"]}
     assert {"challenge", "reoffer"} <= kinds
-    challenge = next(a for a in state["alerts"] if a["kind"] == "challenge")
-    assert victim in challenge["detail"]
+    challenges = [a for a in state["alerts"] if a["kind"] == "challenge"]
+    assert any(victim in a["detail"] for a in challenges)
+    # Alerts name the mission and the role (never an index), and the lost vehicle.
+    assert all(a["mission"].startswith("three-phase #") for a in challenges)
+    assert {a["role"] for a in challenges} <= {"verify", "act", "assess"}
+    lost = [a for a in state["alerts"] if a["kind"] == "lost"]
+    assert [a["node"] for a in lost] == [victim] and lost[0]["severity"] == "critical"
     (g,) = state["tasks"]
     assert g["tasks"][1]["assignee"] not in ("", victim)
     assert next(v for v in state["vehicles"] if v["id"] == victim)["alive"] is False

@@ -3,18 +3,25 @@
 Routes
 ------
 ``GET /``                 the page (``static/index.html``)
-``GET /static/...``       its script and style sheet (shipped in the package; no CDN)
+``GET /static/...``       its scripts, style sheet and Leaflet (shipped in the package; no CDN)
+``GET /api/config``       the map: origin, operating area, tile source, overlays; task parameters
 ``GET /api/state``        one full world snapshot (what the websocket pushes)
 ``GET /api/templates``    what can be injected: templates with their roles, then task kinds
 ``GET /api/costs?task=G/I`` every bidder's cost function for one executable task
-``POST /api/inject``      ``{"template", "x", "y", "params"?}`` -> ``{"group"}``
-``POST /api/retract``     ``{"group"}``
-``POST /api/modify``      ``{"group", "template"?, "x"?, "y"?, "params"?}``
+``POST /api/inject``      ``{"template", "lat", "lon" | "x", "y", "params"?, "request_id"?}``
+``POST /api/retract``     ``{"group", "request_id"?}``
+``POST /api/modify``      ``{"group", "template"?, "lat"?, "lon"? | "x"?, "y"?, "params"?, ...}``
+``POST /api/ack``         ``{"alerts": [id, ...]}`` or ``{}`` (every alert)
 ``POST /api/control``     ``{"paused"?, "speed"?, "step"?}`` (simulation only)
+``POST /api/import``      ``{"filename", "text", "template"?}``: missions from a GeoJSON/FIRMS file
+``GET /api/export?format=plan|geojson`` the awarded plan (QGroundControl ``.plan``, GeoJSON)
 ``WS /ws``                pushes ``{"type": "world", ...}`` frames every ``push_interval``
 
 Bad requests get a 4xx JSON ``{"error": "..."}`` naming the field; nothing
-the page sends can raise out of a handler.
+the page sends can raise out of a handler.  A command carrying a
+``request_id`` it already succeeded with gets the first answer again and is
+not repeated (a double-clicked Inject makes one mission).  Targets outside
+the operating area (:class:`~._map.MapFrame`) are a 400 saying so.
 """
 
 from __future__ import annotations
@@ -22,7 +29,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-from collections.abc import AsyncIterator, Mapping
+from collections import OrderedDict
+from collections.abc import AsyncIterator, Mapping, Sequence
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -34,12 +43,35 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
+from collabtask.geo import GeoPoint
 from collabtask.protocol import LocalProtocolError, TaskRequest
+from collabtask.tasks import PARAMS
 
 from ._binding import Binding, ConsoleError
+from ._map import DEFAULT_ORIGIN, MapFrame
+from ._missions import MissionFiles
 from ._world import MESSAGE_TYPES, TASK_STATES, World
 
-__all__ = ["Console", "create_app", "static_dir"]
+__all__ = ["Console", "MapOptions", "create_app", "static_dir"]
+
+_REQUEST_IDS = 1024
+"""Command answers remembered by request id (idempotent retries and double clicks)."""
+
+
+@dataclass(frozen=True, slots=True)
+class MapOptions:
+    """How the page draws the map (``collabtask console --origin/--area/--tiles/--overlay``)."""
+
+    origin: GeoPoint | None = None
+    """WGS84 of local (0, 0) when the team declares none (default :data:`DEFAULT_ORIGIN`)."""
+    area: Sequence[tuple[float, float]] = ()
+    """Operating area polygon in local metres, narrowing the team's rectangle."""
+    tiles: str = ""
+    """A tile URL template (``https://tile.example/{z}/{x}/{y}.png``); empty: the offline grid."""
+    attribution: str = ""
+    """Credit for the tile source, shown on the map."""
+    overlays: Sequence[tuple[str, Any]] = ()
+    """GeoJSON overlays drawn on the map: ``(name, GeoJSON object)``."""
 
 
 def static_dir() -> Path:
@@ -54,9 +86,19 @@ class BadRequest(ValueError):
 class Console:
     """The binding and the world drawn from it; :meth:`refresh` moves news from one to the other."""
 
-    def __init__(self, binding: Binding) -> None:
+    def __init__(self, binding: Binding, options: MapOptions | None = None) -> None:
         self.binding = binding
         self.world = World(binding.node_id)
+        self.options = options or MapOptions()
+        declared = getattr(binding, "origin", None) or self.options.origin
+        self.map = MapFrame(
+            origin=declared or DEFAULT_ORIGIN,
+            team_area=getattr(binding, "area", None),
+            area=tuple(self.options.area),
+            origin_declared=declared is not None,
+        )
+        self.missions = MissionFiles(self)
+        self._answers: OrderedDict[tuple[str, str], Any] = OrderedDict()
 
     def refresh(self) -> None:
         traffic, events = self.binding.drain()
@@ -70,17 +112,29 @@ class Console:
             "controllable": b.controllable,
             "title": b.title,
             "node": b.node_id,
+            "epoch": getattr(b, "epoch", None),
         }
 
-    def snapshot(self, since_timeline: int = 0, since_alert: int = 0) -> dict[str, Any]:
+    def config(self) -> dict[str, Any]:
+        """What the page needs before its first frame: the map and the inject form."""
+        o = self.options
+        return {
+            **self.map.config(),
+            "tiles": {"url": o.tiles, "attribution": o.attribution} if o.tiles else None,
+            "overlays": [{"name": n, "geojson": g} for n, g in o.overlays],
+            "params": [{"name": k, "description": v} for k, v in PARAMS.items()],
+            "missions": self.missions.available(),
+        }
+
+    def snapshot(self, since_timeline: int = 0) -> dict[str, Any]:
         self.refresh()
-        return self.world.snapshot(
+        frame = self.world.snapshot(
             now=self.binding.now,
             vehicles=self.binding.vehicles(),
             since_timeline=since_timeline,
-            since_alert=since_alert,
             clock=self.clock(),
         )
+        return self.map.annotate(frame)
 
     def templates(self) -> list[dict[str, Any]]:
         lib = self.binding.library
@@ -114,18 +168,42 @@ class Console:
         if template not in self.binding.library:
             known = ", ".join(self.binding.library.names)
             raise BadRequest(f"template: unknown {template!r} (known: {known})")
-        x = body.get("x", base.location[0] if base else None)
-        y = body.get("y", base.location[1] if base else None)
-        for name, v in (("x", x), ("y", y)):
-            if not _number(v):
-                raise BadRequest(f"{name}: expected a finite number, got {v!r}")
+        x, y = self._where(body, base)
         params = body.get("params", dict(base.params) if base else {})
         if not isinstance(params, dict):
             raise BadRequest("params: expected an object of numbers")
         for k, v in params.items():
+            if k not in PARAMS:
+                raise BadRequest(f"params.{k}: unknown parameter (known: {', '.join(PARAMS)})")
             if not _number(v):
                 raise BadRequest(f"params.{k}: expected a finite number, got {v!r}")
-        return TaskRequest(template, (float(x), float(y)), {k: float(v) for k, v in params.items()})
+        return TaskRequest(template, (x, y), {k: float(v) for k, v in params.items()})
+
+    def _where(self, body: Mapping[str, Any], base: TaskRequest | None) -> tuple[float, float]:
+        """The target in local metres: ``lat``/``lon`` (degrees) or ``x``/``y`` (metres),
+        refused with the reason when it is outside the operating area."""
+        if "lat" in body or "lon" in body:
+            lat, lon = body.get("lat"), body.get("lon")
+            for name, v in (("lat", lat), ("lon", lon)):
+                if not _number(v):
+                    raise BadRequest(f"{name}: expected a finite number of degrees, got {v!r}")
+            assert isinstance(lat, int | float) and isinstance(lon, int | float)
+            try:
+                x, y = self.map.to_local(float(lat), float(lon))
+            except ValueError as exc:
+                raise BadRequest(f"lat/lon: {exc}") from None
+        else:
+            bx, by = base.location if base else (None, None)
+            vx, vy = body.get("x", bx), body.get("y", by)
+            for name, v in (("x", vx), ("y", vy)):
+                if not _number(v):
+                    raise BadRequest(f"{name}: expected a finite number, got {v!r}")
+            assert isinstance(vx, int | float) and isinstance(vy, int | float)
+            x, y = float(vx), float(vy)
+        why = self.map.refusal(x, y)
+        if why:
+            raise BadRequest(f"target: {why}")
+        return x, y
 
     def inject(self, body: Mapping[str, Any]) -> str:
         request = self._request(body)
@@ -148,6 +226,8 @@ class Console:
 
     def retract(self, body: Mapping[str, Any]) -> str:
         group = self._group(body)
+        if self.world.retracted(group):
+            return group  # retracting twice is retracting once
         try:
             self.binding.retract(group)
         except LocalProtocolError as exc:
@@ -167,6 +247,30 @@ class Console:
             raise BadRequest(str(exc)) from None
         self.refresh()
         return group
+
+    def ack(self, body: Mapping[str, Any]) -> dict[str, Any]:
+        ids = body.get("alerts")
+        if ids is not None and not (
+            isinstance(ids, list) and all(isinstance(i, str) and i for i in ids)
+        ):
+            raise BadRequest("alerts: expected a list of alert ids")
+        return {"acknowledged": self.world.ack(ids)}
+
+    def answer(self, route: str, body: Mapping[str, Any], fn: Any) -> Any:
+        """Run a command once per ``request_id``: a repeat gets the first answer."""
+        rid = body.get("request_id")
+        if rid is None:
+            return fn(body)
+        if not (isinstance(rid, str) and 0 < len(rid) <= 128):
+            raise BadRequest("request_id: expected a string of 1..128 characters")
+        key = (route, rid)
+        if key in self._answers:
+            return self._answers[key]
+        result = fn(body)
+        self._answers[key] = result
+        while len(self._answers) > _REQUEST_IDS:
+            self._answers.popitem(last=False)
+        return result
 
     def control(self, body: Mapping[str, Any]) -> dict[str, Any]:
         paused = body.get("paused")
@@ -209,14 +313,20 @@ async def _json(request: Request) -> dict[str, Any]:
     return body
 
 
-def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = True) -> Starlette:
-    """The console's ASGI app over ``binding``.
+def create_app(
+    binding: Binding,
+    *,
+    push_interval: float = 0.25,
+    drive: bool = True,
+    options: MapOptions | None = None,
+) -> Starlette:
+    """The console's ASGI app over ``binding``, drawing its map as ``options`` say.
 
     With ``drive`` the app runs ``binding.run()`` for its lifetime (the
     simulation advancing in real time); tests that step the clock by hand
     pass ``drive=False``.
     """
-    console = Console(binding)
+    console = Console(binding, options)
     static = static_dir()
 
     async def page(request: Request) -> Response:
@@ -224,6 +334,23 @@ def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = T
 
     async def state(request: Request) -> Response:
         return JSONResponse(console.snapshot())
+
+    async def config(request: Request) -> Response:
+        return JSONResponse(console.config())
+
+    async def export(request: Request) -> Response:
+        fmt = request.query_params.get("format", "")
+        try:
+            name, media, text = console.missions.export(fmt)
+        except BadRequest as exc:
+            return _error(400, str(exc))
+        except ConsoleError as exc:
+            return _error(501, str(exc))
+        return Response(
+            text,
+            media_type=media,
+            headers={"content-disposition": f'attachment; filename="{name}"'},
+        )
 
     async def templates(request: Request) -> Response:
         return JSONResponse(
@@ -245,11 +372,11 @@ def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = T
             return _error(404, f"task: no bids heard for {task!r}")
         return JSONResponse(found)
 
-    def command(fn: Any) -> Any:
+    def command(route: str, fn: Any) -> Any:
         async def handler(request: Request) -> Response:
             try:
                 body = await _json(request)
-                result = fn(body)
+                result = console.answer(route, body, fn)
             except BadRequest as exc:
                 return _error(400, str(exc))
             except LookupError as exc:
@@ -263,14 +390,11 @@ def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = T
     async def feed(ws: WebSocket) -> None:
         await ws.accept()
         since_timeline = 0
-        since_alert = 0
         try:
             while True:
-                frame = console.snapshot(since_timeline, since_alert)
+                frame = console.snapshot(since_timeline)
                 if frame["timeline"]:
                     since_timeline = frame["timeline"][-1]["seq"]
-                if frame["alerts"]:
-                    since_alert = frame["alerts"][-1]["seq"]
                 await ws.send_json(frame)
                 await asyncio.sleep(push_interval)
         except (WebSocketDisconnect, RuntimeError):
@@ -290,13 +414,17 @@ def create_app(binding: Binding, *, push_interval: float = 0.25, drive: bool = T
     app = Starlette(
         routes=[
             Route("/", page),
+            Route("/api/config", config),
             Route("/api/state", state),
             Route("/api/templates", templates),
             Route("/api/costs", costs),
-            Route("/api/inject", command(console.inject), methods=["POST"]),
-            Route("/api/retract", command(console.retract), methods=["POST"]),
-            Route("/api/modify", command(console.modify), methods=["POST"]),
-            Route("/api/control", command(console.control), methods=["POST"]),
+            Route("/api/export", export),
+            Route("/api/inject", command("inject", console.inject), methods=["POST"]),
+            Route("/api/retract", command("retract", console.retract), methods=["POST"]),
+            Route("/api/modify", command("modify", console.modify), methods=["POST"]),
+            Route("/api/ack", command("ack", console.ack), methods=["POST"]),
+            Route("/api/control", command("control", console.control), methods=["POST"]),
+            Route("/api/import", command("import", console.missions.load), methods=["POST"]),
             WebSocketRoute("/ws", feed),
             Mount("/static", StaticFiles(directory=static), name="static"),
         ],

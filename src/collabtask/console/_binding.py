@@ -46,6 +46,7 @@ from typing import Any, Protocol, TypeVar
 
 import msgspec
 
+from collabtask.geo import GeoPoint
 from collabtask.protocol import (
     Event,
     GroupRecord,
@@ -58,6 +59,7 @@ from collabtask.protocol import (
 from collabtask.sim import Operator, Scenario, Simulation
 from collabtask.tasks import Bidder, TaskLibrary
 
+from ._map import origin_of
 from ._motion import DisplayTrack, VehicleView
 
 _R = TypeVar("_R")
@@ -99,6 +101,12 @@ class Binding(Protocol):
     library: TaskLibrary
     title: str
     """What is bound, for the page header (scenario name, transport...)."""
+    origin: GeoPoint | None
+    """The team's declared WGS84 origin of local (0, 0), if it declares one."""
+    area: tuple[float, float, float, float] | None
+    """The team's operating area ``(xmin, ymin, xmax, ymax)`` metres (``NodeConfig.area``)."""
+    epoch: float
+    """UNIX time of mission time 0 (a simulation's: the wall time it was started)."""
 
     @property
     def now(self) -> float:
@@ -240,6 +248,9 @@ class SimBinding:
             scenario, seed, node_factory=self._make_node, library=library, source=source
         )
         self.library = self.sim.library
+        self.origin = origin_of(scenario)
+        self.area = self.sim.config.area
+        self.epoch = time.time()
         self._tracks = {v.id: DisplayTrack(v) for v in scenario.vehicles}
         self.sim.start()
 

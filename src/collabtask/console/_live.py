@@ -59,6 +59,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from collabtask.geo import GeoPoint
 from collabtask.net import (
     DEFAULT_GROUP,
     DEFAULT_PORT,
@@ -175,6 +176,10 @@ class LiveBinding:
         self.title = title
         self.node = node
         self.clock = clock
+        self.origin: GeoPoint | None = None
+        """A live team declares no origin on the wire: ``collabtask console --origin`` gives it."""
+        self.area = node.config.area
+        self.epoch = clock.epoch
         self.runtime = NodeRuntime(node, _RecordingTransport(transport, self._heard), clock)
         self.runtime.taps.append(self._heard)
         self.runtime.listeners.append(self._event)

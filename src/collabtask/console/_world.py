@@ -18,9 +18,13 @@ snapshots for the page:
   knowledge (:meth:`collabtask.protocol.Node.known_groups`) and every group
   record the traffic carries (status reports, challenges, awards and
   solicitations all carry one: the paper's Claim 1 requires exactly that);
-* **alerts** an operator must see: challenges, lead claims on a re-offer, and
-  re-offers (Figure 1e: a peer missing status reports challenges, claims the
-  lead and re-offers), plus infeasible and duplicate-assignment events;
+* **alerts** an operator must see (:class:`~._alerts.AlertBook`): what the
+  team decided -- a part given up (the record slot's ``failed`` reason), no
+  feasible plan, a relaxed coupling constraint, a re-offer (Figure 1e: a peer
+  missing status reports challenges, claims the lead and re-offers) -- and
+  what went wrong: a challenge of an unfinished part, a lost vehicle, a lost
+  lead, a duplicate assignment.  Each names the mission and the role; routine
+  steps (claims, bids, awards) stay in the timeline;
 * per task, every bidder's latest **cost function**, decoded from its bid
   over the solicited axes, with the awarded point.
 
@@ -70,6 +74,7 @@ from collabtask.protocol import (
     plan_order,
 )
 
+from ._alerts import AlertBook
 from ._binding import Traffic
 from ._motion import VehicleView
 
@@ -136,14 +141,14 @@ def _merge_slots(old: tuple[WireSlot, ...], new: tuple[WireSlot, ...]) -> tuple[
 
 
 def _with_done(s: WireSlot) -> WireSlot:
-    return WireSlot(s.index, s.epoch, s.assignee, dict(s.values), True, s.lead, s.relaxed)
+    return msgspec.structs.replace(s, done=True)
 
 
 def _relaxation(rec: GroupRecord, index: int, constraint: int, by: float) -> str:
     """A relaxed constraint of an award, in the operator's words (roles, seconds, degrees)."""
 
     def role(i: int) -> str:
-        return rec.tasks[i].name if i < len(rec.tasks) and rec.tasks[i].name else f"part {i + 1}"
+        return _role(rec, i)
 
     c: WireConstraint | None = (
         rec.constraints[constraint] if constraint < len(rec.constraints) else None
@@ -160,6 +165,24 @@ def _relaxation(rec: GroupRecord, index: int, constraint: int, by: float) -> str
     return f"{names[0]} {by:g} s outside its window {c.lo:g}..{c.hi:g} s"
 
 
+def _role(rec: GroupRecord | None, index: int) -> str:
+    """A part of a mission in the operator's words: its role name, else ``part N`` (1-based)."""
+    if index < 0:
+        return ""
+    if rec is not None and index < len(rec.tasks) and rec.tasks[index].name:
+        return rec.tasks[index].name
+    return f"part {index + 1}"
+
+
+def mission_label(group: str, template: str) -> str:
+    """A mission as the operator names it: ``three-phase #3 (console)`` for ``console#1a2b.3``."""
+    issuer, _, rest = group.partition("#")
+    number = rest.rpartition(".")[2]
+    if issuer and number.isdigit():
+        return f"{template} #{number} ({issuer})"
+    return f"{template} {group}"
+
+
 def _finite(v: float) -> float | None:
     return float(v) if math.isfinite(v) else None
 
@@ -170,11 +193,10 @@ class World:
     def __init__(self, node_id: str, *, max_timeline: int = 3000) -> None:
         self.node_id = node_id
         self.timeline: deque[dict[str, Any]] = deque(maxlen=max_timeline)
-        self.alerts: deque[dict[str, Any]] = deque(maxlen=500)
+        self.alerts = AlertBook()
         self.stats: Counter[str] = Counter()
         self._seq = 0
-        self._alert_seq = 0
-        self._alert_keys: set[tuple[Any, ...]] = set()
+        self._lost: set[str] = set()
         self._tasks: dict[str, _Task] = {}
         self._costs: dict[tuple[str, int], _Costs] = {}
         self._awards: dict[tuple[str, int], dict[str, Any]] = {}
@@ -189,6 +211,10 @@ class World:
             t.ours = True
         else:
             self._ours.add(group)
+
+    def retracted(self, group: str) -> bool:
+        t = self._tasks.get(group)
+        return t is not None and t.retracted_at is not None
 
     def note_retracted(self, group: str, now: float) -> None:
         t = self._tasks.get(group)
@@ -245,8 +271,19 @@ class World:
                     s.index,
                     now,
                     t.record.planner or t.record.lead,
-                    _relaxation(t.record, s.index, r.constraint, float(r.by)),
+                    "awarded although " + _relaxation(t.record, s.index, r.constraint, float(r.by)),
                     key=(s.epoch, s.assignee, r.constraint),
+                )
+            reason = _failed(s)
+            if reason:
+                self._alert(
+                    "failed",
+                    rec.group,
+                    s.index,
+                    now,
+                    t.record.planner or t.record.lead,
+                    f"given up: {reason}",
+                    key=(s.epoch, reason),
                 )
         return t
 
@@ -282,31 +319,15 @@ class World:
     def _describe(self, body: Any, sender: str, now: float) -> tuple[str, list[int], str]:
         if isinstance(body, TaskOffer):
             r = body.request
-            return body.group, [], f"offers {r.template} at ({r.x:.0f}, {r.y:.0f})"
+            return body.group, [], f"offers {r.template} at ({r.x:.0f}, {r.y:.0f}) m"
         if isinstance(body, ClaimLead):
+            # Routine: a lead claim is a timeline row.  A lost lead is an alert where
+            # the vehicle is seen lost (snapshot), and a re-offer where it happens.
             if body.record is not None:
                 self._record(body.record, now)
             if body.index >= 0:
-                self._alert(
-                    "claim",
-                    body.group,
-                    body.index,
-                    now,
-                    sender,
-                    f"{sender} claims the lead of task {body.index} (epoch {body.epoch})",
-                    key=body.epoch,
-                )
-                return body.group, [body.index], f"claims the re-offer of task {body.index}"
-            if body.record is not None:
-                self._alert(
-                    "claim",
-                    body.group,
-                    -1,
-                    now,
-                    sender,
-                    f"{sender} claims the lead of the group (epoch {body.epoch})",
-                    key=body.epoch,
-                )
+                role = self._name_of(body.group, body.index)
+                return body.group, [body.index], f"claims the re-offer of {role}"
             return body.group, [], f"claims the lead (epoch {body.epoch})"
         if isinstance(body, LeadAck):
             return body.group, [], f"acknowledges {body.lead} as lead"
@@ -317,20 +338,25 @@ class World:
                 t.solicited[i] = rnd
                 t.failed.pop(i, None)
             if body.epoch > 0 or body.record.epoch > 0:
-                which = ", ".join(str(i) for i in body.indices)
-                self._alert(
-                    "reoffer",
-                    body.record.group,
-                    body.indices[0] if len(body.indices) == 1 else -1,
-                    now,
-                    sender,
-                    f"{sender} re-offers task {which} (epoch {body.record.epoch}.{body.epoch})",
-                    key=rnd,
-                )
+                for i in body.indices:
+                    why = (
+                        "its assignee was challenged (status reports missed)"
+                        if i in t.challenged or -1 in t.challenged
+                        else "it was given back or its plan changed"
+                    )
+                    self._alert(
+                        "reoffer",
+                        body.record.group,
+                        i,
+                        now,
+                        sender,
+                        f"{sender} re-offers it: {why}",
+                        key=rnd,
+                    )
             return (
                 body.record.group,
                 list(body.indices),
-                f"solicits bids on {self._names(t, body.indices)} until t={body.reply_by:.1f}",
+                f"solicits bids on {self._names(t, body.indices)} until T+{body.reply_by:.0f} s",
             )
         if isinstance(body, Bid):
             idx = self._bid(body, sender)
@@ -352,32 +378,38 @@ class World:
             return body.record.group, [i.index for i in body.items], "awards " + "; ".join(parts)
         if isinstance(body, AwardAck):
             word = "accepts" if body.accept else "declines"
-            return body.group, [body.index], f"{word} the award of task {body.index}"
+            return (
+                body.group,
+                [body.index],
+                f"{word} the award of {self._name_of(body.group, body.index)}",
+            )
         if isinstance(body, Status):
-            self._record(body.record, now)
+            t = self._record(body.record, now)
             if body.index < 0:
                 return body.record.group, [], "lead status: still assigning"
             return (
                 body.record.group,
                 [body.index],
-                f"status: task {body.index} on track, t={body.eta:.1f}",
+                f"status: {self._name(t, body.index)} on track, T+{body.eta:.0f} s",
             )
         if isinstance(body, Challenge):
             t = self._record(body.record, now)
             t.challenged[body.index] = now
-            what = "the lead" if body.index < 0 else f"task {body.index}"
+            what = "the lead" if body.index < 0 else self._name(t, body.index)
             slot = next((s for s in body.record.slots if s.index == body.index), None)
             who = f" (assignee {slot.assignee})" if slot is not None and slot.assignee else ""
             epoch = slot.epoch if slot is not None else body.record.epoch
-            self._alert(
-                "challenge",
-                body.record.group,
-                body.index,
-                now,
-                sender,
-                f"{sender} challenges {what}{who}: status reports missed",
-                key=(body.record.epoch, epoch),
-            )
+            if self._unfinished(t, body.index):
+                self._alert(
+                    "challenge",
+                    body.record.group,
+                    body.index,
+                    now,
+                    sender,
+                    f"{sender} challenges {what}{who}: status reports missed",
+                    key=(body.record.epoch, epoch),
+                    subject=slot.assignee if slot is not None else body.record.lead,
+                )
             return (
                 body.record.group,
                 [max(body.index, 0)] if body.index >= 0 else [],
@@ -387,14 +419,33 @@ class World:
             known = self._tasks.get(body.group)
             if known is not None:
                 known.completed[body.index] = (body.vehicle, now)
-            return body.group, [body.index], f"task {body.index} performed by {body.vehicle}"
+            role = self._name_of(body.group, body.index)
+            return body.group, [body.index], f"{role} performed by {body.vehicle}"
         if isinstance(body, Retract):
             self.note_retracted(body.group, now)
             return body.group, [], "retracts the task"
         if isinstance(body, Modify):
             r = body.request
-            return body.group, [], f"modifies: {r.template} at ({r.x:.0f}, {r.y:.0f}) v{r.version}"
+            return (
+                body.group,
+                [],
+                f"modifies: {r.template} at ({r.x:.0f}, {r.y:.0f}) m, version {r.version}",
+            )
         return "", [], type(body).__name__  # pragma: no cover - every message is listed
+
+    def _unfinished(self, t: _Task, index: int) -> bool:
+        """Whether a part (``-1``: any part) is still to be performed: a challenge matters."""
+        if t.retracted_at is not None:
+            return False
+        slots = {s.index: s for s in t.record.slots}
+
+        def open_(i: int) -> bool:
+            s = slots.get(i)
+            return i not in t.completed and not (s is not None and s.done)
+
+        if index < 0:
+            return any(open_(i) for i in range(len(t.record.tasks)))
+        return open_(index)
 
     def _bid(self, body: Bid, sender: str) -> list[int]:
         t = self._tasks.get(body.group)
@@ -434,13 +485,18 @@ class World:
             t = self._tasks.get(ev.group)
             if ev.kind == "infeasible" and t is not None:
                 t.failed[ev.index] = ev.detail or "no feasible assignment"
+            words = {
+                "infeasible": "no feasible assignment",
+                "duplicate": "two vehicles hold it",
+                "relaxed": "awarded with a relaxed constraint",
+            }[ev.kind]
             self._alert(
                 ev.kind,
                 ev.group,
                 ev.index,
                 now,
                 node,
-                f"{node}: {ev.kind}" + (f" — {ev.detail}" if ev.detail else ""),
+                f"{node}: {words}" + (f" ({ev.detail})" if ev.detail else ""),
                 key=ev.detail,
             )
         elif isinstance(ev, TaskCompleted):
@@ -452,54 +508,80 @@ class World:
             pass  # the traffic (awards, status reports) says the same to every console
 
     def _alert(
-        self, kind: str, group: str, index: int, now: float, node: str, detail: str, *, key: Any
+        self,
+        kind: str,
+        group: str,
+        index: int,
+        now: float,
+        node: str,
+        detail: str,
+        *,
+        key: Any,
+        subject: str = "",
     ) -> None:
-        k = (kind, group, index, node, key)
-        if k in self._alert_keys:
-            return
-        self._alert_keys.add(k)
-        self._alert_seq += 1
-        self.alerts.append(
-            {
-                "seq": self._alert_seq,
-                "t": round(now, 3),
-                "kind": kind,
-                "group": group,
-                "index": index,
-                "node": node,
-                "detail": detail,
-            }
+        t = self._tasks.get(group)
+        rec = t.record if t is not None else None
+        template = rec.request.template if rec is not None else "mission"
+        self.alerts.add(
+            kind,
+            group,
+            index,
+            now,
+            node=node,
+            mission=mission_label(group, template) if group else "",
+            role=_role(rec, index),
+            detail=detail,
+            key=key,
+            subject=subject,
         )
+
+    def ack(self, ids: list[str] | None = None) -> int:
+        """Acknowledge alerts by id (``None``: every one)."""
+        return self.alerts.ack(ids)
 
     @staticmethod
     def _name(t: _Task, index: int) -> str:
-        tasks = t.record.tasks
-        return tasks[index].name or tasks[index].kind if index < len(tasks) else str(index)
+        return _role(t.record, index)
+
+    def _name_of(self, group: str, index: int) -> str:
+        t = self._tasks.get(group)
+        return _role(t.record if t is not None else None, index)
 
     def _names(self, t: _Task, indices: Iterable[int]) -> str:
         return ", ".join(self._name(t, i) for i in indices)
 
     # ------------------------------------------------------------------ output
 
-    def tasks(self, now: float) -> list[dict[str, Any]]:
-        """Every group with the state of each executable task (JSON-ready)."""
+    def tasks(self, now: float, lost: frozenset[str] = frozenset()) -> list[dict[str, Any]]:
+        """Every group with the state of each executable task (JSON-ready).
+
+        ``lost`` names the vehicles seen lost: a lead among them is marked so.
+        """
         out = []
         for gid, t in self._tasks.items():
             r = t.record
             slots = {s.index: s for s in r.slots}
             parts = []
+            finished: list[float] = []
             for i, task in enumerate(r.tasks):
                 s = slots.get(i)
                 state = "offered"
                 assignee = s.assignee if s is not None else ""
                 values = {k: float(v) for k, v in (s.values if s is not None else {}).items()}
+                given_up = _failed(s)
+                failed = given_up or t.failed.get(i, "")
                 if t.retracted_at is not None:
                     state = "retracted"
+                    finished.append(t.retracted_at)
                 elif i in t.completed or (s is not None and s.done):
                     done_at = t.completed[i][1] if i in t.completed else values.get("time", now)
                     if i in t.completed and not assignee:
                         assignee = t.completed[i][0]
                     state = "executing" if now < done_at + task.duration else "done"
+                    finished.append(done_at + task.duration)
+                elif given_up:
+                    state = "failed"  # the team gave it up: final, whoever held it
+                    finished.append(now)
                 elif assignee:
                     state = "assigned"
                 elif i in t.failed:
@@ -522,13 +604,20 @@ class World:
                         "duration": task.duration,
                         "epoch": s.epoch if s is not None else 0,
                         "challenged": t.challenged.get(i),
-                        "failed": t.failed.get(i, ""),
+                        "failed": failed,
+                        "given_up": bool(given_up),
+                        "relaxed": [
+                            _relaxation(r, i, x.constraint, float(x.by))
+                            for x in (s.relaxed if s is not None else ())
+                        ],
                     }
                 )
             states = [str(p["state"]) for p in parts]
+            final = bool(parts) and len(finished) == len(parts) and "executing" not in states
             out.append(
                 {
                     "group": gid,
+                    "mission": mission_label(gid, r.request.template),
                     "template": r.request.template,
                     "x": r.request.x,
                     "y": r.request.y,
@@ -537,9 +626,11 @@ class World:
                     "issuer": r.request.issuer,
                     "ours": t.ours or r.request.issuer == self.node_id,
                     "lead": r.lead,
+                    "lead_lost": bool(r.lead) and r.lead in lost,
                     "epoch": r.epoch,
                     "injected_at": round(t.injected_at, 3),
                     "retracted_at": t.retracted_at,
+                    "finished_at": round(max(finished), 3) if final else None,
                     "state": _group_state(states),
                     "tasks": parts,
                 }
@@ -571,26 +662,63 @@ class World:
         """Task id -> bidders whose cost functions are known."""
         return {f"{g}/{i}": sorted(c.bidders) for (g, i), c in self._costs.items()}
 
+    def _losses(self, vehicles: list[VehicleView], now: float) -> frozenset[str]:
+        """Vehicles lost now; alert once per loss, naming what each held or led."""
+        lost = frozenset(v.id for v in vehicles if not v.alive)
+        for vid in sorted(lost - self._lost):
+            held = []
+            for t in self._tasks.values():
+                if t.retracted_at is not None:
+                    continue
+                label = mission_label(t.record.group, t.record.request.template)
+                for s in t.record.slots:
+                    if s.assignee == vid and self._unfinished(t, s.index):
+                        held.append(f"{_role(t.record, s.index)} of {label}")
+                if t.record.lead == vid and self._unfinished(t, -1):
+                    held.append(f"the lead of {label}")
+                    self._alert(
+                        "lead-lost",
+                        t.record.group,
+                        -1,
+                        now,
+                        vid,
+                        f"the lead {vid} is lost; a peer must claim the lead",
+                        key=(t.record.epoch, vid),
+                    )
+            what = ", ".join(held) if held else "nothing unfinished"
+            self._alert(
+                "lost", "", -1, now, vid, f"{vid} lost; it held {what}", key=vid, subject=vid
+            )
+        self._lost = set(lost)
+        return lost
+
     def snapshot(
         self,
         *,
         now: float,
         vehicles: Iterable[VehicleView],
         since_timeline: int = 0,
-        since_alert: int = 0,
         clock: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
-        """One websocket frame: the world, plus timeline rows and alerts newer than the cursors."""
+        """One websocket frame: the world, timeline rows newer than the cursor, every alert."""
+        views = list(vehicles)
+        lost = self._losses(views, now)
         return {
             "type": "world",
             "now": round(now, 3),
             "clock": dict(clock or {}),
-            "vehicles": [_vehicle(v) for v in vehicles],
-            "tasks": self.tasks(now),
+            "vehicles": [_vehicle(v) for v in views],
+            "tasks": self.tasks(now, lost),
             "timeline": [e for e in self.timeline if e["seq"] > since_timeline],
-            "alerts": [a for a in self.alerts if a["seq"] > since_alert],
+            "alerts": self.alerts.listing(),
             "costs": self.cost_index(),
         }
+
+
+def _failed(slot: WireSlot | None) -> str:
+    """Why the team gave this part up (the record slot's ``failed`` reason), or ``""``."""
+    reason = getattr(slot, "failed", "") if slot is not None else ""
+    return reason if isinstance(reason, str) else ""
 
 
 def _group_state(states: list[str]) -> str:

@@ -6,6 +6,11 @@ http://127.0.0.1:8765/.  ``--transport udp|zenoh`` binds to a live team
 instead, authenticated like ``collabtask node`` (``--identity``/``--roster``,
 or an explicit ``--insecure``).  The console listens on loopback unless ``--host`` says otherwise:
 it accepts task injections from anyone who can reach it.
+
+The map is geographic: ``--origin LAT,LON[,ALT]`` places local (0, 0) when
+the scenario or team declares no origin, ``--area`` bounds where targets may
+go, ``--tiles URL`` draws a tile source instead of the offline grid, and
+``--overlay FILE`` draws GeoJSON (a fire perimeter...).
 """
 
 from __future__ import annotations
@@ -66,7 +71,92 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--speed", type=_speed, default=1.0, help="mission seconds per wall second (default 1)"
     )
     parser.add_argument("--paused", action="store_true", help="start the simulation paused")
+    _configure_map(parser)
     _configure_live(parser)
+
+
+def _origin(text: str) -> Any:
+    from ._map import origin_from_text
+
+    try:
+        return origin_from_text(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _tiles(text: str) -> str:
+    if not all(k in text for k in ("{z}", "{x}", "{y}")):
+        raise argparse.ArgumentTypeError(
+            f"expected a tile URL template with {{z}}, {{x}} and {{y}}, got {text!r}"
+        )
+    return text
+
+
+def _configure_map(parser: argparse.ArgumentParser) -> None:
+    from ._map import DEFAULT_ORIGIN
+
+    g = parser.add_argument_group("map")
+    g.add_argument(
+        "--origin",
+        type=_origin,
+        metavar="LAT,LON[,ALT]",
+        help="WGS84 of local (0, 0) when the scenario or team declares none "
+        f"(default {DEFAULT_ORIGIN.lat:g},{DEFAULT_ORIGIN.lon:g})",
+    )
+    g.add_argument(
+        "--area",
+        metavar="S,W,N,E|FILE",
+        help="operating area: degrees SOUTH,WEST,NORTH,EAST or a GeoJSON polygon file "
+        "(default: the team's NodeConfig.area); targets outside are refused",
+    )
+    g.add_argument(
+        "--tiles",
+        type=_tiles,
+        metavar="URL",
+        help="tile URL template, e.g. https://tile.openstreetmap.org/{z}/{x}/{y}.png "
+        "(default: an offline grid drawn by the page, no network)",
+    )
+    g.add_argument("--tiles-attribution", default="", help="credit shown for --tiles")
+    g.add_argument(
+        "--overlay", action="append", metavar="FILE", help="draw this GeoJSON file (repeatable)"
+    )
+
+
+def _map_options(args: argparse.Namespace, binding: Any) -> Any:
+    """The page's map from the options; ``ValueError`` names a bad file or value."""
+    import json
+    from pathlib import Path
+
+    from collabtask.geo import Frame
+
+    from ._app import MapOptions
+    from ._map import DEFAULT_ORIGIN, area_from_text
+
+    origin = getattr(binding, "origin", None) or args.origin or DEFAULT_ORIGIN
+    area: list[tuple[float, float]] = []
+    if args.area:
+        path = Path(args.area)
+        if path.is_file():
+            try:
+                text = path.read_text()
+            except (OSError, UnicodeDecodeError) as exc:
+                raise ValueError(f"--area: cannot read {path}: {exc}") from None
+            area = area_from_text(text, str(path), Frame(origin))
+        else:
+            area = area_from_text(args.area, "--area", Frame(origin))
+    overlays = []
+    for name in args.overlay or ():
+        try:
+            overlays.append((Path(name).name, json.loads(Path(name).read_text())))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            raise ValueError(f"--overlay {name}: {exc}") from None
+    return MapOptions(
+        origin=args.origin,
+        area=area,
+        tiles=args.tiles or "",
+        attribution=args.tiles_attribution,
+        overlays=overlays,
+    )
 
 
 def _configure_live(parser: argparse.ArgumentParser) -> None:
@@ -156,13 +246,14 @@ def run(args: argparse.Namespace) -> int:
                 authenticator=authenticator,
                 **_live_options(args),
             )
+        options = _map_options(args, binding)
     except (ScenarioError, ConsoleError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
 
     import uvicorn
 
-    app = create_app(binding)
+    app = create_app(binding, options=options)
     print(f"{prog}: {binding.title} on http://{args.host}:{args.port}/", file=sys.stderr)
     try:
         uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
