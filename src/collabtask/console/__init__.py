@@ -6,7 +6,7 @@ the vehicles (the paper's Section 2: every console runs an identical CTM
 instance), behind a :class:`Binding` to a simulated or a live team.
 """
 
-from ._app import Console, create_app, static_dir
+from ._app import Console, MapOptions, create_app, static_dir
 from ._binding import (
     DEFAULT_CONSOLE_ID,
     Binding,
@@ -30,6 +30,7 @@ __all__ = [
     "ConsoleError",
     "DisplayTrack",
     "LiveBinding",
+    "MapOptions",
     "SimBinding",
     "Traffic",
     "VehicleView",

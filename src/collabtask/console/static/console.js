@@ -1,277 +1,214 @@
-// collabtask operator console: plain JS + SVG, no build step, no network beyond this server.
-// The server pushes {type: "world"} frames on /ws; commands go to /api/* as JSON POSTs.
+// collabtask operator console: plain JS, no build step, no network beyond this server.
+// The server pushes {type: "world"} frames on /ws; commands go to /api/* as JSON POSTs, each
+// with a request id so that a repeated click is one command.  Panels are keyed and updated in
+// place: an element under the pointer or holding focus is never replaced by a frame.
 "use strict";
 
-const NS = "http://www.w3.org/2000/svg";
-const ROLE_COLORS = ["#56ccf2", "#f2994a", "#6fcf97", "#bb6bd9", "#f2c94c", "#eb5757", "#9b51e0", "#2dd4bf"];
 const STATES = ["offered", "soliciting", "assigned", "executing", "done", "failed", "retracted"];
 const $ = (sel) => document.querySelector(sel);
 
 const ui = {
   world: null,
+  cfg: null,
   templates: [],
   messageTypes: [],
   typesOn: new Set(),
-  timeline: [],
-  alerts: [],
-  target: null,          // {x, y} placed by a click
+  target: null,          // {lat, lon} placed on the map
   modifying: null,       // group being modified
   selected: null,        // executable task id "group/i"
-  costs: null,           // last /api/costs answer for `selected`
+  costs: null,
   costsKey: "",
-  view: null,            // {x0, y0, k, w, h}
-  fitKey: "",
+  requestId: "",         // the pending inject/modify's id: a double click sends it twice, once acted on
+  inflight: false,
+  announced: 0,          // highest alert seq announced
+  cards: new Map(),
+  alertEls: new Map(),
+  rows: [],
 };
 
 // ------------------------------------------------------------------ helpers
 
-function esc(s) {
-  return String(s).replace(/[&<>"']/g, (c) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;" }[c]));
+function newId() {
+  return (window.crypto && crypto.randomUUID) ? crypto.randomUUID() : `r${Date.now()}${Math.random().toString(16).slice(2)}`;
 }
+function pad(n, w = 2) { return String(n).padStart(w, "0"); }
+// One time format everywhere: the mission clock (T+HH:MM:SS, whole seconds) plus UTC.
 function fmtClock(t) {
-  const m = Math.floor(t / 60), s = t - 60 * m;
-  return `T+${String(m).padStart(2, "0")}:${s.toFixed(1).padStart(4, "0")}`;
+  if (t == null || !isFinite(t)) return "—";
+  const neg = t < 0, s = Math.floor(Math.abs(t));
+  const h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), sec = s % 60;
+  return `T${neg ? "−" : "+"}${pad(h)}:${pad(m)}:${pad(sec)}`;
 }
-function fmtT(t) { return t == null ? "—" : `${t.toFixed(1)} s`; }
-function fmtH(h) { return h == null ? "" : `${Math.round(h)}°`; }
-function shortGroup(g) { return g.length > 22 ? g.slice(0, 22) + "…" : g; }
+function fmtUTC(t) {
+  const epoch = ui.world && ui.world.clock.epoch;
+  if (t == null || epoch == null) return "";
+  const d = new Date((epoch + Math.floor(t)) * 1000);
+  return `${pad(d.getUTCHours())}:${pad(d.getUTCMinutes())}:${pad(d.getUTCSeconds())}Z`;
+}
+function fmtTime(t) { const u = fmtUTC(t); return u ? `${fmtClock(t)} (${u})` : fmtClock(t); }
+function fmtBearing(b) { return b == null ? "" : `${pad(((Math.round(b) % 360) + 360) % 360, 3)}°T`; }
+function fmtLatLon(lat, lon) {
+  return `${Math.abs(lat).toFixed(5)}°${lat < 0 ? "S" : "N"} ${Math.abs(lon).toFixed(5)}°${lon < 0 ? "W" : "E"}`;
+}
+function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
+function setAttr(el, k, v) { if (el.getAttribute(k) !== v) el.setAttribute(k, v); }
+function el(tag, cls, text) { const e = document.createElement(tag); if (cls) e.className = cls; if (text != null) e.textContent = text; return e; }
+function svgEl(tag, attrs, parent) {
+  const e = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
+  if (parent) parent.appendChild(e);
+  return e;
+}
 async function post(path, body) {
   const r = await fetch(path, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
   const data = await r.json().catch(() => ({ error: `HTTP ${r.status}` }));
   if (!r.ok) throw new Error(data.error || `HTTP ${r.status}`);
   return data;
 }
-function svgEl(tag, attrs, parent) {
-  const e = document.createElementNS(NS, tag);
-  for (const [k, v] of Object.entries(attrs || {})) e.setAttribute(k, v);
-  if (parent) parent.appendChild(e);
-  return e;
+function findGroup(gid) { return ui.world ? ui.world.tasks.find((g) => g.group === gid) : null; }
+function findPart(id) {
+  if (!ui.world) return null;
+  for (const g of ui.world.tasks) for (const p of g.tasks) if (p.id === id) return p;
+  return null;
+}
+function roleName(id) { const p = findPart(id); return p ? p.name : id.split("/").pop(); }
+function partName(id) {
+  const [gid] = id.split("/");
+  const g = findGroup(gid), p = findPart(id);
+  return p && g ? `${p.name} of ${g.mission}` : id;
 }
 
-// ------------------------------------------------------------------ map geometry
+// ------------------------------------------------------------------ missions panel (keyed)
 
-function fitView(world) {
-  const svg = $("#map");
-  const w = svg.clientWidth || 800, h = svg.clientHeight || 600;
-  const pts = [];
-  for (const v of world.vehicles) { pts.push([v.x, v.y]); for (const p of v.trail) pts.push(p); }
-  for (const g of world.tasks) pts.push([g.x, g.y]);
-  if (ui.target) pts.push([ui.target.x, ui.target.y]);
-  if (!pts.length) pts.push([0, 0]);
-  let [minx, miny, maxx, maxy] = [Infinity, Infinity, -Infinity, -Infinity];
-  for (const [x, y] of pts) { minx = Math.min(minx, x); maxx = Math.max(maxx, x); miny = Math.min(miny, y); maxy = Math.max(maxy, y); }
-  // Keep the current view while everything fits in it: a map that rescales every frame is unusable.
-  const v = ui.view;
-  if (v && v.w === w && v.h === h) {
-    const inside = (x, y) => { const [sx, sy] = toScreen(x, y); return sx > 20 && sy > 20 && sx < w - 20 && sy < h - 20; };
-    if (inside(minx, miny) && inside(maxx, maxy)) return;
-  }
-  const pad = 0.18;
-  const spanx = Math.max(maxx - minx, 1500), spany = Math.max(maxy - miny, 1500);
-  const cx = (minx + maxx) / 2, cy = (miny + maxy) / 2;
-  const k = Math.min(w / (spanx * (1 + 2 * pad)), h / (spany * (1 + 2 * pad)));
-  ui.view = { x0: cx - w / 2 / k, y0: cy - h / 2 / k, k, w, h };
-}
-function toScreen(x, y) { const v = ui.view; return [(x - v.x0) * v.k, v.h - (y - v.y0) * v.k]; }
-function toWorld(sx, sy) { const v = ui.view; return [sx / v.k + v.x0, (v.h - sy) / v.k + v.y0]; }
-
-// ------------------------------------------------------------------ map drawing
-
-function drawMap(world) {
-  fitView(world);
-  const svg = $("#map");
-  const v = ui.view;
-  svg.setAttribute("viewBox", `0 0 ${v.w} ${v.h}`);
-  svg.textContent = "";
-  // grid every 500 m or 1 km, labelled in km
-  const span = v.w / v.k;
-  const step = span > 12000 ? 2000 : span > 5000 ? 1000 : 500;
-  const g = svgEl("g", {}, svg);
-  const [wx0, wy1] = toWorld(0, 0), [wx1, wy0] = toWorld(v.w, v.h);
-  for (let x = Math.ceil(wx0 / step) * step; x <= wx1; x += step) {
-    const [sx] = toScreen(x, 0);
-    svgEl("line", { x1: sx, y1: 0, x2: sx, y2: v.h, class: "grid-line" }, g);
-    svgEl("text", { x: sx + 3, y: v.h - 4, class: "grid-label" }, g).textContent = `${(x / 1000).toFixed(step < 1000 ? 1 : 0)} km`;
-  }
-  for (let y = Math.ceil(wy0 / step) * step; y <= wy1; y += step) {
-    const [, sy] = toScreen(0, y);
-    svgEl("line", { x1: 0, y1: sy, x2: v.w, y2: sy, class: "grid-line" }, g);
-    svgEl("text", { x: 4, y: sy - 3, class: "grid-label" }, g).textContent = `${(y / 1000).toFixed(step < 1000 ? 1 : 0)} km`;
-  }
-  drawTargets(svg, world);
-  drawVehicles(svg, world);
-  if (ui.target) {
-    const [sx, sy] = toScreen(ui.target.x, ui.target.y);
-    const p = svgEl("g", { id: "pending-target", transform: `translate(${sx},${sy})` }, svg);
-    svgEl("circle", { r: 14, fill: "none", stroke: "#f2c94c", "stroke-width": 2, "stroke-dasharray": "4 3" }, p);
-    svgEl("path", { d: "M-20 0H-8M8 0H20M0 -20V-8M0 8V20", stroke: "#f2c94c", "stroke-width": 2 }, p);
-    svgEl("text", { x: 18, y: -14, class: "target-label" }, p).textContent = ui.modifying ? "move here?" : "new target";
-  }
+function makeCard(g) {
+  const card = el("article", "task-card");
+  card.dataset.group = g.group;
+  const head = el("div", "head");
+  head.append(el("span", "name"), el("span", "chip"), el("span", "gid muted", g.group));
+  const meta = el("div", "meta");
+  const parts = el("div", "parts");
+  const actions = el("div", "actions");
+  const modify = el("button", "small modify-btn", "Modify");
+  modify.type = "button"; modify.dataset.group = g.group;
+  const retract = el("button", "small danger retract-btn", "Retract");
+  retract.type = "button"; retract.dataset.group = g.group;
+  actions.append(modify, retract);
+  card.append(head, meta, parts, actions);
+  return card;
 }
 
-function drawTargets(svg, world) {
-  const layer = svgEl("g", { id: "targets" }, svg);
-  const corridorLen = 90; // px
-  for (const grp of world.tasks) {
-    const [sx, sy] = toScreen(grp.x, grp.y);
-    const dead = grp.state === "retracted";
-    const tg = svgEl("g", { class: "target", "data-group": grp.group, "data-state": grp.state, opacity: dead ? 0.45 : 1 }, layer);
-    // corridors: the approach each assignee flies, drawn inbound along the awarded heading
-    grp.tasks.forEach((p, i) => {
-      if (p.heading == null || dead) return;
-      const col = ROLE_COLORS[i % ROLE_COLORS.length];
-      const a = (p.heading * Math.PI) / 180;
-      const ex = sx - corridorLen * Math.cos(a), ey = sy + corridorLen * Math.sin(a);
-      const sel = ui.selected === p.id;
-      const c = svgEl("g", { class: "corridor", "data-task": p.id, "data-state": p.state, cursor: "pointer" }, tg);
-      svgEl("line", { x1: ex, y1: ey, x2: sx, y2: sy, stroke: col, "stroke-width": sel ? 14 : 10, "stroke-opacity": 0.22, "stroke-linecap": "round" }, c);
-      svgEl("line", { x1: ex, y1: ey, x2: sx, y2: sy, stroke: col, "stroke-width": 2, "stroke-dasharray": p.state === "done" ? "" : "6 4" }, c);
-      const mx = sx - 0.62 * corridorLen * Math.cos(a), my = sy + 0.62 * corridorLen * Math.sin(a);
-      const deg = -p.heading;
-      svgEl("path", { d: "M-6 -5L4 0L-6 5Z", fill: col, transform: `translate(${mx},${my}) rotate(${deg})` }, c);
-      const lx = ex - 6 * Math.cos(a), ly = ey + 6 * Math.sin(a);
-      const t = svgEl("text", { x: lx, y: ly + 3, class: "corridor-label", fill: col, "text-anchor": Math.cos(a) > 0.3 ? "end" : Math.cos(a) < -0.3 ? "start" : "middle" }, c);
-      t.textContent = `${p.name} · ${p.assignee || "?"} · ${p.time != null ? p.time.toFixed(0) + "s" : ""}`;
-      c.addEventListener("click", (ev) => { ev.stopPropagation(); selectTask(p.id); });
-    });
-    const color = `var(--${grp.state})`;
-    svgEl("circle", { cx: sx, cy: sy, r: 11, fill: "none", stroke: color, "stroke-width": 2.5 }, tg);
-    svgEl("circle", { cx: sx, cy: sy, r: 3, fill: color }, tg);
-    if (grp.state === "soliciting" || grp.state === "offered") {
-      const ring = svgEl("circle", { cx: sx, cy: sy, r: 11, fill: "none", stroke: color, "stroke-width": 1.5 }, tg);
-      svgEl("animate", { attributeName: "r", values: "11;26", dur: "1.4s", repeatCount: "indefinite" }, ring);
-      svgEl("animate", { attributeName: "opacity", values: "1;0", dur: "1.4s", repeatCount: "indefinite" }, ring);
-    }
-    const lbl = svgEl("text", { x: sx + 14, y: sy - 12, class: "target-label" }, tg);
-    lbl.textContent = `${grp.template} — ${grp.state}`;
-    tg.addEventListener("click", (ev) => { ev.stopPropagation(); selectTask(`${grp.group}/0`); });
-  }
+function makePart(p) {
+  const row = el("div", "part");
+  row.dataset.task = p.id;
+  row.tabIndex = 0;
+  row.setAttribute("role", "button");
+  const role = el("span", "role", p.name);
+  role.style.color = ROLE_COLORS[p.index % ROLE_COLORS.length];
+  row.append(role, el("span", "chip"), el("span", "who"));
+  return row;
 }
 
-function vehicleShape(kind) {
-  if (kind === "rotorcraft") return "M-7 -7L7 7M-7 7L7 -7M0 0m-4 0a4 4 0 1 0 8 0a4 4 0 1 0 -8 0";
-  if (kind === "ground") return "M-7 -6H7V6H-7Z";
-  return "M11 0L-8 -7L-4 0L-8 7Z"; // fixed-wing, ucav: an arrowhead pointing along the heading
+function partText(p) {
+  if (p.state === "failed") return p.failed ? `gave up: ${p.failed}` : "no feasible plan";
+  let s = p.assignee ? `${p.assignee} · ${fmtClock(p.time)} · ${fmtBearing(p.bearing)}` : "unassigned";
+  if (p.relaxed && p.relaxed.length) s += ` · relaxed: ${p.relaxed.join("; ")}`;
+  if (p.challenged != null && (p.state === "assigned" || p.state === "soliciting")) s += " · challenged";
+  return s;
 }
-
-function drawVehicles(svg, world) {
-  const layer = svgEl("g", { id: "vehicles" }, svg);
-  for (const v of world.vehicles) {
-    const col = v.alive ? "#e6edf3" : "#6b7480";
-    if (v.trail.length > 1) {
-      const pts = v.trail.map(([x, y]) => toScreen(x, y).map((n) => n.toFixed(1)).join(",")).join(" ");
-      svgEl("polyline", { points: pts + " " + toScreen(v.x, v.y).join(","), fill: "none", stroke: v.alive ? "#56ccf2" : "#4a525c", "stroke-opacity": 0.45, "stroke-width": 1.5 }, layer);
-    }
-    const [sx, sy] = toScreen(v.x, v.y);
-    const g = svgEl("g", { class: "vehicle", "data-id": v.id, "data-alive": v.alive, transform: `translate(${sx},${sy})` }, layer);
-    if (v.alive) {
-      svgEl("path", { d: vehicleShape(v.kind), fill: v.task ? "#56ccf2" : col, stroke: "#0f1419", "stroke-width": 1, transform: `rotate(${-v.heading})` }, g);
-    } else {
-      svgEl("path", { d: "M-7 -7L7 7M-7 7L7 -7", stroke: "#eb5757", "stroke-width": 3 }, g);
-    }
-    svgEl("text", { x: 12, y: -6, class: "vehicle-label", fill: col }, g).textContent = v.id;
-    const sub = svgEl("text", { x: 12, y: 6, class: "vehicle-sub" }, g);
-    sub.textContent = v.alive ? `${v.kind}${v.task ? " → " + v.task.split("/").pop() : ""}` : "LOST";
-    let tip = "";
-    if (v.fuel != null && v.fuel_capacity) {
-      const f = Math.max(0, Math.min(1, v.fuel / v.fuel_capacity));
-      svgEl("rect", { x: 12, y: 10, width: 30, height: 4, fill: "#2a333f", rx: 1 }, g);
-      svgEl("rect", { x: 12, y: 10, width: (30 * f).toFixed(1), height: 4, fill: f > 0.3 ? "#27ae60" : f > 0.12 ? "#f2c94c" : "#eb5757", rx: 1 }, g);
-      tip = `${v.id} (${v.kind}) heading ${Math.round(v.heading)}°, fuel ${v.fuel.toFixed(1)} of ${v.fuel_capacity}`;
-    }
-    if (v.accepted != null) {
-      // What its node let in and kept out (telemetry): a vehicle refusing an operator's
-      // unsigned messages, or a forger's, shows here.
-      const net = svgEl("text", { x: 12, y: 25, class: v.refused ? "vehicle-net refused" : "vehicle-net", "data-accepted": v.accepted, "data-refused": v.refused || 0 }, g);
-      net.textContent = v.refused ? `rx ${v.accepted} · refused ${v.refused} (${v.refusal})` : `rx ${v.accepted}`;
-      tip = `${tip || v.id}; datagrams accepted ${v.accepted}, refused ${v.refused || 0}${v.refusal ? ", mostly " + v.refusal : ""}`;
-    }
-    if (tip) svgEl("title", {}, g).textContent = tip;
-  }
-}
-
-// ------------------------------------------------------------------ side panels
 
 function renderTasks(world) {
   const box = $("#tasks");
-  $("#task-count").textContent = world.tasks.length ? `(${world.tasks.length})` : "";
-  if (!world.tasks.length) { box.innerHTML = '<div class="muted empty">No tasks yet. Click the map to place a target.</div>'; return; }
-  const tasks = [...world.tasks].reverse();
-  box.innerHTML = tasks.map((g) => {
-    const sel = ui.selected && ui.selected.startsWith(g.group + "/");
-    const parts = g.tasks.map((p) => `
-      <div class="part${ui.selected === p.id ? " selected" : ""}" data-task="${esc(p.id)}" data-state="${p.state}">
-        <span class="role" style="color:${ROLE_COLORS[p.index % ROLE_COLORS.length]}">${esc(p.name)}</span>
-        <span class="chip ${p.state}">${p.state}</span>
-        <span class="who">${p.assignee ? esc(p.assignee) + " · " + fmtT(p.time) + " · " + fmtH(p.heading) : p.failed ? esc(p.failed) : "unassigned"}${p.challenged != null && p.state !== "done" ? ' <span title="challenged">⚠</span>' : ""}</span>
-      </div>`).join("");
-    const canAct = g.state !== "retracted" && g.state !== "done";
-    return `<div class="task-card${sel ? " selected" : ""}" data-group="${esc(g.group)}" data-state="${g.state}">
-      <div class="head"><span class="name">${esc(g.template)}</span><span class="gid" title="${esc(g.group)}">${esc(g.group)}</span><span class="chip ${g.state}">${g.state}</span></div>
-      <div class="meta">at (${g.x.toFixed(0)}, ${g.y.toFixed(0)}) · lead ${esc(g.lead || "—")} · epoch ${g.epoch}${g.version ? " · v" + g.version : ""} · by ${esc(g.issuer)}</div>
-      ${parts}
-      ${canAct ? `<div class="actions"><button class="small modify-btn" data-group="${esc(g.group)}">Modify</button><button class="small danger retract-btn" data-group="${esc(g.group)}">Retract</button></div>` : ""}
-    </div>`;
-  }).join("");
-}
-
-function renderAlerts() {
-  const box = $("#alerts");
-  if (!ui.alerts.length) return;
-  const now = ui.world ? ui.world.now : 0;
-  box.innerHTML = ui.alerts.slice(-40).reverse().map((a) => `
-    <div class="alert ${a.kind}${now - a.t < 3 ? " fresh" : ""}" data-kind="${a.kind}" data-group="${esc(a.group)}" data-index="${a.index}">
-      <span class="when">${fmtClock(a.t).slice(2)}</span><span class="kind">${a.kind}</span>${esc(a.detail)}
-    </div>`).join("");
-  const serious = ui.alerts.filter((a) => a.kind !== "claim").length;
-  const badge = $("#alert-badge");
-  badge.classList.toggle("hidden", !serious);
-  badge.textContent = `${serious} alert${serious === 1 ? "" : "s"}`;
-}
-
-function renderTemplates() {
-  const sel = $("#template-select");
-  const comp = ui.templates.filter((t) => t.composite), kinds = ui.templates.filter((t) => !t.composite);
-  const opt = (t) => `<option value="${esc(t.name)}">${esc(t.name)}${t.composite ? ` (${t.roles.length} roles)` : ""}</option>`;
-  sel.innerHTML = `<optgroup label="templates">${comp.map(opt).join("")}</optgroup><optgroup label="single tasks">${kinds.map(opt).join("")}</optgroup>`;
-  if (ui.templates.some((t) => t.name === "three-phase")) sel.value = "three-phase";
-  describeTemplate();
-}
-function describeTemplate() {
-  const t = ui.templates.find((x) => x.name === $("#template-select").value);
-  $("#template-desc").textContent = t ? `${t.description}${t.composite ? " — roles: " + t.roles.map((r) => r.name).join(", ") : ""}` : "";
-}
-
-function renderInject() {
-  const panel = $("#inject-panel");
-  panel.classList.toggle("modifying", !!ui.modifying);
-  $("#inject-title").textContent = ui.modifying ? `Modify ${shortGroup(ui.modifying)}` : "New task";
-  $("#inject-btn").textContent = ui.modifying ? "Apply change" : "Inject";
-  $("#cancel-btn").classList.toggle("hidden", !ui.modifying && !ui.target);
-  $("#inject-btn").disabled = !ui.target && !ui.modifying;
-  $("#target-readout").textContent = ui.target
-    ? `target (${ui.target.x.toFixed(0)} m, ${ui.target.y.toFixed(0)} m)`
-    : ui.modifying ? "click the map to move the target, or change the template" : "no target yet: click on the map";
-  $("#map-hint").textContent = ui.modifying ? "Click the map to move the target" : ui.target ? "Choose a template and press Inject" : "Click the map to place a target";
-}
-
-// ------------------------------------------------------------------ timeline
-
-function renderTypeFilters() {
-  $("#filter-types").innerHTML = ui.messageTypes.map((t) =>
-    `<span class="type-toggle${ui.typesOn.has(t) ? " on" : ""}" data-type="${t}">${t}</span>`).join("");
-}
-function renderTaskFilter(world) {
-  const sel = $("#filter-task");
-  const cur = sel.value;
-  const opts = ['<option value="">all tasks</option>'];
+  const showFinished = $("#show-finished").checked;
+  let visible = 0;
   for (const g of world.tasks) {
-    opts.push(`<option value="${esc(g.group)}">${esc(g.template)} ${esc(shortGroup(g.group))}</option>`);
-    for (const p of g.tasks) opts.push(`<option value="${esc(p.id)}">  · ${esc(p.name)}</option>`);
+    let card = ui.cards.get(g.group);
+    if (!card) {
+      card = makeCard(g);
+      ui.cards.set(g.group, card);
+      box.prepend(card);  // newest on top; an existing card never moves
+    }
+    const finished = g.finished_at != null;
+    const hide = finished && !showFinished && world.now - g.finished_at >= FINISHED_FADE;
+    card.classList.toggle("hidden", hide);
+    if (!hide) visible++;
+    setAttr(card, "data-state", g.state);
+    card.classList.toggle("selected", !!ui.selected && ui.selected.startsWith(g.group + "/"));
+    setText(card.querySelector(".name"), g.mission);
+    const chip = card.querySelector(".head .chip");
+    setText(chip, g.state); setAttr(chip, "class", `chip ${g.state}`);
+    const lead = g.lead ? `lead ${g.lead}${g.lead_lost ? " (lost)" : ""}` : "no lead yet";
+    setText(card.querySelector(".meta"), `${lead} · epoch ${g.epoch} · v${g.version} · injected ${fmtTime(g.injected_at)}`);
+    card.querySelector(".meta").classList.toggle("lost", !!g.lead_lost);
+    const parts = card.querySelector(".parts");
+    for (const p of g.tasks) {
+      let row = parts.querySelector(`.part[data-task="${CSS.escape(p.id)}"]`);
+      if (!row) { row = makePart(p); parts.append(row); }
+      setAttr(row, "data-state", p.state);
+      row.classList.toggle("selected", ui.selected === p.id);
+      const c = row.querySelector(".chip");
+      setText(c, p.state); setAttr(c, "class", `chip ${p.state}`);
+      setText(row.querySelector(".who"), partText(p));
+    }
+    const canAct = !finished && g.state !== "retracted";
+    card.querySelector(".actions").classList.toggle("hidden", !canAct);
+    const rb = card.querySelector(".retract-btn");
+    if (!rb.dataset.inflight) rb.disabled = !canAct;
   }
-  const html = opts.join("");
-  if (sel.dataset.html !== html) { sel.innerHTML = html; sel.dataset.html = html; sel.value = cur; }
+  for (const [gid, card] of ui.cards) if (!world.tasks.some((g) => g.group === gid)) { card.remove(); ui.cards.delete(gid); }
+  setText($("#task-count"), world.tasks.length ? `(${visible} shown of ${world.tasks.length})` : "");
+  const empty = box.querySelector(".empty");
+  if (empty) empty.classList.toggle("hidden", world.tasks.length > 0);
 }
+
+// ------------------------------------------------------------------ alerts (keyed, merged, acknowledged)
+
+function alertText(a) {
+  const what = [a.mission, a.role].filter(Boolean).join(" · ");
+  return `${what ? what + ": " : ""}${a.detail}`;
+}
+
+function renderAlerts(world) {
+  const box = $("#alerts");
+  let unacked = 0, critical = 0;
+  for (const a of world.alerts) {
+    let row = ui.alertEls.get(a.id);
+    if (!row) {
+      row = el("div", "alert");
+      row.dataset.id = a.id; row.dataset.kind = a.kind;
+      row.dataset.group = a.group; row.dataset.index = String(a.index);
+      const body = el("div", "alert-body");
+      body.tabIndex = 0; body.setAttribute("role", "button");
+      body.append(el("span", "kind", a.kind), el("span", "when"), el("span", "count"), el("div", "detail"));
+      const ack = el("button", "small ack-btn", "Acknowledge");
+      ack.type = "button"; ack.dataset.id = a.id;
+      row.append(body, ack);
+      ui.alertEls.set(a.id, row);
+      box.prepend(row);
+    }
+    setAttr(row, "class", `alert ${a.kind} ${a.severity}${a.acked ? " acked" : ""}`);
+    setText(row.querySelector(".when"), fmtTime(a.last));
+    setText(row.querySelector(".count"), a.count > 1 ? `×${a.count} since ${fmtClock(a.first)}` : "");
+    setText(row.querySelector(".detail"), alertText(a));
+    const ack = row.querySelector(".ack-btn");
+    ack.disabled = a.acked;
+    setText(ack, a.acked ? "Acknowledged" : "Acknowledge");
+    if (!a.acked) { unacked++; if (a.severity === "critical") critical++; }
+    if (a.seq > ui.announced && !a.acked) {
+      ui.announced = a.seq;
+      if (a.severity === "critical") setText($("#announce"), `${a.kind}: ${alertText(a)}`);
+    }
+  }
+  const empty = box.querySelector(".empty");
+  if (empty) empty.classList.toggle("hidden", world.alerts.length > 0);
+  const b = $("#alert-badge");
+  setText(b, unacked ? `${unacked} alert${unacked > 1 ? "s" : ""}` : "no alerts");
+  b.classList.toggle("hot", critical > 0);
+  b.classList.toggle("warn", unacked > 0 && critical === 0);
+  setText($("#alert-count"), world.alerts.length ? `(${unacked} new)` : "");
+}
+
+// ------------------------------------------------------------------ timeline (append-only rows)
+
 function rowVisible(r) {
   if (!ui.typesOn.has(r.type)) return false;
   const f = $("#filter-task").value;
@@ -280,18 +217,44 @@ function rowVisible(r) {
   if (r.group !== g) return false;
   return i === undefined || !r.indices.length || r.indices.includes(Number(i));
 }
-function renderTimeline(full) {
+
+function appendTimeline(rows) {
   const body = $("#timeline tbody");
-  const rows = ui.timeline.filter(rowVisible).slice(-400);
-  const html = rows.map((r) => `<tr class="msg${r.type === "Challenge" ? " hot" : ""}" data-type="${r.type}" data-group="${esc(r.group)}">
-    <td class="t">${r.t.toFixed(2)}</td><td><span class="mtype ${r.type}">${r.type}</span></td>
-    <td class="who">${esc(r.from)} → ${esc(r.to)}</td><td class="summary">${esc(r.summary)}</td></tr>`).join("");
-  if (full || body.dataset.count !== String(rows.length) || body.dataset.last !== String(rows.length ? rows[rows.length - 1].seq : 0)) {
-    body.innerHTML = html;
-    body.dataset.count = String(rows.length);
-    body.dataset.last = String(rows.length ? rows[rows.length - 1].seq : 0);
-    if ($("#follow").checked) { const box = $("#timeline"); box.scrollTop = box.scrollHeight; }
+  for (const r of rows) {
+    const tr = document.createElement("tr");
+    tr.className = `msg${r.type === "Challenge" ? " hot" : ""}`;
+    tr.dataset.type = r.type; tr.dataset.group = r.group;
+    tr._row = r;
+    const t = el("td", "t", fmtClock(r.t)); t.title = fmtUTC(r.t);
+    const ty = el("td"); ty.append(el("span", `mtype ${r.type}`, r.type));
+    tr.append(t, el("td", "utc", fmtUTC(r.t)), ty, el("td", "who", `${r.from} → ${r.to}`), el("td", "summary", r.summary));
+    tr.hidden = !rowVisible(r);
+    body.append(tr);
+    ui.rows.push(tr);
   }
+  while (ui.rows.length > 600) ui.rows.shift().remove();
+  if (rows.length && $("#follow").checked) { const box = $("#timeline"); box.scrollTop = box.scrollHeight; }
+}
+function refilterTimeline() { for (const tr of ui.rows) tr.hidden = !rowVisible(tr._row); }
+
+function renderTaskFilter(world) {
+  const sel = $("#filter-task");
+  for (const g of world.tasks) {
+    if (sel.querySelector(`option[value="${CSS.escape(g.group)}"]`)) continue;
+    sel.append(new Option(g.mission, g.group));
+    for (const p of g.tasks) sel.append(new Option(`  ${g.mission} · ${p.name}`, p.id));
+  }
+}
+function renderTypeFilters() {
+  const box = $("#filter-types");
+  if (!box.children.length) {
+    for (const t of ui.messageTypes) {
+      const b = el("button", "type-toggle", t);
+      b.type = "button"; b.dataset.type = t;
+      box.append(b);
+    }
+  }
+  for (const b of box.children) { const on = ui.typesOn.has(b.dataset.type); b.classList.toggle("on", on); setAttr(b, "aria-pressed", String(on)); }
 }
 
 // ------------------------------------------------------------------ cost heatmaps
@@ -300,24 +263,26 @@ const VIRIDIS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253
 function colour(u) {
   u = Math.max(0, Math.min(1, u)) * (VIRIDIS.length - 1);
   const i = Math.min(Math.floor(u), VIRIDIS.length - 2), f = u - i;
-  const c = VIRIDIS[i].map((a, j) => Math.round(a + f * (VIRIDIS[i + 1][j] - a)));
-  return `rgb(${c.join(",")})`;
+  return `rgb(${VIRIDIS[i].map((a, j) => Math.round(a + f * (VIRIDIS[i + 1][j] - a))).join(",")})`;
 }
+function trueOf(h) { return ((90 - h) % 360 + 360) % 360; }
 
 function selectTask(id) {
   ui.selected = id;
   ui.costsKey = "";
   const [g] = id.split("/");
-  $("#filter-task").value = g;
-  renderTimeline(true);
+  CMap.selectedGroup = g;
+  const sel = $("#filter-task");
+  if ([...sel.options].some((o) => o.value === g)) { sel.value = g; refilterTimeline(); }
   if (ui.world) { renderTasks(ui.world); drawMap(ui.world); }
+  document.body.dataset.selected = id;
   loadCosts();
 }
 
 async function loadCosts() {
   const id = ui.selected;
-  if (!id) return;
-  const bidders = (ui.world && ui.world.costs[id]) || [];
+  if (!id || !ui.world) return;
+  const bidders = ui.world.costs[id] || [];
   const part = findPart(id);
   const key = `${id}|${bidders.join(",")}|${part ? part.assignee + part.time + part.heading : ""}`;
   if (key === ui.costsKey) return;
@@ -326,22 +291,17 @@ async function loadCosts() {
   ui.costs = r.ok ? await r.json() : null;
   renderCosts();
 }
-function findPart(id) {
-  if (!ui.world) return null;
-  for (const g of ui.world.tasks) for (const p of g.tasks) if (p.id === id) return p;
-  return null;
-}
 
 function renderCosts() {
   const box = $("#costs");
   const part = findPart(ui.selected);
-  $("#costs-title").textContent = part ? `— ${part.name} (${ui.selected})` : "";
+  setText($("#costs-title"), part ? `— ${partName(ui.selected)}` : "");
   const c = ui.costs;
+  box.textContent = "";
   if (!c || !Object.keys(c.bidders).length) {
-    box.innerHTML = `<div class="muted empty">${ui.selected ? "No bids heard for this task yet." : "Select a task to see each bidder's cost over time and heading."}</div>`;
+    box.append(el("div", "muted empty", ui.selected ? "No bids heard for this task yet." : "Select a task to see each bidder's cost over time and bearing."));
     return;
   }
-  // Put time on x and the other axis (heading) on y, whatever the order on the wire.
   const ti = Math.max(0, c.axes.findIndex((a) => a.name === "time"));
   const ax = c.axes[ti], ay = c.axes.length > 1 ? c.axes[1 - ti] : { name: "", start: 0, step: 1, count: 1 };
   const cell = { w: Math.max(6, Math.min(11, Math.floor(230 / ax.count))), h: Math.max(6, Math.min(10, Math.floor(80 / ay.count))) };
@@ -353,77 +313,189 @@ function renderCosts() {
     xi: award.values[ax.name] != null ? Math.round((award.values[ax.name] - ax.start) / ax.step) : null,
     yi: ay.name && award.values[ay.name] != null ? ((Math.round((award.values[ay.name] - ay.start) / ay.step) % ay.count) + ay.count) % ay.count : 0,
   } : null;
-  const left = 34, top = 4, bottom = 18;
+  const left = 40, top = 4, bottom = 18;
   const W = left + ax.count * cell.w + 4, H = top + ay.count * cell.h + bottom;
-  box.innerHTML = "";
   const names = Object.keys(c.bidders).sort((a, b) => (award && a === award.vehicle ? -1 : award && b === award.vehicle ? 1 : a.localeCompare(b)));
+  const inChosen = chosen && chosen.xi != null && chosen.xi >= 0 && chosen.xi < ax.count;
   for (const bidder of names) {
     const grid = c.bidders[bidder];
     const val = (xi, yi) => (ti === 0 ? grid[xi][yi] : grid[yi][xi]);
     const win = award && award.vehicle === bidder;
     let best = Infinity;
     for (const row of grid) for (const v of row) if (v != null) best = Math.min(best, v);
-    const div = document.createElement("div");
-    div.className = `heatmap${win ? " winner" : ""}`;
+    const div = el("div", `heatmap${win ? " winner" : ""}`);
     div.dataset.bidder = bidder;
-    const at = chosen && chosen.xi != null && chosen.xi >= 0 && chosen.xi < ax.count ? val(chosen.xi, chosen.yi) : null;
-    div.innerHTML = `<div class="hm-title"><span><b>${esc(bidder)}</b>${win ? " — winner" : ""}</span><span class="muted">min ${isFinite(best) ? best.toFixed(1) : "—"}${at != null && win ? ` · chosen ${at.toFixed(1)}` : ""}</span></div>`;
-    const svg = svgEl("svg", { width: W, height: H, viewBox: `0 0 ${W} ${H}` });
+    const at = inChosen ? val(chosen.xi, chosen.yi) : null;
+    const title = el("div", "hm-title");
+    const who = el("span"); who.append(el("b", null, bidder), document.createTextNode(win ? " — winner" : ""));
+    title.append(who, el("span", "muted", `min ${isFinite(best) ? best.toFixed(1) : "—"}${at != null && win ? ` · chosen ${at.toFixed(1)}` : ""}`));
+    div.append(title);
+    const svg = svgEl("svg", { width: W, height: H, viewBox: `0 0 ${W} ${H}`, role: "img", "aria-label": `${bidder}'s cost over time and bearing` });
     for (let xi = 0; xi < ax.count; xi++) {
       for (let yi = 0; yi < ay.count; yi++) {
         const v = val(xi, yi);
         const r = svgEl("rect", { x: left + xi * cell.w, y: top + (ay.count - 1 - yi) * cell.h, width: cell.w - 1, height: cell.h - 1,
           fill: v == null ? "#262c34" : colour(hi > lo ? (v - lo) / (hi - lo) : 0.5) }, svg);
-        const tip = svgEl("title", {}, r);
-        tip.textContent = `${ax.name} ${(ax.start + xi * ax.step).toFixed(1)}${ay.name ? `, ${ay.name} ${(ay.start + yi * ay.step).toFixed(0)}` : ""}: ${v == null ? "infeasible" : v.toFixed(2)}`;
+        svgEl("title", {}, r).textContent = `${fmtClock(ax.start + xi * ax.step)}${ay.name ? `, ${fmtBearing(trueOf(ay.start + yi * ay.step))}` : ""}: ${v == null ? "infeasible" : v.toFixed(2)}`;
       }
     }
     for (let yi = 0; yi < ay.count; yi += ay.count > 8 ? 2 : 1) {
-      svgEl("text", { x: left - 3, y: top + (ay.count - 1 - yi) * cell.h + cell.h - 3, "text-anchor": "end" }, svg).textContent = ay.name ? `${Math.round(ay.start + yi * ay.step)}°` : "";
+      svgEl("text", { x: left - 3, y: top + (ay.count - 1 - yi) * cell.h + cell.h - 2, "text-anchor": "end" }, svg).textContent = ay.name ? fmtBearing(trueOf(ay.start + yi * ay.step)) : "";
     }
-    const every = Math.max(1, Math.ceil(ax.count / 6));
+    const every = Math.max(1, Math.ceil(ax.count / 5));
     for (let xi = 0; xi < ax.count; xi += every) {
-      svgEl("text", { x: left + xi * cell.w, y: H - 5 }, svg).textContent = `${Math.round(ax.start + xi * ax.step)}s`;
+      svgEl("text", { x: left + xi * cell.w, y: H - 5 }, svg).textContent = fmtClock(ax.start + xi * ax.step).slice(2);
     }
-    if (chosen && chosen.xi != null && chosen.xi >= 0 && chosen.xi < ax.count) {
+    if (inChosen) {
       svgEl("rect", { class: win ? "chosen" : "chosen-other", x: left + chosen.xi * cell.w - 1.5, y: top + (ay.count - 1 - chosen.yi) * cell.h - 1.5,
         width: cell.w + 2, height: cell.h + 2, fill: "none", stroke: win ? "#ff4d4d" : "#ffffff", "stroke-width": win ? 2.5 : 1, "stroke-dasharray": win ? "" : "2 2" }, svg);
     }
-    div.appendChild(svg);
-    box.appendChild(div);
+    div.append(svg);
+    box.append(div);
   }
-  const scale = document.createElement("div");
-  scale.className = "scale";
-  scale.innerHTML = `<span>cost ${lo.toFixed(1)}</span><span class="bar" style="background:linear-gradient(90deg,${[0, .25, .5, .75, 1].map(colour).join(",")})"></span><span>${hi.toFixed(1)}</span><span class="bar" style="width:12px;background:#262c34"></span><span>infeasible</span>${award ? `<span>· chosen: ${esc(award.vehicle)} ${award.values.time != null ? "t=" + award.values.time.toFixed(1) + " s" : ""} ${award.values.heading != null ? award.values.heading.toFixed(0) + "°" : ""}</span>` : ""}`;
-  box.appendChild(scale);
+  const scale = el("div", "scale");
+  const bar = el("span", "bar"); bar.style.background = `linear-gradient(90deg,${[0, 0.25, 0.5, 0.75, 1].map(colour).join(",")})`;
+  const grey = el("span", "bar"); grey.style.cssText = "width:12px;background:#262c34";
+  scale.append(el("span", null, `cost ${lo.toFixed(1)}`), bar, el("span", null, hi.toFixed(1)), grey, el("span", null, "infeasible"));
+  if (award) scale.append(el("span", null, `· chosen: ${award.vehicle} ${award.values.time != null ? fmtClock(award.values.time) : ""} ${award.values.heading != null ? fmtBearing(trueOf(award.values.heading)) : ""}`));
+  box.append(scale);
+}
+
+// ------------------------------------------------------------------ inject / modify form
+
+function renderTemplates() {
+  const sel = $("#template-select");
+  sel.textContent = "";
+  const comp = document.createElement("optgroup"); comp.label = "missions (templates)";
+  const single = document.createElement("optgroup"); single.label = "single tasks";
+  for (const t of ui.templates) (t.composite ? comp : single).append(new Option(t.name, t.name));
+  sel.append(comp, single);
+  describeTemplate();
+}
+function describeTemplate() {
+  const t = ui.templates.find((x) => x.name === $("#template-select").value);
+  setText($("#template-desc"), t ? `${t.description}${t.composite ? " — roles: " + t.roles.map((r) => r.name).join(", ") : ""}` : "");
+  ui.requestId = newId();
+}
+function renderParams() {
+  const box = $("#extra-params");
+  for (const p of ui.cfg.params) {
+    if (document.querySelector(`[data-param="${p.name}"]`)) continue;
+    const id = `param-${p.name}`;
+    const lab = el("label", null, p.name.replace(/_/g, " ")); lab.htmlFor = id; lab.title = p.description;
+    const inp = el("input"); inp.id = id; inp.type = "number"; inp.dataset.param = p.name; inp.placeholder = "default"; inp.step = "any";
+    inp.title = p.description;
+    box.append(lab, inp);
+  }
+}
+function formParams() {
+  const out = {};
+  for (const inp of document.querySelectorAll("[data-param]")) if (inp.value !== "") out[inp.dataset.param] = Number(inp.value);
+  return out;
+}
+
+function renderInject() {
+  const panel = $("#inject-panel");
+  panel.classList.toggle("modifying", !!ui.modifying);
+  const g = ui.modifying ? findGroup(ui.modifying) : null;
+  setText($("#inject-title"), ui.modifying ? `Modify ${g ? g.mission : ui.modifying}` : "New mission");
+  const t = ui.target;
+  setText($("#target-readout"), t ? `target ${fmtLatLon(t.lat, t.lon)}` : ui.modifying ? "Same place, or click a new location on the map." : "No target yet: press Place target, then click the map.");
+  const btn = $("#inject-btn");
+  btn.disabled = ui.inflight || !(t || ui.modifying);
+  setText(btn, ui.inflight ? (ui.modifying ? "Modifying…" : "Injecting…") : ui.modifying ? "Modify" : "Inject");
+  btn.setAttribute("aria-busy", String(ui.inflight));
+  $("#cancel-btn").classList.toggle("hidden", !(t || ui.modifying));
+  showPending(t, !!ui.modifying);
+  const place = $("#place-btn");
+  place.setAttribute("aria-pressed", String(CMap.placing));
+  place.classList.toggle("primary", CMap.placing);
+  setText($("#map-hint"), CMap.placing ? "Placement mode: click the map (or Enter with the map focused) to place the target; drag still pans." : "");
+}
+
+function showError(msg) { const e = $("#inject-error"); setText(e, msg || ""); e.classList.toggle("hidden", !msg); }
+
+function place(latlng) {
+  showError("");
+  if (!insideArea(latlng.lat, latlng.lng)) { showError(`${fmtLatLon(latlng.lat, latlng.lng)} is outside the operating area`); return; }
+  ui.target = { lat: +latlng.lat.toFixed(7), lon: +latlng.lng.toFixed(7) };
+  ui.requestId = newId();
+  renderInject();
+}
+
+async function submit(ev) {
+  if (ev) ev.preventDefault();
+  if (ui.inflight) return;  // the button is disabled too; a fast double click is one command
+  showError("");
+  const body = { template: $("#template-select").value, params: formParams(), request_id: ui.requestId };
+  if (ui.target) { body.lat = ui.target.lat; body.lon = ui.target.lon; }
+  ui.inflight = true; renderInject();
+  try {
+    if (ui.modifying) {
+      await post("/api/modify", { ...body, group: ui.modifying });
+    } else {
+      const r = await post("/api/inject", body);
+      ui.selected = `${r.group}/0`; CMap.selectedGroup = r.group; ui.costsKey = "";
+    }
+    ui.target = null; ui.modifying = null; ui.requestId = newId();
+    setPlacing(false);
+  } catch (err) { showError(err.message); } finally { ui.inflight = false; renderInject(); }
+}
+
+async function retract(btn) {
+  if (btn.dataset.inflight) return;
+  btn.dataset.inflight = "1"; btn.disabled = true; setText(btn, "Retracting…");
+  try { await post("/api/retract", { group: btn.dataset.group, request_id: `retract:${btn.dataset.group}` }); }
+  catch (err) { showError(err.message); }
+  finally { delete btn.dataset.inflight; setText(btn, "Retract"); if (ui.world) renderTasks(ui.world); }
+}
+
+function cancel() { ui.target = null; ui.modifying = null; showError(""); setPlacing(false); renderInject(); }
+
+// ------------------------------------------------------------------ files: drop to create missions, export the plan
+
+async function importFile(file) {
+  if (!ui.cfg.missions) { showError("Mission files need collabtask.missions, which this build does not have."); return; }
+  const text = await file.text();
+  try {
+    const r = await post("/api/import", { filename: file.name, text, template: $("#template-select").value, request_id: newId() });
+    setText($("#map-hint"), `${file.name}: ${r.groups.length} mission(s) injected${r.refused.length ? `, ${r.refused.length} refused (${r.refused[0].error})` : ""}`);
+  } catch (err) { showError(`${file.name}: ${err.message}`); }
+}
+async function exportPlan(fmt) {
+  const r = await fetch(`/api/export?format=${fmt}`);
+  if (!r.ok) { const d = await r.json().catch(() => ({})); showError(d.error || `HTTP ${r.status}`); return; }
+  const blob = await r.blob();
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(blob);
+  a.download = fmt === "plan" ? "collabtask.plan" : "collabtask-plan.geojson";
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
 }
 
 // ------------------------------------------------------------------ frames
 
 function onFrame(world) {
   ui.world = world;
-  for (const r of world.timeline) ui.timeline.push(r);
-  if (ui.timeline.length > 3000) ui.timeline.splice(0, ui.timeline.length - 3000);
-  const fresh = world.alerts.length > 0;
-  for (const a of world.alerts) ui.alerts.push(a);
-  $("#clock").textContent = fmtClock(world.now);
-  $("#title").textContent = `${world.clock.title || ""} · operator node ${world.clock.node || ""}`;
-  $("#pause-btn").textContent = world.clock.paused ? "Resume" : "Pause";
-  $("#pause-btn").classList.toggle("primary", !!world.clock.paused);
+  setText($("#clock"), fmtClock(world.now));
+  setText($("#utc"), fmtUTC(world.now) || "UTC unknown");
+  const origin = ui.cfg.origin.declared ? "" : " · no team origin declared: (0, 0) drawn at the default (--origin)";
+  setText($("#title"), `${world.clock.title || ""} · operator node ${world.clock.node || ""}${origin}`);
+  const pb = $("#pause-btn");
+  setText(pb, world.clock.paused ? "Resume" : "Pause");
+  pb.classList.toggle("primary", !!world.clock.paused);
   $("#controls").classList.toggle("hidden", !world.clock.controllable);
   const sp = $("#speed-select");
   if (document.activeElement !== sp) sp.value = String(world.clock.speed);
   drawMap(world);
   renderTasks(world);
   renderTaskFilter(world);
-  if (world.timeline.length) renderTimeline(false);
-  if (fresh) {
-    renderAlerts();
-    const b = $("#alert-badge");
-    if (world.alerts.some((a) => a.kind === "challenge" || a.kind === "reoffer")) { b.classList.remove("hot"); void b.offsetWidth; b.classList.add("hot"); }
-  }
+  if (world.timeline.length) appendTimeline(world.timeline);
+  renderAlerts(world);
+  if (ui.modifying || ui.target) renderInject();
   if (ui.selected) loadCosts();
   document.body.dataset.now = String(world.now);
+  document.body.dataset.frames = String(Number(document.body.dataset.frames || 0) + 1);
 }
 
 function connect() {
@@ -435,78 +507,78 @@ function connect() {
 
 // ------------------------------------------------------------------ wiring
 
-function showError(msg) { const e = $("#inject-error"); e.textContent = msg; e.classList.toggle("hidden", !msg); }
+function typing(ev) { return ev.target.closest && ev.target.closest("input, select, textarea"); }
 
-async function submit() {
-  showError("");
-  const template = $("#template-select").value;
-  try {
-    if (ui.modifying) {
-      const body = { group: ui.modifying, template };
-      if (ui.target) { body.x = ui.target.x; body.y = ui.target.y; }
-      await post("/api/modify", body);
-    } else {
-      const r = await post("/api/inject", { template, x: ui.target.x, y: ui.target.y });
-      ui.selected = `${r.group}/0`;
-      ui.costsKey = "";
-    }
-    ui.target = null; ui.modifying = null;
-    renderInject();
-  } catch (err) { showError(err.message); }
-}
-
-function init() {
-  $("#map").addEventListener("click", (ev) => {
-    if (!ui.view) return;
-    const svg = $("#map");
-    const pt = svg.createSVGPoint(); pt.x = ev.clientX; pt.y = ev.clientY;
-    const p = pt.matrixTransform(svg.getScreenCTM().inverse());
-    const [x, y] = toWorld(p.x, p.y);
-    ui.target = { x: Math.round(x), y: Math.round(y) };
-    renderInject();
-    if (ui.world) drawMap(ui.world);
-  });
+function wire() {
+  $("#inject-form").addEventListener("submit", submit);
   $("#template-select").addEventListener("change", describeTemplate);
-  $("#inject-btn").addEventListener("click", submit);
-  $("#cancel-btn").addEventListener("click", () => { ui.target = null; ui.modifying = null; showError(""); renderInject(); if (ui.world) drawMap(ui.world); });
-  $("#tasks").addEventListener("click", async (ev) => {
-    const retract = ev.target.closest(".retract-btn"), modify = ev.target.closest(".modify-btn"), part = ev.target.closest(".part");
-    if (retract) {
-      try { await post("/api/retract", { group: retract.dataset.group }); } catch (err) { showError(err.message); }
-    } else if (modify) {
-      ui.modifying = modify.dataset.group; ui.target = null;
-      const g = ui.world.tasks.find((t) => t.group === ui.modifying);
-      if (g) $("#template-select").value = g.template;
-      describeTemplate(); renderInject();
-    } else if (part) selectTask(part.dataset.task);
-  });
-  $("#alerts").addEventListener("click", (ev) => {
-    const a = ev.target.closest(".alert");
-    if (a) selectTask(`${a.dataset.group}/${Math.max(0, Number(a.dataset.index))}`);
-  });
-  $("#pause-btn").addEventListener("click", () => post("/api/control", { paused: !(ui.world && ui.world.clock.paused) }).catch(showError));
-  $("#speed-select").addEventListener("change", (ev) => post("/api/control", { speed: Number(ev.target.value) }).catch(showError));
-  $("#filter-task").addEventListener("change", () => renderTimeline(true));
+  $("#inject-form").addEventListener("input", () => { ui.requestId = newId(); });
+  $("#cancel-btn").addEventListener("click", cancel);
+  $("#place-btn").addEventListener("click", () => { setPlacing(!CMap.placing); renderInject(); });
+  $("#fit-btn").addEventListener("click", () => { if (ui.world) fitActive(ui.world); });
+  $("#show-finished").addEventListener("change", () => { if (ui.world) { drawMap(ui.world); renderTasks(ui.world); } });
+  const activate = (ev, fn) => { if (ev.type === "click" || ev.key === "Enter" || ev.key === " ") { if (ev.type !== "click") ev.preventDefault(); fn(); } };
+  for (const type of ["click", "keydown"]) {
+    $("#tasks").addEventListener(type, (ev) => {
+      const rb = ev.target.closest(".retract-btn"), mb = ev.target.closest(".modify-btn"), part = ev.target.closest(".part");
+      if (type === "click" && rb) retract(rb);
+      else if (type === "click" && mb) {
+        ui.modifying = mb.dataset.group; ui.target = null; ui.requestId = newId();
+        const g = findGroup(ui.modifying);
+        if (g) $("#template-select").value = g.template;
+        setPlacing(true); describeTemplate(); renderInject();
+      } else if (part && !rb && !mb) activate(ev, () => selectTask(part.dataset.task));
+    });
+    $("#alerts").addEventListener(type, (ev) => {
+      const ack = ev.target.closest(".ack-btn"), body = ev.target.closest(".alert-body");
+      if (type === "click" && ack) post("/api/ack", { alerts: [ack.dataset.id] }).catch((e) => showError(e.message));
+      else if (body) {
+        const a = body.parentElement;
+        if (a.dataset.group) activate(ev, () => selectTask(`${a.dataset.group}/${Math.max(0, Number(a.dataset.index))}`));
+      }
+    });
+  }
+  $("#ack-all").addEventListener("click", () => post("/api/ack", {}).catch((e) => showError(e.message)));
+  $("#alert-badge").addEventListener("click", () => { const first = $("#alerts .alert:not(.acked) .alert-body"); (first || $("#ack-all")).focus(); });
+  $("#pause-btn").addEventListener("click", () => post("/api/control", { paused: !(ui.world && ui.world.clock.paused) }).catch((e) => showError(e.message)));
+  $("#speed-select").addEventListener("change", (ev) => post("/api/control", { speed: Number(ev.target.value) }).catch((e) => showError(e.message)));
+  $("#filter-task").addEventListener("change", refilterTimeline);
   $("#filter-types").addEventListener("click", (ev) => {
     const t = ev.target.closest(".type-toggle");
     if (!t) return;
     if (ui.typesOn.has(t.dataset.type)) ui.typesOn.delete(t.dataset.type); else ui.typesOn.add(t.dataset.type);
-    renderTypeFilters(); renderTimeline(true);
+    renderTypeFilters(); refilterTimeline();
+  });
+  $("#export-plan").addEventListener("click", () => exportPlan("plan"));
+  $("#export-geojson").addEventListener("click", () => exportPlan("geojson"));
+  const pane = $("#map-pane");
+  pane.addEventListener("dragover", (ev) => { ev.preventDefault(); pane.classList.add("dropping"); });
+  pane.addEventListener("dragleave", () => pane.classList.remove("dropping"));
+  pane.addEventListener("drop", (ev) => {
+    ev.preventDefault(); pane.classList.remove("dropping");
+    for (const f of ev.dataTransfer.files) importFile(f);
   });
   document.addEventListener("keydown", (ev) => {
-    if (ev.key === "Escape") $("#cancel-btn").click();
+    if (ev.key === "Escape") cancel();
+    if (typing(ev) || ev.ctrlKey || ev.metaKey || ev.altKey) return;
     if (ev.key === " " && ev.target === document.body) { ev.preventDefault(); $("#pause-btn").click(); }
+    if (ev.key === "t" || ev.key === "T") { setPlacing(!CMap.placing); renderInject(); }
+    if ((ev.key === "f" || ev.key === "F") && ui.world) fitActive(ui.world);
   });
-  window.addEventListener("resize", () => { ui.view = null; if (ui.world) drawMap(ui.world); });
-  $("#legend").innerHTML = STATES.map((s) => `<span><i style="background:var(--${s})"></i>${s}</span>`).join("") +
-    '<span><i style="background:#56ccf2"></i>vehicle on a task</span><span style="color:#eb5757">✕ lost</span>';
-  fetch("/api/templates").then((r) => r.json()).then((d) => {
-    ui.templates = d.templates;
-    ui.messageTypes = d.message_types;
-    ui.typesOn = new Set(ui.messageTypes.filter((t) => t !== "BidAck"));
-    renderTemplates(); renderTypeFilters(); renderInject();
-    connect();
-  });
+}
+
+async function init() {
+  const [cfg, tpl] = await Promise.all([fetch("/api/config").then((r) => r.json()), fetch("/api/templates").then((r) => r.json())]);
+  ui.cfg = cfg;
+  ui.templates = tpl.templates;
+  ui.messageTypes = tpl.message_types;
+  ui.typesOn = new Set(ui.messageTypes.filter((t) => t !== "BidAck"));
+  initMap(cfg, { place, select: selectTask });
+  wire();
+  renderTemplates(); renderParams(); renderTypeFilters(); renderInject();
+  $("#export-plan").classList.toggle("hidden", !cfg.missions);
+  $("#export-geojson").classList.toggle("hidden", !cfg.missions);
+  connect();
 }
 
 init();
