@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import re
 from typing import Any
 
@@ -336,3 +337,189 @@ def test_cli_defaults_to_loopback_on_the_documented_port() -> None:
     assert (args.host, args.port) == ("127.0.0.1", DEFAULT_PORT)
     with pytest.raises(SystemExit):
         p.parse_args(["--scenario", "x.toml", "--port", "70000"])
+
+
+def test_config_gives_the_map_origin_area_and_task_parameters() -> None:
+    with client(binding()) as c:
+        cfg = c.get("/api/config").json()
+    assert cfg["origin"]["declared"] is False  # the documented default origin
+    assert len(cfg["area"]) == 4 and cfg["tiles"] is None and cfg["overlays"] == []
+    assert {"priority", "deadline"} <= {p["name"] for p in cfg["params"]}
+
+
+def test_frames_carry_wgs84_positions_and_true_bearings() -> None:
+    from collabtask.console._map import DEFAULT_ORIGIN
+    from collabtask.geo import Frame, true_bearing
+
+    b = binding()
+    with client(b) as c:
+        c.post("/api/inject", json={"template": "three-phase", "x": TARGET[0], "y": TARGET[1]})
+        c.post("/api/control", json={"step": 3.0})
+        state = c.get("/api/state").json()
+    want = Frame(DEFAULT_ORIGIN).to_geo(*TARGET)
+    (g,) = state["tasks"]
+    assert abs(g["lat"] - want.lat) < 1e-6 and abs(g["lon"] - want.lon) < 1e-6
+    for p in g["tasks"]:
+        # True bearings at the target: the paper's heading turned clockwise from north.
+        assert abs((p["bearing"] - true_bearing(p["heading"]) + 180) % 360 - 180) < 0.1
+    v = state["vehicles"][0]
+    assert len(v["track"]) == len(v["trail"]) and -90 <= v["lat"] <= 90
+
+
+def test_inject_by_lat_lon_lands_where_the_frame_says() -> None:
+    b = binding()
+    with client(b) as c:
+        lat, lon = c.app.state.console.map.latlon([TARGET])[0]  # type: ignore[attr-defined]
+        r = c.post("/api/inject", json={"template": "verify", "lat": lat, "lon": lon})
+        assert r.status_code == 200, r.json()
+    (rec,) = b.groups()
+    assert abs(rec.request.x - TARGET[0]) < 0.01 and abs(rec.request.y - TARGET[1]) < 0.01
+
+
+@pytest.mark.parametrize(
+    ("body", "needle"),
+    [
+        ({"x": 1e12, "y": 0.0}, "outside the team's operating area"),
+        ({"x": 500000.0, "y": 4500000.0}, "outside the team's operating area"),
+        ({"lat": 10.0, "lon": 10.0}, "outside"),
+        ({"lat": 95.0, "lon": 10.0}, "lat/lon: latitude"),
+        ({"x": "far", "y": 0.0}, "x: expected a finite number"),
+    ],
+)
+def test_targets_outside_the_operating_area_are_refused_with_the_reason(
+    body: dict[str, Any], needle: str
+) -> None:
+    b = binding()
+    with client(b) as c:
+        r = c.post("/api/inject", json={"template": "three-phase", **body})
+        assert r.status_code == 400 and needle in r.json()["error"], r.json()
+    assert b.groups() == []
+
+
+def test_area_option_narrows_the_operating_area() -> None:
+    from collabtask.console import MapOptions
+    from collabtask.console._map import DEFAULT_ORIGIN, area_from_text
+    from collabtask.geo import Frame
+
+    frame = Frame(DEFAULT_ORIGIN)
+    corner = frame.to_geo(5000.0, 5000.0)
+    box = f"{DEFAULT_ORIGIN.lat},{DEFAULT_ORIGIN.lon},{corner.lat},{corner.lon}"
+    area = area_from_text(box, "--area", frame)
+    geojson = json.dumps(
+        {
+            "type": "Feature",
+            "geometry": {
+                "type": "Polygon",
+                "coordinates": [[[lon, lat] for lat, lon in _ring(frame)]],
+            },
+        }
+    )
+    assert len(area_from_text(geojson, "area.geojson", frame)) == 4
+    b = binding()
+    app = create_app(b, push_interval=0.01, drive=False, options=MapOptions(area=area))
+    with TestClient(app) as c:
+        assert (
+            c.post("/api/inject", json={"template": "verify", "x": 100, "y": 100}).status_code
+            == 200
+        )
+        r = c.post("/api/inject", json={"template": "verify", "x": 6000, "y": 100})
+        assert r.status_code == 400 and "(--area)" in r.json()["error"]
+    for bad in ("1,2,3", "10,0,5,1", '{"type": "Point", "coordinates": [0, 0]}'):
+        with pytest.raises(ValueError, match="area"):
+            area_from_text(bad, "area", frame)
+
+
+def _ring(frame: Any) -> list[tuple[float, float]]:
+    pts = [frame.to_geo(x, y) for x, y in ((0, 0), (5000, 0), (5000, 5000), (0, 5000), (0, 0))]
+    return [(p.lat, p.lon) for p in pts]
+
+
+def test_a_repeated_request_id_is_one_command() -> None:
+    b = binding()
+    with client(b) as c:
+        body = {"template": "verify", "x": 100, "y": 100, "request_id": "click-1"}
+        first = c.post("/api/inject", json=body).json()
+        assert c.post("/api/inject", json=body).json() == first
+        assert len(b.groups()) == 1
+        assert c.post("/api/inject", json={**body, "request_id": "click-2"}).json() != first
+        assert c.post("/api/inject", json={**body, "request_id": 7}).status_code == 400
+        group = first["group"]
+        for _ in range(2):  # retracting twice is retracting once, with or without an id
+            assert c.post("/api/retract", json={"group": group}).status_code == 200
+        bad = {**body, "request_id": "click-3", "params": {"speed": 3}}
+        assert c.post("/api/inject", json=bad).status_code == 400
+
+
+def test_alerts_merge_repeats_and_can_be_acknowledged() -> None:
+    data, _ = lost_assignee_scenario()
+    b = SimBinding(parse_scenario(data), paused=True)
+    with client(b) as c:
+        c.post("/api/control", json={"step": 40.0})
+        alerts = c.get("/api/state").json()["alerts"]
+        assert len({a["id"] for a in alerts}) == len(alerts)  # one row per thing, merged
+        assert all(a["count"] >= 1 and a["first"] <= a["last"] for a in alerts)
+        assert not any(a["kind"] == "claim" for a in alerts)  # routine: the timeline's
+        one = alerts[0]["id"]
+        assert c.post("/api/ack", json={"alerts": [one]}).json() == {"acknowledged": 1}
+        acked = {a["id"]: a["acked"] for a in c.get("/api/state").json()["alerts"]}
+        assert acked[one] and not all(acked.values())
+        assert c.post("/api/ack", json={}).json()["acknowledged"] == len(acked) - 1
+        assert c.post("/api/ack", json={"alerts": "all"}).status_code == 400
+
+
+def test_a_part_the_team_gave_up_is_shown_failed_with_its_reason() -> None:
+    import msgspec
+
+    from collabtask.protocol import WireSlot
+
+    class GivenUpSlot(WireSlot, array_like=True, frozen=True):
+        failed: str = ""
+
+    b = binding()
+    b.inject(TaskRequest("three-phase", TARGET, {}))
+    b.advance(3.0)
+    (rec,) = b.groups()
+    slots = tuple(
+        GivenUpSlot(s.index, s.epoch, "", {}, False, s.lead, (), failed="deadline passed")
+        if s.index == 1
+        else s
+        for s in rec.slots
+    )
+    w = World("console")
+    w.ingest([], [], [msgspec.structs.replace(rec, slots=slots)], 10.0)
+    (g,) = w.tasks(10.0)
+    act = g["tasks"][1]
+    assert act["state"] == "failed" and act["failed"] == "deadline passed" and act["given_up"]
+    (alert,) = [a for a in w.alerts.listing() if a["kind"] == "failed"]
+    assert alert["role"] == "act" and "deadline passed" in alert["detail"]
+    assert alert["severity"] == "critical"
+
+
+def test_mission_files_need_the_missions_package_and_say_so() -> None:
+    import importlib.util
+
+    if importlib.util.find_spec("collabtask.missions") is not None:
+        pytest.skip("collabtask.missions is installed: the import/export tests cover it")
+    with client(binding()) as c:
+        assert c.get("/api/config").json()["missions"] is False
+        r = c.post("/api/import", json={"filename": "fires.csv", "text": "lat,lon\n"})
+        assert r.status_code == 409 and "collabtask.missions" in r.json()["error"]
+        r = c.get("/api/export", params={"format": "plan"})
+        assert r.status_code == 501 and "collabtask.missions" in r.json()["error"]
+        assert c.get("/api/export", params={"format": "kml"}).status_code == 400
+
+
+def test_cli_map_options_are_checked(tmp_path: Any, capsys: Any) -> None:
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('duration = 10\n[[vehicle]]\nid = "a"\nkind = "ucav"\nat = [0, 0, 0]\n')
+    p = argparse.ArgumentParser()
+    console_cli.configure(p)
+    args = p.parse_args(["--scenario", "x.toml", "--origin", "37.5,-122.25,10"])
+    assert (args.origin.lat, args.origin.lon, args.origin.alt) == (37.5, -122.25, 10.0)
+    for bad in (["--origin", "37"], ["--origin", "95,0"], ["--tiles", "https://x/tile.png"]):
+        with pytest.raises(SystemExit):
+            p.parse_args(["--scenario", "x.toml", *bad])
+    assert main(["console", "--scenario", str(scenario), "--area", "1,2,3"]) == 2
+    assert "--area" in capsys.readouterr().err
+    assert main(["console", "--scenario", str(scenario), "--overlay", "missing.geojson"]) == 2
+    assert "--overlay missing.geojson" in capsys.readouterr().err

@@ -459,9 +459,8 @@ def _outside(browser: Any, server: Server) -> tuple[Any, list[str]]:
 
 
 def test_offline_base_renders_with_all_network_blocked(browser: Any, serve: Any) -> None:
-    from test_console import team
-
     from collabtask.console import MapOptions
+    from test_console import team
 
     server = serve(team())
     page, blocked = _outside(browser, server)
@@ -488,12 +487,12 @@ def test_wheel_zoom_and_drag_pan_move_the_view_and_never_place_a_target(
     server = serve(team())
     page = open_console(browser, server)
     view = "() => [CMap.map.getZoom(), CMap.map.getCenter().lat, CMap.map.getCenter().lng]"
-    z0, lat0, lon0 = page.evaluate(view)
+    z0, _, _ = page.evaluate(view)
     page.mouse.move(450, 300)
     page.mouse.wheel(0, -300)
     page.wait_for_function(f"() => CMap.map.getZoom() > {z0}")
     page.wait_for_timeout(500)  # the zoom animation ends
-    z1, lat1, lon1 = page.evaluate(view)
+    _, lat1, lon1 = page.evaluate(view)
     for placing in (False, True):
         if placing:
             page.click("#place-btn")

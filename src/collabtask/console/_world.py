@@ -242,7 +242,13 @@ class World:
             t = self._tasks[rec.group] = _Task(rec, injected_at=now)
             if rec.group in self._ours:
                 t.ours = True
-            return t
+        else:
+            self._merge(t, rec)
+        self._decided(t, rec.group, now)
+        return t
+
+    def _merge(self, t: _Task, rec: GroupRecord) -> None:
+        """Take a record heard for a known group, as the protocol compares records."""
         old = t.record
         plan = plan_order((rec.plan, rec.planner), (old.plan, old.planner)) if rec.tasks else 0
         if _rank(rec) > _rank(old):
@@ -263,11 +269,14 @@ class World:
                 constraints=old.constraints or rec.constraints,
                 slots=_merge_slots(old.slots, rec.slots),
             )
+
+    def _decided(self, t: _Task, group: str, now: float) -> None:
+        """Alerts for what the team decided, as the latest record carries it."""
         for s in t.record.slots:
             for r in s.relaxed:
                 self._alert(
                     "relaxed",
-                    rec.group,
+                    group,
                     s.index,
                     now,
                     t.record.planner or t.record.lead,
@@ -278,14 +287,13 @@ class World:
             if reason:
                 self._alert(
                     "failed",
-                    rec.group,
+                    group,
                     s.index,
                     now,
                     t.record.planner or t.record.lead,
                     f"given up: {reason}",
                     key=(s.epoch, reason),
                 )
-        return t
 
     def _datagram(self, tr: Traffic) -> None:
         try:
