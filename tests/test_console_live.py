@@ -30,6 +30,7 @@ import pytest
 from collabtask.console import ConsoleError, Traffic, open_live_binding
 from collabtask.net import positions
 from collabtask.protocol import TaskRequest, decode
+from test_console_browser import browser  # noqa: F401  (the fixture)
 
 FAST = [
     "--executor", "static", "--time-horizon", "40", "--time-step", "1",
@@ -76,6 +77,8 @@ class LiveTeam:
             }
         self.epoch = repr(time.time())
         self.procs: list[subprocess.Popen[bytes]] = []
+        self.killed: list[subprocess.Popen[bytes]] = []
+        """Processes the test killed on purpose (their exit is no failure)."""
         self.logs: list[Path] = []
         ports = _free_tcp_ports(VEHICLES + 2)
         self.web_port = ports[0]
@@ -159,7 +162,7 @@ class LiveTeam:
         deadline = time.monotonic() + timeout
         while not pred():
             for p in self.procs:
-                if p.poll() is not None:
+                if p.poll() is not None and p not in self.killed:
                     raise AssertionError(f"a process exited ({p.args}); logs:\n{self.tail()}")
             if time.monotonic() > deadline:
                 raise AssertionError(f"timed out waiting for {what}; logs:\n{self.tail()}")
@@ -326,3 +329,61 @@ def test_live_binding_hears_its_own_inject_once_and_cannot_draw_silent_vehicles(
     assert len(set(envelopes)) == len(envelopes)
     assert gid.startswith("console#")
     assert vehicles == 0  # nobody reported anything: no position is implied
+
+
+@pytest.mark.slow
+def test_console_over_udp_shows_the_reoffer_when_an_assignee_is_killed(
+    live_team: Callable[..., LiveTeam],
+    browser: Any,  # noqa: F811  (the fixture imported above)
+) -> None:
+    team = live_team("udp")
+    team.start()
+    inject = {"template": "three-phase", "x": 0.0, "y": 0.0, "request_id": "kill-test"}
+    status, body = team.post("/api/inject", inject)
+    opening = time.monotonic() + 30.0
+    while status == 409 and time.monotonic() < opening:
+        time.sleep(0.2)
+        status, body = team.post("/api/inject", inject)
+    assert status == 200, body
+    group = body["group"]
+    parts: list[dict[str, Any]] = []
+
+    def assigned() -> bool:
+        nonlocal parts
+        task = next((t for t in team.get("/api/state")["tasks"] if t["group"] == group), None)
+        parts = task["tasks"] if task else []
+        return bool(parts) and all(p["state"] == "assigned" for p in parts)
+
+    team.wait(assigned, MISSION_TIMEOUT, f"every part of {group} assigned")
+    last = max(parts, key=lambda p: p["time"])  # the part flown last: time to re-offer it
+    victim = last["assignee"]
+    proc = team.procs[int(victim[1:])]
+    team.killed.append(proc)
+    proc.send_signal(signal.SIGKILL)
+    alerts: list[dict[str, Any]] = []
+
+    def reoffered() -> bool:
+        nonlocal alerts
+        alerts = team.get("/api/state")["alerts"]
+        return any(a["kind"] == "reoffer" and a["group"] == group for a in alerts)
+
+    team.wait(reoffered, MISSION_TIMEOUT, f"a re-offer of {group} after {victim} was killed")
+    reoffer = next(a for a in alerts if a["kind"] == "reoffer" and a["group"] == group)
+    assert reoffer["mission"].startswith("three-phase #") and reoffer["role"] in (
+        "verify",
+        "act",
+        "assess",
+    )
+    # Where the re-award relaxed a constraint, the relaxed alert says so.
+    frame = team.get("/api/state")
+    task = next(t for t in frame["tasks"] if t["group"] == group)
+    if any(p["relaxed"] for p in task["tasks"]):
+        assert any(a["kind"] == "relaxed" and a["group"] == group for a in frame["alerts"])
+    # The page shows it too.
+    page = browser.new_page(viewport={"width": 1280, "height": 720})
+    page.goto(team.url("/"))
+    page.wait_for_selector("#conn.up")
+    page.wait_for_selector(f".alert[data-kind='reoffer'][data-group='{group}']")
+    if any(p["relaxed"] for p in task["tasks"]):
+        page.wait_for_selector(f".alert[data-kind='relaxed'][data-group='{group}']")
+    page.close()
