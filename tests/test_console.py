@@ -503,7 +503,7 @@ def test_mission_files_need_the_missions_package_and_say_so() -> None:
     with client(binding()) as c:
         assert c.get("/api/config").json()["missions"] is False
         r = c.post("/api/import", json={"filename": "fires.csv", "text": "lat,lon\n"})
-        assert r.status_code == 409 and "collabtask.missions" in r.json()["error"]
+        assert r.status_code == 501 and "collabtask.missions" in r.json()["error"]
         r = c.get("/api/export", params={"format": "plan"})
         assert r.status_code == 501 and "collabtask.missions" in r.json()["error"]
         assert c.get("/api/export", params={"format": "kml"}).status_code == 400

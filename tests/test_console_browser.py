@@ -12,14 +12,13 @@ import math
 import os
 import re
 import shutil
-import socket
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from collabtask.console import BackgroundServer
 from collabtask.sim import parse_scenario
 
 CHROMIUM_FLAGS = [
@@ -62,44 +61,19 @@ def browser() -> Iterator[Any]:
         b.close()
 
 
-class Server:
-    """A console on an ephemeral loopback port, served by uvicorn in a thread."""
+class Server(BackgroundServer):
+    """A console over a paused simulation on an ephemeral loopback port."""
 
     def __init__(self, scenario: dict[str, Any], options: Any = None, paused: bool = True) -> None:
-        import uvicorn
-
         from collabtask.console import SimBinding, create_app
 
         self.binding = SimBinding(parse_scenario(scenario), paused=paused)
-        self.app = create_app(self.binding, push_interval=0.05, options=options)
+        super().__init__(create_app(self.binding, push_interval=0.05, options=options))
         self.console = self.app.state.console
-        self.sock = socket.socket()
-        self.sock.bind(("127.0.0.1", 0))
-        self.port = self.sock.getsockname()[1]
-        self.server = uvicorn.Server(
-            uvicorn.Config(self.app, log_level="warning", ws="websockets-sansio", lifespan="on")
-        )
-        self.thread = threading.Thread(target=self.server.run, kwargs={"sockets": [self.sock]})
-        self.thread.start()
-        ready = threading.Event()
-        for _ in range(200):
-            if self.server.started:
-                break
-            ready.wait(0.025)
-        assert self.server.started, "uvicorn did not start"
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}/"
 
     def latlon(self, x: float, y: float) -> list[float]:
         (ll,) = self.console.map.latlon([(x, y)])
         return ll
-
-    def close(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(10)
-        self.sock.close()
 
 
 @pytest.fixture

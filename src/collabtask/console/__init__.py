@@ -16,6 +16,7 @@ from ._binding import (
 )
 from ._live import TRANSPORTS, LiveBinding, open_live_binding
 from ._motion import DisplayTrack, VehicleView
+from ._serve import BackgroundServer
 from ._world import MESSAGE_TYPES, TASK_STATES, World
 from .cli import DEFAULT_PORT
 
@@ -25,6 +26,7 @@ __all__ = [
     "MESSAGE_TYPES",
     "TASK_STATES",
     "TRANSPORTS",
+    "BackgroundServer",
     "Binding",
     "Console",
     "ConsoleError",

@@ -49,7 +49,7 @@ from collabtask.tasks import PARAMS
 
 from ._binding import Binding, ConsoleError
 from ._map import DEFAULT_ORIGIN, MapFrame
-from ._missions import MissionFiles
+from ._missions import MissingPackage, MissionFiles
 from ._world import MESSAGE_TYPES, TASK_STATES, World
 
 __all__ = ["Console", "MapOptions", "create_app", "static_dir"]
@@ -344,7 +344,7 @@ def create_app(
             name, media, text = console.missions.export(fmt)
         except BadRequest as exc:
             return _error(400, str(exc))
-        except ConsoleError as exc:
+        except MissingPackage as exc:
             return _error(501, str(exc))
         return Response(
             text,
@@ -381,6 +381,8 @@ def create_app(
                 return _error(400, str(exc))
             except LookupError as exc:
                 return _error(404, str(exc.args[0]) if exc.args else "not found")
+            except MissingPackage as exc:
+                return _error(501, str(exc))
             except ConsoleError as exc:
                 return _error(409, str(exc))
             return JSONResponse(result if isinstance(result, dict) else {"group": result})

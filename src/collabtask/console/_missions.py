@@ -30,7 +30,12 @@ from ._binding import ConsoleError
 if TYPE_CHECKING:
     from ._app import Console
 
-__all__ = ["MissionFiles"]
+__all__ = ["MissingPackage", "MissionFiles"]
+
+
+class MissingPackage(ConsoleError):
+    """This build has no :mod:`collabtask.missions` (the web layer answers 501)."""
+
 
 _MAX_TEXT = 20_000_000
 """Largest file the page may send (characters)."""
@@ -68,7 +73,7 @@ class MissionFiles:
     def _need(self) -> ModuleType:
         mod = _module()
         if mod is None:
-            raise ConsoleError(
+            raise MissingPackage(
                 "mission files need collabtask.missions, which this build does not have"
             )
         return mod

@@ -112,7 +112,7 @@ function partText(p) {
   if (p.state === "failed") return p.failed ? `gave up: ${p.failed}` : "no feasible plan";
   let s = p.assignee ? `${p.assignee} · ${fmtClock(p.time)} · ${fmtBearing(p.bearing)}` : "unassigned";
   if (p.relaxed && p.relaxed.length) s += ` · relaxed: ${p.relaxed.join("; ")}`;
-  if (p.challenged != null && (p.state === "assigned" || p.state === "soliciting")) s += " · challenged";
+  if (p.challenged != null && p.state === "soliciting") s += " · challenged";
   return s;
 }
 
@@ -342,7 +342,7 @@ function renderCosts() {
     for (let yi = 0; yi < ay.count; yi += ay.count > 8 ? 2 : 1) {
       svgEl("text", { x: left - 3, y: top + (ay.count - 1 - yi) * cell.h + cell.h - 2, "text-anchor": "end" }, svg).textContent = ay.name ? fmtBearing(trueOf(ay.start + yi * ay.step)) : "";
     }
-    const every = Math.max(1, Math.ceil(ax.count / 5));
+    const every = Math.max(1, Math.ceil(ax.count / 5), Math.ceil(56 / cell.w));
     for (let xi = 0; xi < ax.count; xi += every) {
       svgEl("text", { x: left + xi * cell.w, y: H - 5 }, svg).textContent = fmtClock(ax.start + xi * ax.step).slice(2);
     }
