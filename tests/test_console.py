@@ -523,3 +523,68 @@ def test_cli_map_options_are_checked(tmp_path: Any, capsys: Any) -> None:
     assert "--area" in capsys.readouterr().err
     assert main(["console", "--scenario", str(scenario), "--overlay", "missing.geojson"]) == 2
     assert "--overlay missing.geojson" in capsys.readouterr().err
+
+
+def _stub_missions() -> Any:
+    """A stand-in for ``collabtask.missions`` with its documented names."""
+    import dataclasses
+    import types
+
+    from collabtask.geo import GeoPoint
+
+    @dataclasses.dataclass(frozen=True)
+    class Mission:
+        location: GeoPoint
+        template: str = ""
+
+    @dataclasses.dataclass(frozen=True)
+    class PlannedLeg:
+        vehicle: str
+        lat: float
+        lon: float
+        time: float
+        bearing: float | None = None
+        role: str = ""
+
+    def parse_missions(text: str, *, filename: str) -> list[Mission]:
+        if not filename.endswith(".csv"):
+            raise ValueError("expected a FIRMS CSV")
+        rows = [line.split(",") for line in text.strip().splitlines()[1:]]
+        return [Mission(GeoPoint(float(a), float(b))) for a, b in rows]
+
+    mod = types.ModuleType("collabtask.missions")
+    mod.parse_missions = parse_missions  # type: ignore[attr-defined]
+    mod.PlannedLeg = PlannedLeg  # type: ignore[attr-defined]
+    mod.plan_to_qgc = lambda legs: {"fileType": "Plan", "legs": [vars(leg) for leg in legs]}  # type: ignore[attr-defined]
+    mod.plan_to_geojson = lambda legs: {"type": "FeatureCollection", "n": len(legs)}  # type: ignore[attr-defined]
+    return mod
+
+
+def test_dropped_files_make_missions_and_the_plan_exports_through_collabtask_missions(
+    monkeypatch: Any,
+) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "collabtask.missions", _stub_missions())
+    b = binding()
+    with client(b) as c:
+        assert c.get("/api/config").json()["missions"] is True
+        lat, lon = c.app.state.console.map.latlon([TARGET])[0]  # type: ignore[attr-defined]
+        text = f"latitude,longitude\n{lat},{lon}\n10.0,10.0\n"
+        r = c.post(
+            "/api/import", json={"filename": "fires.csv", "text": text, "template": "three-phase"}
+        )
+        assert r.status_code == 200, r.json()
+        got = r.json()
+        assert len(got["groups"]) == 1 and got["refused"][0]["item"] == 2
+        assert "outside" in got["refused"][0]["error"]
+        r = c.post("/api/import", json={"filename": "fires.kml", "text": "x"})
+        assert r.status_code == 400 and "fires.kml" in r.json()["error"]
+        c.post("/api/control", json={"step": 3.0})
+        r = c.get("/api/export", params={"format": "plan"})
+        assert r.status_code == 200 and "collabtask.plan" in r.headers["content-disposition"]
+        legs = r.json()["legs"]
+        assert len(legs) == 3 and {leg["role"] for leg in legs} == {"verify", "act", "assess"}
+        assert all(abs(leg["lat"] - lat) < 1e-6 and leg["bearing"] is not None for leg in legs)
+        assert [leg["time"] for leg in legs] == sorted(leg["time"] for leg in legs)
+        assert c.get("/api/export", params={"format": "geojson"}).json()["n"] == 3

@@ -309,8 +309,10 @@ def test_held_clicks_on_targets_rows_and_retract_all_land_while_the_mission_upda
     page.click("#fit-btn")
     groups = sorted(r.group for r in server.binding.groups())
     # The mission keeps moving: the simulation runs (slowly enough that every task is
-    # still to be flown when the last Retract is clicked) and frames arrive every 50 ms.
-    page.request.post(server.url + "api/control", data={"paused": False, "speed": 0.5})
+    # still to be flown when the last Retract is clicked, however loaded the machine)
+    # and frames arrive every 50 ms.
+    page.check("#show-finished")
+    page.request.post(server.url + "api/control", data={"paused": False, "speed": 0.1})
     before = _frames(page)
     for i in range(20):
         g = groups[i]
@@ -534,3 +536,32 @@ def test_axe_finds_no_serious_or_critical_violations_on_the_main_views(
     page.wait_for_selector(".alert[data-kind='reoffer']")
     violations = _axe(page)
     assert violations == [], json.dumps(violations)  # alerts listed
+
+
+def test_a_file_dropped_on_the_map_creates_missions(
+    browser: Any, serve: Any, monkeypatch: Any
+) -> None:
+    import sys
+
+    from test_console import _stub_missions, team
+
+    monkeypatch.setitem(sys.modules, "collabtask.missions", _stub_missions())
+    server = serve(team())
+    page = open_console(browser, server)
+    page.wait_for_selector("#export-plan:not(.hidden)")
+    page.select_option("#template-select", "three-phase")
+    lat, lon = server.latlon(3000.0, 2800.0)
+    page.evaluate(
+        """([lat, lon]) => { const dt = new DataTransfer();
+           dt.items.add(new File([`latitude,longitude\\n${lat},${lon}\\n`], "fires.csv"));
+           document.querySelector("#map-pane").dispatchEvent(
+             new DragEvent("drop", {dataTransfer: dt, bubbles: true, cancelable: true})); }""",
+        [lat, lon],
+    )
+    page.wait_for_selector(".task-card")
+    page.wait_for_function(
+        "() => /1 mission\\(s\\) injected/.test(document.querySelector('#map-hint').textContent)"
+    )
+    (rec,) = server.binding.groups()
+    assert rec.request.template == "three-phase" and abs(rec.request.x - 3000.0) < 0.01
+    assert page.errors == []

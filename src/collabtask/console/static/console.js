@@ -109,7 +109,7 @@ function makePart(p) {
 }
 
 function partText(p) {
-  if (p.state === "failed") return p.failed ? `gave up: ${p.failed}` : "no feasible plan";
+  if (p.state === "failed") return p.given_up ? `gave up: ${p.failed}` : `no feasible plan${p.failed ? ": " + p.failed : ""}`;
   let s = p.assignee ? `${p.assignee} · ${fmtClock(p.time)} · ${fmtBearing(p.bearing)}` : "unassigned";
   if (p.relaxed && p.relaxed.length) s += ` · relaxed: ${p.relaxed.join("; ")}`;
   if (p.challenged != null && p.state === "soliciting") s += " · challenged";
@@ -225,7 +225,7 @@ function appendTimeline(rows) {
     tr.className = `msg${r.type === "Challenge" ? " hot" : ""}`;
     tr.dataset.type = r.type; tr.dataset.group = r.group;
     tr._row = r;
-    const t = el("td", "t", fmtClock(r.t)); t.title = fmtUTC(r.t);
+    const t = el("td", "t", fmtClock(r.t)); t.title = fmtTime(r.t);
     const ty = el("td"); ty.append(el("span", `mtype ${r.type}`, r.type));
     tr.append(t, el("td", "utc", fmtUTC(r.t)), ty, el("td", "who", `${r.from} → ${r.to}`), el("td", "summary", r.summary));
     tr.hidden = !rowVisible(r);
@@ -374,7 +374,9 @@ function renderTemplates() {
 }
 function describeTemplate() {
   const t = ui.templates.find((x) => x.name === $("#template-select").value);
-  setText($("#template-desc"), t ? `${t.description}${t.composite ? " — roles: " + t.roles.map((r) => r.name).join(", ") : ""}` : "");
+  const desc = t ? `${t.description}${t.composite ? " — roles: " + t.roles.map((r) => r.name).join(", ") : ""}` : "";
+  setText($("#template-desc"), desc);
+  $("#template-desc").title = desc;
   ui.requestId = newId();
 }
 function renderParams() {
