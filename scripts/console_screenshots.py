@@ -4,8 +4,9 @@
 
 Drives the page in headless Chromium (Playwright) at 1280x720 over two
 simulated missions stepped through the page's own API, so every run takes
-the same pictures: ``console.png`` (the paper's three-phase mission between
-the first and the last crossing, the act task's cost functions shown) and
+the same pictures: ``console.png`` (examples/three-phase.toml, the paper's
+mission, between the first and the last crossing, the act task's cost
+functions shown) and
 ``console-reoffer.png`` (examples/lost-assignee.toml after the loss of the
 act assignee: the lost vehicle, the challenge and the re-offer).
 """
@@ -21,18 +22,6 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--no-first-run"]
 VIEWPORT = {"width": 1280, "height": 720}
-
-THREE_PHASE: dict[str, Any] = {
-    "name": "three-phase (the paper's mission)",
-    "duration": 200.0,
-    "seed": 3,
-    "network": {"loss": 0.0, "delay": 0.01},
-    "vehicle": [
-        {"id": "doug2", "kind": "ucav", "at": [1080.0, 690.0, 45.0]},
-        {"id": "doug3", "kind": "ucav", "at": [1000.0, 5000.0, 0.0]},
-        {"id": "doug4", "kind": "ucav", "at": [5300.0, 2800.0, 180.0]},
-    ],
-}
 
 
 def _page(browser: Any, server: Any) -> Any:
@@ -51,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     from playwright.sync_api import sync_playwright
 
     from collabtask.console import BackgroundServer, SimBinding, create_app
-    from collabtask.sim import load_scenario, parse_scenario
+    from collabtask.sim import load_scenario
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "img")
@@ -67,14 +56,11 @@ def main(argv: list[str] | None = None) -> int:
 
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=args.chromium, headless=True, args=FLAGS)
-        server = serve(parse_scenario(THREE_PHASE))
+        server = serve(load_scenario(str(ROOT / "examples" / "three-phase.toml")))
         try:
             page = _page(browser, server)
-            ((lat, lon),) = server.app.state.console.map.latlon([(3180.0, 2790.0)])
-            r = page.request.post(
-                server.url + "api/inject", data={"template": "three-phase", "lat": lat, "lon": lon}
-            )
-            group = r.json()["group"]
+            _step(page, server, 0.1)
+            group = page.wait_for_selector(".task-card").get_attribute("data-group")
             _step(page, server, 3.0)
             page.wait_for_selector(f'.part[data-task="{group}/1"][data-state="assigned"]')
             page.click("#fit-btn")
