@@ -588,3 +588,28 @@ def test_dropped_files_make_missions_and_the_plan_exports_through_collabtask_mis
         assert all(abs(leg["lat"] - lat) < 1e-6 and leg["bearing"] is not None for leg in legs)
         assert [leg["time"] for leg in legs] == sorted(leg["time"] for leg in legs)
         assert c.get("/api/export", params={"format": "geojson"}).json()["n"] == 3
+
+
+def test_the_operators_own_modification_and_a_late_vehicle_raise_no_alert() -> None:
+    b = SimBinding(
+        parse_scenario(
+            team(
+                vehicle=[
+                    {"id": "doug2", "kind": "ucav", "at": [1080.0, 690.0, 45.0]},
+                    {"id": "late", "kind": "ucav", "at": [1000.0, 5000.0, 0.0], "start": 30.0},
+                ]
+            )
+        ),
+        paused=True,
+    )
+    with client(b) as c:
+        group = c.post("/api/inject", json={"template": "verify", "x": 3000, "y": 2800}).json()[
+            "group"
+        ]
+        c.post("/api/control", json={"step": 3.0})
+        assert c.post("/api/modify", json={"group": group, "x": 2000.0}).status_code == 200
+        c.post("/api/control", json={"step": 3.0})
+        state = c.get("/api/state").json()
+    assert next(v for v in state["vehicles"] if v["id"] == "late")["alive"] is False
+    assert state["alerts"] == [], state["alerts"]
+    assert any(r["type"] == "Solicitation" and r["group"] == group for r in state["timeline"])

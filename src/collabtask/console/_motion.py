@@ -54,6 +54,8 @@ class VehicleView:
     """Datagrams its node refused (undecodable, nonsensical, failing authentication)."""
     refusal: str = ""
     """Its node's most frequent refusal reason (``""``: none, or unknown)."""
+    started: bool = True
+    """False before a simulated vehicle's start time (not alive, and not lost either)."""
 
 
 def _kinds() -> dict[str, VehicleKind]:
@@ -190,6 +192,7 @@ class DisplayTrack:
             trail=tuple(self.trail),
             task=self.goal,
             modelled=pose is None,
+            started=now >= self.vehicle.start,
         )
 
 

@@ -95,6 +95,9 @@ MESSAGE_TYPES = (
     "Retract",
     "Modify",
 )
+_RECENT = 120.0
+"""Mission seconds within which a challenge explains a re-offer."""
+
 TASK_STATES = ("offered", "soliciting", "assigned", "executing", "done", "failed", "retracted")
 
 
@@ -347,20 +350,17 @@ class World:
                 t.failed.pop(i, None)
             if body.epoch > 0 or body.record.epoch > 0:
                 for i in body.indices:
-                    why = (
-                        "its assignee was challenged (status reports missed)"
-                        if i in t.challenged or -1 in t.challenged
-                        else "it was given back or its plan changed"
-                    )
-                    self._alert(
-                        "reoffer",
-                        body.record.group,
-                        i,
-                        now,
-                        sender,
-                        f"{sender} re-offers it: {why}",
-                        key=rnd,
-                    )
+                    why = self._reoffer_reason(t, i, body.epoch > 0, now)
+                    if why:
+                        self._alert(
+                            "reoffer",
+                            body.record.group,
+                            i,
+                            now,
+                            sender,
+                            f"{sender} re-offers it: {why}",
+                            key=rnd,
+                        )
             return (
                 body.record.group,
                 list(body.indices),
@@ -440,6 +440,21 @@ class World:
                 f"modifies: {r.template} at ({r.x:.0f}, {r.y:.0f}) m, version {r.version}",
             )
         return "", [], type(body).__name__  # pragma: no cover - every message is listed
+
+    @staticmethod
+    def _reoffer_reason(t: _Task, index: int, single: bool, now: float) -> str:
+        """Why a part is solicited again, in words; ``""`` when it is the operator's own doing.
+
+        A recent challenge of its assignee or of the lead explains it; a single-part
+        re-offer without one was given back; a whole group solicited again without
+        one is a modification (or a re-plan), which the timeline shows.
+        """
+        seen = [t.challenged[k] for k in (index, -1) if k in t.challenged]
+        if seen and now - max(seen) <= _RECENT:
+            return "its assignee or lead was challenged (status reports missed)"
+        if single:
+            return "it was given back"
+        return ""
 
     def _unfinished(self, t: _Task, index: int) -> bool:
         """Whether a part (``-1``: any part) is still to be performed: a challenge matters."""
@@ -672,7 +687,8 @@ class World:
 
     def _losses(self, vehicles: list[VehicleView], now: float) -> frozenset[str]:
         """Vehicles lost now; alert once per loss, naming what each held or led."""
-        lost = frozenset(v.id for v in vehicles if not v.alive)
+        # A vehicle not started yet is not lost.
+        lost = frozenset(v.id for v in vehicles if not v.alive and v.started)
         for vid in sorted(lost - self._lost):
             held = []
             for t in self._tasks.values():
