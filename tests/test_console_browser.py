@@ -344,6 +344,15 @@ def test_focus_on_a_button_survives_updates(browser: Any, serve: Any) -> None:
     page.focus(".task-card .retract-btn")
     page.wait_for_timeout(1500)  # some 30 frames
     assert page.evaluate("() => document.activeElement.classList.contains('retract-btn')")
+    # Everything that takes a click takes keyboard focus too (or sits inside what does).
+    clickable, unreachable = page.evaluate(
+        """() => { const all = [...document.querySelectorAll("body *")].filter(e =>
+             getComputedStyle(e).cursor === "pointer" && e.getClientRects().length);
+           return [all.length, all.filter(e =>
+             !e.closest("button, a[href], select, input, summary, [tabindex]"))
+           .map(e => e.outerHTML.slice(0, 80))]; }"""
+    )
+    assert clickable > 10 and unreachable == [], unreachable
     # Keyboard alone selects a task row (Enter) and places a target (T, then Enter on the map).
     page.focus(".part")
     page.keyboard.press("Enter")

@@ -167,7 +167,13 @@ function updateTargets(world) {
         line.bindTooltip("", { direction: "left", className: "map-label corridor-label", sticky: false });
         c = { line, bearing: null, latlng: null, label: "", permanent: null };
         CMap.corridors.set(p.id, c);
-        const el = line.getElement(); if (el) { el.dataset.task = p.id; }
+        const el = line.getElement();
+        if (el) {
+          el.dataset.task = p.id;
+          el.setAttribute("tabindex", "0");
+          el.setAttribute("role", "button");
+          el.addEventListener("keydown", (e) => { if (e.key === "Enter" || e.key === " ") { e.preventDefault(); CMap.handlers.select(p.id); } });
+        }
       }
       const el = c.line.getElement();
       if (el) { el.dataset.state = p.state; el.setAttribute("stroke-dasharray", p.state === "done" ? "" : "8 5"); }
@@ -175,7 +181,7 @@ function updateTargets(world) {
         c.bearing = p.bearing; c.latlng = L.latLng(p.lat, p.lon); placeCorridor(c);
       }
       const label = `${p.name} · ${p.assignee || "?"} · ${fmtClock(p.time)} · ${fmtBearing(p.bearing)}`;
-      if (label !== c.label) { c.line.setTooltipContent(label); c.label = label; }
+      if (label !== c.label) { c.line.setTooltipContent(label); c.label = label; if (el) el.setAttribute("aria-label", `corridor ${label}`); }
       const permanent = CMap.selectedGroup === g.group;
       if (permanent !== c.permanent) {
         c.line.unbindTooltip();
