@@ -47,7 +47,7 @@ from collabtask.geo import GeoPoint
 from collabtask.protocol import LocalProtocolError, TaskRequest
 from collabtask.tasks import PARAMS
 
-from ._binding import Binding, ConsoleError
+from ._binding import BadRequest, Binding, ConsoleError
 from ._map import DEFAULT_ORIGIN, MapFrame
 from ._missions import MissingPackage, MissionFiles
 from ._world import MESSAGE_TYPES, TASK_STATES, World
@@ -77,10 +77,6 @@ class MapOptions:
 def static_dir() -> Path:
     """Directory of the page's assets inside the installed package."""
     return Path(str(resources.files("collabtask.console").joinpath("static")))
-
-
-class BadRequest(ValueError):
-    """A request the page should not have sent; the message names the field."""
 
 
 class Console:

@@ -80,6 +80,10 @@ class ConsoleError(RuntimeError):
     """The console cannot start or cannot do what it was asked (message says why)."""
 
 
+class BadRequest(ValueError):
+    """A request the page should not have sent; the message names the field."""
+
+
 @dataclass(frozen=True, slots=True)
 class Traffic:
     """One datagram the console's radio saw."""

@@ -22,13 +22,23 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+from collections.abc import Mapping
 from types import ModuleType
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
-from ._binding import ConsoleError
+from ._binding import BadRequest, ConsoleError
+from ._map import MapFrame
 
-if TYPE_CHECKING:
-    from ._app import Console
+
+class Console(Protocol):
+    """What mission files need of the console: its map, a snapshot, an inject."""
+
+    map: MapFrame
+
+    def snapshot(self, since_timeline: int = 0) -> dict[str, Any]: ...
+
+    def inject(self, body: Mapping[str, Any]) -> str: ...
+
 
 __all__ = ["MissingPackage", "MissionFiles"]
 
@@ -79,8 +89,6 @@ class MissionFiles:
         return mod
 
     def load(self, body: dict[str, Any]) -> dict[str, Any]:
-        from ._app import BadRequest
-
         filename, text = body.get("filename"), body.get("text")
         if not (isinstance(filename, str) and filename):
             raise BadRequest("filename: expected the dropped file's name")
@@ -149,8 +157,6 @@ class MissionFiles:
 
     def export(self, fmt: str) -> tuple[str, str, str]:
         """``(file name, media type, text)`` of the awarded plan as ``fmt``."""
-        from ._app import BadRequest
-
         if fmt not in ("plan", "geojson"):
             raise BadRequest("format: expected plan (QGroundControl) or geojson")
         mod = self._need()
