@@ -6,7 +6,7 @@ the vehicles (the paper's Section 2: every console runs an identical CTM
 instance), behind a :class:`Binding` to a simulated or a live team.
 """
 
-from ._app import Console, create_app, static_dir
+from ._app import Console, MapOptions, create_app, static_dir
 from ._binding import (
     DEFAULT_CONSOLE_ID,
     Binding,
@@ -16,6 +16,7 @@ from ._binding import (
 )
 from ._live import TRANSPORTS, LiveBinding, open_live_binding
 from ._motion import DisplayTrack, VehicleView
+from ._serve import BackgroundServer
 from ._world import MESSAGE_TYPES, TASK_STATES, World
 from .cli import DEFAULT_PORT
 
@@ -25,11 +26,13 @@ __all__ = [
     "MESSAGE_TYPES",
     "TASK_STATES",
     "TRANSPORTS",
+    "BackgroundServer",
     "Binding",
     "Console",
     "ConsoleError",
     "DisplayTrack",
     "LiveBinding",
+    "MapOptions",
     "SimBinding",
     "Traffic",
     "VehicleView",
