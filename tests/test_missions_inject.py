@@ -31,7 +31,7 @@ from collabtask.net import (
     fail,
     inject_cli,
 )
-from collabtask.protocol import GroupRecord, Node, NodeConfig
+from collabtask.protocol import GroupRecord, Node, NodeConfig, WireGeo
 from collabtask.sim import Injection, Operator, Scenario, Simulation
 from collabtask.tasks import GridSpec
 from test_missions import assert_valid_geojson
@@ -94,7 +94,10 @@ def test_every_mission_of_an_example_file_is_performed_by_a_simulated_team(examp
 
 # --------------------------------------------------------------------------- inject --from
 
-TEAM = NodeConfig(grid=GridSpec(time_horizon=40.0, time_step=1.0), t_bid=0.3, t_status=1.0)
+# The team declares the origin inject is given: targets travel as WGS84 (docs/geography.md).
+TEAM = NodeConfig(
+    grid=GridSpec(time_horizon=40.0, time_step=1.0), t_bid=0.3, t_status=1.0, origin=ORIGIN
+)
 
 
 class _Team:
@@ -166,8 +169,8 @@ def test_inject_from_an_example_file_hands_every_mission_to_the_team_one_after_a
         assert f"{group}: {m.source} ({m.name}): led by v" in err
         rec = groups[group]
         assert rec.request.template == m.template
-        e, n = _local(m.at)
-        assert math.hypot(rec.request.x - e, rec.request.y - n) < 1e-3
+        assert isinstance(rec.request.x, WireGeo)  # the file's own latitude and longitude
+        assert (rec.request.x.lat, rec.request.x.lon) == (m.at.lat, m.at.lon)
     if example.endswith(".csv"):
         assert f"warning: {path}:7: expected 14 fields as in the header, got 9: row skipped" in err
         assert "2 row(s) below --min-confidence nominal left out (lines 4, 6)" in err
