@@ -590,3 +590,14 @@ def test_a_part_no_vehicle_can_fly_before_its_deadline_is_given_up_and_said_so()
     for nid in PAPER:
         [rec] = [r for r in net.nodes[nid].known_groups() if r.group == gid]
         assert rec.slots[0].done and rec.slots[0].failed, (nid, rec.slots[0])
+
+
+def test_a_mission_with_a_time_window_is_flown_inside_it() -> None:
+    """``not_before`` and ``deadline`` make a window every role must fall in: a verify
+    injected at t=0 with the window [40, 70] s is flown inside it, not at the earliest."""
+    net = paper_team()
+    gid = net.inject("op", "verify", PAPER_TARGET, not_before=40.0, deadline=70.0)
+    net.run_until(200.0)
+    assert net.executions() == {f"{gid}/0": 1}
+    [(_, values)] = assignments(net).values()
+    assert 40.0 <= values["time"] <= 70.0

@@ -303,3 +303,15 @@ def test_extended_library_reports_errors_in_the_added_file(tmp_path: Path) -> No
 def test_task_language_error_needs_a_problem() -> None:
     with pytest.raises(ValueError, match="at least one problem"):
         TaskLanguageError([])
+
+
+def test_a_window_that_closes_before_it_opens_is_refused_in_words() -> None:
+    lib = TaskLibrary.default()
+    with pytest.raises(TaskLanguageError, match="leaves no time before the deadline"):
+        lib.decompose("verify", (0.0, 0.0), now=0.0, params={"not_before": 60, "deadline": 30})
+    with pytest.raises(
+        TaskLanguageError, match=r"params.not_before: expected a finite number >= 0"
+    ):
+        lib.decompose("verify", (0.0, 0.0), now=0.0, params={"not_before": -1})
+    window = lib.decompose("verify", (0.0, 0.0), now=5.0, params={"not_before": 10}).constraints
+    assert [(c.lo, c.hi) for c in window] == [(15.0, 5.0 + 10.0 + 3600.0)]

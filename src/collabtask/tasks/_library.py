@@ -84,12 +84,18 @@ AXIS_NAMES: tuple[str, ...] = ("time", "heading")
 PRIORITY_LIMIT = 2**31 - 1
 """Largest task priority (priorities are 32-bit on the wire)."""
 
+MAX_WINDOW = 3600.0
+"""How long a window opened by ``not_before`` alone stays open (s): the longest a task
+may ask for (``NodeConfig.max_task_seconds``' default)."""
+
 PARAMS: Mapping[str, str] = MappingProxyType(
     {
         "priority": "priority of every task (an integer), overriding role, template and kind",
         "t_peer": "seconds a peer waits for a status report (> 0), for every task",
         "duration": "seconds each vehicle stays busy after its performance time (>= 0)",
         "deadline": "seconds after injection by which every task is performed (> 0)",
+        "not_before": "seconds after injection before which no task is performed (>= 0); "
+        "with deadline, a time window",
     }
 )
 """Keys :meth:`TaskLibrary.decompose` accepts in ``params``, with their meaning."""
@@ -414,8 +420,12 @@ class TaskLibrary:
             TimeWindow(c.task, now + c.lo, now + c.hi) if isinstance(c, TimeWindow) else c
             for c in template.constraints
         ]
-        if "deadline" in p:
-            constraints += [TimeWindow(i, now, now + p["deadline"]) for i in range(len(tasks))]
+        if "deadline" in p or "not_before" in p:
+            # The window every role of the mission must fall in: [not_before, deadline]
+            # after the injection (an open end: the longest a task may ask for).
+            lo = now + p.get("not_before", 0.0)
+            hi = now + p.get("deadline", p.get("not_before", 0.0) + MAX_WINDOW)
+            constraints += [TimeWindow(i, lo, hi) for i in range(len(tasks))]
         return Decomposition(template.name, tuple(tasks), tuple(constraints))
 
 
@@ -449,7 +459,7 @@ def _check_params(params: Mapping[str, float] | None) -> dict[str, float]:
             # Priorities travel as 32-bit integers in every message about the task.
             ok = ok and float(value).is_integer() and abs(value) <= PRIORITY_LIMIT
             want = f"an integer between -{PRIORITY_LIMIT} and {PRIORITY_LIMIT}"
-        elif key == "duration":
+        elif key in ("duration", "not_before"):
             ok = ok and value >= 0
             want = "a finite number >= 0"
         else:
@@ -459,6 +469,11 @@ def _check_params(params: Mapping[str, float] | None) -> dict[str, float]:
             out[key] = float(value)
         else:
             problems.append(f"params.{key}: expected {want}, got {value!r}")
+    if "not_before" in out and "deadline" in out and out["not_before"] >= out["deadline"]:
+        problems.append(
+            f"params.not_before: {out['not_before']:g} s leaves no time before the deadline "
+            f"({out['deadline']:g} s)"
+        )
     if problems:
         raise TaskLanguageError(problems)
     return out
