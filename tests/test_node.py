@@ -601,3 +601,21 @@ def test_a_mission_with_a_time_window_is_flown_inside_it() -> None:
     assert net.executions() == {f"{gid}/0": 1}
     [(_, values)] = assignments(net).values()
     assert 40.0 <= values["time"] <= 70.0
+
+
+def test_an_infeasible_round_is_explained_with_roles_not_the_solvers_indices() -> None:
+    """The solver numbers the round's open parts from 0; the operator's alert names the
+    roles: a three-phase mission for a team of two says which coupling cannot be met."""
+    net = Net()
+    for vid in ("doug2", "doug3"):
+        s = PAPER[vid]
+        net.vehicle(vid, s.x, s.y, s.heading)
+    net.console("op")
+    net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(20.0)
+    why = [
+        ev.detail for _, _, ev in net.events if isinstance(ev, Alert) and ev.kind == "infeasible"
+    ]
+    assert why, "no infeasible alert"
+    assert all("task " not in d and "tasks=" not in d for d in why), why
+    assert any("distinct vehicles" in d for d in why), why

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 
 from collabtask.assign import Bid as AssignBid
@@ -170,7 +171,8 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
             bids.append(AssignBid(vehicle, local[i], cf))
     sol = solve(Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=config.solver)
     if not sol.feasible:
-        return sol
+        names = {k: g.tasks[gi].name or f"part {gi + 1}" for k, gi in enumerate(open_idx)}
+        return Solution(False, (), sol.total_cost, in_words(sol.reason, names), sol.solver)
     # Map back to group indices.
     return Solution(
         True,
@@ -182,6 +184,40 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
         None,
         sol.solver,
     )
+
+
+_CONSTRAINT_WORDS = {
+    "TimeOffset": "the time offset",
+    "HeadingSeparation": "the heading separation",
+    "DistinctVehicles": "distinct vehicles",
+    "TimeWindow": "the time window",
+}
+
+
+def in_words(reason: str | None, names: Mapping[int, str]) -> str | None:
+    """The solver's reason with its problem's task indices as the roles they are.
+
+    The solver numbers the tasks of the problem it was given (the round's open
+    parts, from 0); an operator reads roles: ``task 0 has no eligible bid``
+    becomes ``act has no eligible bid``.
+    """
+    if reason is None:
+        return None
+
+    def role(m: re.Match[str]) -> str:
+        return names.get(int(m.group(1)), f"part {int(m.group(1)) + 1}")
+
+    text = re.sub(
+        r"constraint (\w+)\(.*?\) cannot be met",
+        lambda m: f"{_CONSTRAINT_WORDS.get(m.group(1), m.group(1))} cannot be met",
+        reason,
+    )
+    text = re.sub(
+        r"\btasks (\d+) and (\d+)",
+        lambda m: f"{role(m)} and {names.get(int(m.group(2)), 'part ' + str(int(m.group(2)) + 1))}",
+        text,
+    )
+    return re.sub(r"\btask (\d+)\b", role, text)
 
 
 def coupled(g: _Group, idx: int) -> tuple[list[int], list[int]]:
