@@ -10,7 +10,9 @@ specification through :data:`EXECUTORS` / :func:`executor_factory`:
 * :class:`FlightExecutor` -- closed-form flight and the paper's time-aware
   controller, its per-kind behaviour in flight models (:data:`FLIGHT_MODELS`:
   :class:`FixedWingFlight`, :class:`RotorcraftFlight`, :class:`GroundFlight`);
-* :class:`StaticExecutor` -- performs at the awarded time, by fiat.
+* :class:`StaticExecutor` -- performs at the awarded time, by fiat;
+* :class:`MavlinkExecutor` -- a real or SITL autopilot over MAVLink 2, its timed
+  approach closed on the ETA it observes (:class:`EtaController`; docs/autopilot.md).
 
 Layering: above ``protocol``, ``vehicles``, ``tasks`` and ``costs``; below
 ``sim`` and ``net``, and imports neither.  See ``docs/simulator.md``.
@@ -20,6 +22,10 @@ from ._body import BodyReport, Crossing, ExecutorFactory, ExecutorHost, GiveBack
 from ._distance import DistanceDelayBidder
 from ._fixed_wing import FixedWingFlight, FlyableBidder
 from ._flight import FLIGHT_MODELS, REACTION, TICK, FlightExecutor, Mode, flight_model
+from ._mavlink import MavlinkConfig, MavlinkExecutor, MavlinkPort
+from ._mavlink_eta import EtaConfig, EtaController, EtaFix, Guidance, Phase
+from ._mavlink_io import MavlinkUnavailable, PymavlinkPort, mavlink_factory
+from ._mavlink_link import AutopilotLink, CommandResult, LinkConfig, Outgoing, Telemetry
 from ._model import Correction, FlightModel, Job
 from ._motion import Motion
 from ._plan import Plan, Segment, TrackPoint
@@ -34,10 +40,15 @@ __all__ = [
     "REACTION",
     "SIMPLE_KIND",
     "TICK",
+    "AutopilotLink",
     "BodyReport",
+    "CommandResult",
     "Correction",
     "Crossing",
     "DistanceDelayBidder",
+    "EtaConfig",
+    "EtaController",
+    "EtaFix",
     "ExecutorFactory",
     "ExecutorHost",
     "FixedWingFlight",
@@ -46,13 +57,23 @@ __all__ = [
     "FlyableBidder",
     "GiveBack",
     "GroundFlight",
+    "Guidance",
     "Job",
+    "LinkConfig",
+    "MavlinkConfig",
+    "MavlinkExecutor",
+    "MavlinkPort",
+    "MavlinkUnavailable",
     "Mode",
     "Motion",
+    "Outgoing",
+    "Phase",
     "Plan",
+    "PymavlinkPort",
     "RotorcraftFlight",
     "Segment",
     "StaticExecutor",
+    "Telemetry",
     "TrackPoint",
     "Vehicle",
     "VehicleExecutor",
@@ -60,5 +81,6 @@ __all__ = [
     "executor_factory",
     "flight_model",
     "known_kinds",
+    "mavlink_factory",
     "vehicle_kind_of",
 ]

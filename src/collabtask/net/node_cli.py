@@ -25,6 +25,7 @@ PROG = "collabtask node"
 
 
 def configure(p: argparse.ArgumentParser) -> None:
+    from ._mavlink_cli import add_mavlink_args
     from ._options import add_node_config_args, add_security_args, add_transport_args
 
     p.add_argument("--id", required=True, help="node id (unique in the team)")
@@ -37,10 +38,17 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", help="cruise speed override (m/s)")
     p.add_argument(
         "--executor",
-        choices=("auto", "flight", "static"),
+        choices=("auto", "flight", "static", "mavlink"),
         default="auto",
         help="flight: fly the kind's kinematics in real time; static: perform at the "
-        "assigned time; auto (default): flight when available for the kind",
+        "assigned time; mavlink: an autopilot flies it (--mavlink URL, docs/autopilot.md); "
+        "auto (default): flight when available for the kind",
+    )
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON[,ALT]",
+        help="the team's origin (WGS84 degrees, metres): local metres are east-north-up "
+        "about it (needed by --executor mavlink)",
     )
     p.add_argument("--journal", metavar="PATH", help="SQLite journal: resume duties after a crash")
     p.add_argument(
@@ -62,6 +70,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     add_transport_args(p)
     add_security_args(p)
     add_node_config_args(p)
+    add_mavlink_args(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,13 +104,42 @@ async def _report_stats(node: Any, every: float) -> None:
         log.info("%s", stats_line(node.id, node.stats))
 
 
-def _executor_factory(choice: str, vehicle: Any) -> Any:
+def _origin(args: argparse.Namespace) -> Any:
+    """``--origin LAT,LON[,ALT]`` as a GeoPoint (``None`` when not given)."""
+    from collabtask.geo import GeoPoint
+
+    from ._options import UsageError, parse_floats
+
+    if args.origin is None:
+        return None
+    n = len(args.origin.split(","))
+    values = parse_floats(args.origin, 3 if n == 3 else 2, "--origin", "LAT,LON[,ALT]")
+    try:
+        return GeoPoint(*values)
+    except ValueError as exc:
+        raise UsageError(f"--origin: {exc}") from None
+
+
+def _executor_factory(choice: str, vehicle: Any, args: argparse.Namespace | None = None) -> Any:
     """The body of ``--executor``: ``flight`` and ``auto`` fly a packaged kind's
-    kinematics, ``static`` (and ``auto`` for kind ``"simple"``) performs by fiat."""
+    kinematics, ``static`` (and ``auto`` for kind ``"simple"``) performs by fiat,
+    ``mavlink`` drives the autopilot at ``--mavlink``."""
     from collabtask.execution import SIMPLE_KIND, FlightExecutor, StaticExecutor, executor_factory
 
     from ._options import UsageError
 
+    if choice == "mavlink":
+        from ._mavlink_cli import mavlink_executor_factory
+
+        assert args is not None
+        if vehicle.kind == SIMPLE_KIND:
+            raise UsageError(
+                "--executor mavlink: needs a packaged --kind (fixed-wing, rotorcraft...)"
+            )
+        origin = _origin(args)
+        if origin is None:
+            raise UsageError("--executor mavlink: needs --origin LAT,LON[,ALT] (the team's origin)")
+        return mavlink_executor_factory(args, origin)
     if choice == "static":
         return StaticExecutor
     if vehicle.kind != SIMPLE_KIND:
@@ -167,11 +205,19 @@ async def _main(args: argparse.Namespace) -> int:
         journal.set_meta("kind", args.kind)
 
     vehicle = Vehicle(id=node_id, kind=args.kind, at=(at[0], at[1], at[2]), speed=speed)
-    factory = _executor_factory(args.executor, vehicle)
+    factory = _executor_factory(args.executor, vehicle, args)
     host = RealTimeHost(clock, node_id)
     # The executor's bidder is the node's cost estimator: build the executor first.
-    executor = factory(vehicle, host)
+    try:
+        executor = factory(vehicle, host)
+    except (RuntimeError, ValueError) as exc:  # no pymavlink, a bad --mavlink or option
+        raise UsageError(str(exc)) from None
     node = Node(node_id, config, bidder=executor.bidder, rng=rng, authenticator=authenticator)
+    body_stats = getattr(executor, "stats", None)
+    if body_stats is not None:
+        # The body's counters (MAVLink NACKs, give-backs) join the node's stats line.
+        body_stats.update(node.stats)
+        node.stats = body_stats
     runtime = NodeRuntime(
         node,
         transport,
