@@ -77,6 +77,11 @@ __all__ = ["MavlinkConfig", "MavlinkExecutor", "MavlinkPort"]
 
 log = logging.getLogger("collabtask.mavlink")
 
+BID_MARGIN = 1.25
+"""Bids price a fixed wing's turns this much wider than the approach model: an
+autopilot's line-following is no Dubins path, and an early arrival can be flown off
+(a longer path) where a late one may not (speed requests may be ignored)."""
+
 _FLIGHT_COMMANDS = frozenset({"MAV_CMD_DO_REPOSITION", "MISSION_ITEM_INT", "MAV_CMD_DO_SET_MODE"})
 """Commands without which the award cannot be flown: refused or unanswered, it is given back."""
 
@@ -110,8 +115,9 @@ class MavlinkConfig:
     """Battery remaining (%) under which it gives its tasks back and stops bidding."""
     link: LinkConfig = field(default_factory=LinkConfig)
     turn_radius: float | None = None
-    """Turn radius (m) its bids and its path model assume; ``None``: the kind's, or 2x
-    its cruise speed squared over g for a fixed wing, whichever is larger."""
+    """Turn radius (m) the approach model assumes, what the autopilot flies; ``None``:
+    the kind's, or a 30-degree banked turn at cruise speed (v^2 / (g tan 30)) for a
+    fixed wing, whichever is larger.  Bids assume :data:`BID_MARGIN` times wider."""
     cruise: float | None = None
     """Speed (m/s) it bids with and flies on time; ``None``: the kind's max speed."""
     max_speed: float | None = None
@@ -168,7 +174,8 @@ class MavlinkExecutor:
         rotor = kind.min_speed <= 0 or kind.min_turn_radius <= 0
         radius = config.turn_radius
         if radius is None:
-            radius = max(kind.min_turn_radius, 0.0 if rotor else 2.0 * cruise**2 / 9.81)
+            bank = math.tan(math.radians(30.0))
+            radius = max(kind.min_turn_radius, 0.0 if rotor else cruise**2 / (9.81 * bank))
         top = config.max_speed or 1.25 * cruise
         self.eta_config = EtaConfig(
             turn_radius=max(radius, 1.0),
@@ -189,7 +196,7 @@ class MavlinkExecutor:
         if not rotor:
             # Its approach comes along the line from Q, two turn radii before the gate.
             changes["approach_distance"] = config.run_in + 2.0 * self.eta_config.turn_radius
-            changes["min_turn_radius"] = self.eta_config.turn_radius
+            changes["min_turn_radius"] = BID_MARGIN * self.eta_config.turn_radius
             changes["estimator"] = GatedFixedWingEstimator.name
         self.kind: VehicleKind = kind.replace(**changes)
         self._bidder = MavlinkBidder(

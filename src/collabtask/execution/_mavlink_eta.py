@@ -13,11 +13,12 @@ behaviour controller), every control period, from the aircraft's own fix:
   because it comes through a *gate* ``G = T - run_in u`` and flies the
   straight ``G -> T``.  Upstream of the gate, on the same line, lies ``Q =
   G - 2R u`` (``R`` the turn radius).
-* **Transit.**  It flies first to an *approach point* ``W(h) = Q + h n``,
-  ``h >= 0`` metres sideways of ``Q`` (``n`` across the line, on the
-  aircraft's side), then to the gate.  ``W(0) = Q`` arrives aligned; a
-  larger ``h`` lengthens the path without bound while the turn at the gate
-  stays under 90 degrees.  The path length is modelled the way an
+* **Transit.**  It flies first to an *approach point* ``W(h) = Q + h n -
+  1.5 h u``, ``h >= 0`` metres sideways of ``Q`` (``n`` across the line, on
+  the side whose path is shorter) and half as far again back along it,
+  then to the gate.  ``W(0) = Q`` arrives aligned; a larger ``h``
+  lengthens the path without bound while the turn at the gate stays under
+  34 degrees.  The path length is modelled the way an
   autopilot flies to a guided target (:func:`reach`: a turn of radius
   ``R`` towards the point, then straight at it), with the turns at ``W``
   and at the gate (:func:`corner`), plus the run-in.  Every period the controller picks the ``h``
@@ -53,6 +54,8 @@ import numpy as np
 
 __all__ = ["EtaConfig", "EtaController", "EtaFix", "Guidance", "Phase"]
 
+_BACK = 1.5
+"""How far back along the line an approach point moves per metre sideways."""
 _OFFSETS = 48
 """Offsets of the approach point tried each period (from 0 to ``max_offset``)."""
 
@@ -86,8 +89,7 @@ class EtaConfig:
     fence: float = math.inf
     """No point it is sent to lies farther than this from the frame origin (m)."""
     late_hold: float = 2.0
-    """Seconds a lateness beyond ``late_ok`` must last before it gives the task back
-    (beyond three times ``late_ok`` it gives it back at once)."""
+    """Seconds a lateness beyond ``late_ok`` must last before it gives the task back."""
 
     def __post_init__(self) -> None:
         for name in ("turn_radius", "cruise", "max_speed", "run_in", "capture"):
@@ -217,7 +219,11 @@ class EtaController:
         gx, gy = self.gate
         qx, qy = self.pre_gate
         hs = np.linspace(0.0, c.max_offset, _OFFSETS)
-        wx, wy = qx + hs * nx, qy + hs * ny
+        # Sideways, and back along the line by 1.5 times as much: the turn onto the
+        # gate stays under 34 degrees, however far out the point goes.
+        back = _BACK * hs
+        wx = qx + hs * nx - back * self._u[0]
+        wy = qy + hs * ny - back * self._u[1]
         r = c.turn_radius
         first, course = reach(fix.x, fix.y, fix.course, wx, wy, r)
         into = np.arctan2(gy - wy, gx - wx)
@@ -281,7 +287,7 @@ class EtaController:
             return False
         if self._late_since is None:
             self._late_since = now
-        return late > 3.0 * c.late_ok or now - self._late_since >= c.late_hold
+        return now - self._late_since >= c.late_hold
 
     def _committed(
         self,
@@ -334,25 +340,29 @@ class EtaController:
             self.approach_point = None
             path = self.direct_length(fix)
             return self._committed(now, left, path, fastest, self.gate, give_back=True)
-        if need <= float(lengths[best]):
-            k, f = best, 0.0  # on time or late: the shortest offset, and more speed
+        frozen = self.approach_point is not None and self._near(fix, self.approach_point)
+        if frozen:
+            # Committed to the approach point: it no longer moves (a point that moves
+            # as the aircraft reaches it is one it circles).
+            assert self.approach_point is not None
+            wp = self.approach_point
+            length = float(np.interp(self.offset, hs, lengths))
         else:
-            ok = (np.arange(len(hs)) >= best) & (lengths >= need) & np.isfinite(lengths)
-            if not ok.any():
-                return self._loiter(left, fix, cruise, v, need, float(lengths[best]))
-            k = int(np.argmax(ok))
-            f = 0.0
-            if k > best:
-                # Between two tried offsets: interpolate the length linearly.
-                l0, l1 = float(lengths[k - 1]), float(lengths[k])
-                f = 1.0 if l1 <= l0 else min(max((need - l0) / (l1 - l0), 0.0), 1.0)
-                k -= 1
-        j = min(k + 1, len(hs) - 1)
-        w = points[k] + f * (points[j] - points[k])
-        length = float(lengths[k] + f * (lengths[j] - lengths[k]))
-        self.offset = float(hs[k] + f * (hs[j] - hs[k]))
-        wp = (float(w[0]), float(w[1]))
-        self.approach_point = wp
+            if need <= float(lengths[best]):
+                h = float(hs[best])  # on time or late: the shortest offset, and more speed
+            else:
+                h_found = self._offset_for(hs, lengths, best, need)
+                if h_found is None:
+                    return self._loiter(left, fix, cruise, v, need, float(lengths[best]))
+                h = h_found
+            k = min(int(np.searchsorted(hs, h)), len(hs) - 1)
+            j = max(k - 1, 0)
+            f = 0.0 if hs[k] == hs[j] else (h - float(hs[j])) / float(hs[k] - hs[j])
+            w = points[j] + f * (points[k] - points[j])
+            length = float(lengths[j] + f * (lengths[k] - lengths[j]))
+            self.offset = h
+            wp = (float(w[0]), float(w[1]))
+            self.approach_point = wp
         self.phase = Phase.TRANSIT
         want = min(max(length / max(left, 1e-6), cruise), fastest)
         # Within reach of the approach point and not early: on to the gate.
@@ -368,6 +378,27 @@ class EtaController:
             return self._committed(now, left, path, fastest, self.gate, give_back=True)
         send = self._through(wp, (fix.x, fix.y))
         return Guidance(self.phase, wp, want, length / want - left, length, None, send)
+
+    def _near(self, fix: EtaFix, p: tuple[float, float]) -> bool:
+        return math.hypot(p[0] - fix.x, p[1] - fix.y) < 2.0 * self.config.turn_radius
+
+    def _offset_for(
+        self, hs: np.ndarray, lengths: np.ndarray, best: int, need: float
+    ) -> float | None:
+        """The offset past the shortest whose modelled length is ``need``, the one nearest
+        the offset flown last (so the point does not jump between branches)."""
+        found: list[float] = []
+        for k in range(best, len(hs) - 1):
+            l0, l1 = float(lengths[k]), float(lengths[k + 1])
+            if not (math.isfinite(l0) and math.isfinite(l1)):
+                continue
+            if (l0 - need) * (l1 - need) <= 0.0 and l0 != l1:
+                found.append(float(hs[k] + (need - l0) / (l1 - l0) * (hs[k + 1] - hs[k])))
+        if not found:
+            return None
+        if self.approach_point is None:
+            return found[0]
+        return min(found, key=lambda h: abs(h - self.offset))
 
     def _on_line(self, fix: EtaFix) -> tuple[float, float]:
         """On the run-in: a point on the line one turn radius ahead of the aircraft's foot
