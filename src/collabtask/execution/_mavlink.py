@@ -194,8 +194,8 @@ class MavlinkExecutor:
             "approach_distance": config.run_in,
         }
         if not rotor:
-            # Its approach comes along the line from Q, two turn radii before the gate.
-            changes["approach_distance"] = config.run_in + 2.0 * self.eta_config.turn_radius
+            # Its approach comes along the line from Q, three turn radii before the gate.
+            changes["approach_distance"] = config.run_in + 3.0 * self.eta_config.turn_radius
             changes["min_turn_radius"] = BID_MARGIN * self.eta_config.turn_radius
             changes["estimator"] = GatedFixedWingEstimator.name
         self.kind: VehicleKind = kind.replace(**changes)

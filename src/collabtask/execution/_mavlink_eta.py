@@ -12,7 +12,7 @@ behaviour controller), every control period, from the aircraft's own fix:
   on ``heading`` (unit vector ``u``).  The aircraft crosses on that heading
   because it comes through a *gate* ``G = T - run_in u`` and flies the
   straight ``G -> T``.  Upstream of the gate, on the same line, lies ``Q =
-  G - 2R u`` (``R`` the turn radius).
+  G - 3R u`` (``R`` the turn radius).
 * **Transit.**  It flies first to an *approach point* ``W(h) = Q + h n -
   1.5 h u``, ``h >= 0`` metres sideways of ``Q`` (``n`` across the line, on
   the side whose path is shorter) and half as far again back along it,
@@ -54,6 +54,10 @@ import numpy as np
 
 __all__ = ["EtaConfig", "EtaController", "EtaFix", "Guidance", "Phase"]
 
+_ANTICIPATE = 120.0
+"""Turns up to this many degrees start early, ``R tan(phi / 2)`` before the point."""
+_PRE_GATE = 3.0
+"""``Q`` lies this many turn radii before the gate: room to finish a turn onto the line."""
 _BACK = 1.5
 """How far back along the line an approach point moves per metre sideways."""
 _OFFSETS = 48
@@ -183,7 +187,7 @@ class EtaController:
         beyond = max(2.0 * config.turn_radius, 150.0)
         self.beyond = (tx + beyond * self._u[0], ty + beyond * self._u[1])
         """The point past the target it flies at on the run-in."""
-        back = 2.0 * config.turn_radius
+        back = _PRE_GATE * config.turn_radius
         self.pre_gate = (self.gate[0] - back * self._u[0], self.gate[1] - back * self._u[1])
         """``Q``: where the approach points start, upstream of the gate on the line."""
         self.phase = Phase.TRANSIT
@@ -252,6 +256,11 @@ class EtaController:
         left = self.time - now
         if self.phase is Phase.GATE and self._through_gate(fix):
             self.phase = Phase.RUN_IN
+        if self.phase is Phase.RUN_IN and self.along(fix.x, fix.y) > c.capture:
+            # Past the target without crossing its line on the heading: come round again
+            # (late, most likely: the caller gives the task back).
+            self.phase = Phase.TRANSIT
+            self.approach_point = None
         if self.phase is Phase.RUN_IN:
             tx, ty = self.target
             path = float(
@@ -271,12 +280,15 @@ class EtaController:
         gx, gy = self.gate
         to_gate = math.hypot(gx - fix.x, gy - fix.y)
         turn = abs(_wrap(math.atan2(gy - fix.y, gx - fix.x) - self.theta))
-        lead = c.turn_radius * math.tan(min(turn, math.radians(80)) / 2.0)
+        lead = c.turn_radius * math.tan(min(turn, math.radians(_ANTICIPATE)) / 2.0)
         aligned = abs(_wrap(fix.course - self.theta)) < math.radians(45)
         on_line = abs(self.across(fix.x, fix.y)) < c.turn_radius
         along = self.along(fix.x, fix.y)
         near = along > -c.run_in - c.turn_radius
-        abeam = along > -c.run_in and abs(self.across(fix.x, fix.y)) < 2.0 * c.turn_radius
+        forward = abs(_wrap(fix.course - self.theta)) < math.radians(90)
+        abeam = (
+            forward and along > -c.run_in and abs(self.across(fix.x, fix.y)) < 2.0 * c.turn_radius
+        )
         return to_gate <= c.capture + lead or (near and aligned and on_line) or abeam
 
     def _late(self, now: float, late: float) -> bool:
@@ -340,6 +352,9 @@ class EtaController:
             self.approach_point = None
             path = self.direct_length(fix)
             return self._committed(now, left, path, fastest, self.gate, give_back=True)
+        if c.hover and need > shortest + v * c.late_ok:
+            # A rotorcraft waits at the gate rather than fly a longer way.
+            return self._loiter(left, fix, cruise, v, need, shortest)
         frozen = self.approach_point is not None and self._near(fix, self.approach_point)
         if frozen:
             # Committed to the approach point: it no longer moves (a point that moves
@@ -368,7 +383,7 @@ class EtaController:
         # Within reach of the approach point and not early: on to the gate.
         into = math.atan2(self.gate[1] - wp[1], self.gate[0] - wp[0])
         turn = abs(_wrap(into - fix.course))
-        lead = c.turn_radius * math.tan(min(turn, math.radians(80)) / 2.0)
+        lead = c.turn_radius * math.tan(min(turn, math.radians(_ANTICIPATE)) / 2.0)
         if (
             math.hypot(wp[0] - fix.x, wp[1] - fix.y) <= c.capture + lead
             and need <= length + v * c.late_ok
@@ -459,11 +474,11 @@ def reach(
 def corner(incoming: np.ndarray, outgoing: np.ndarray | float, r: float) -> np.ndarray:
     """Length (m) a turn from ``incoming`` to ``outgoing`` course adds at a waypoint.
 
-    Anticipated (the turn starts ``r tan(phi / 2)`` before the point, up to 80
+    Anticipated (the turn starts ``r tan(phi / 2)`` before the point, up to 120
     degrees' worth) it cuts the corner; a sharper turn overshoots and adds.
     """
     phi = np.abs(np.mod(outgoing - incoming + math.pi, 2.0 * math.pi) - math.pi)
-    return np.asarray(r * phi - 2.0 * r * np.tan(np.minimum(phi, math.radians(80)) / 2.0))
+    return np.asarray(r * phi - 2.0 * r * np.tan(np.minimum(phi, math.radians(_ANTICIPATE)) / 2.0))
 
 
 def _wrap(a: float) -> float:
