@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pytest
 
 from collabtask.execution import (
@@ -32,9 +33,12 @@ from collabtask.execution import (
     Phase,
     Vehicle,
 )
+from collabtask.execution._mavlink import BID_MARGIN
+from collabtask.execution._mavlink_bid import GatedFixedWingEstimator
 from collabtask.execution._mavlink_link import mode_name
 from collabtask.geo import Frame, GeoPoint
 from collabtask.tasks import TaskLibrary
+from collabtask.vehicles import Pose, load_vehicle_kinds
 
 ORIGIN = GeoPoint(47.0, 8.0, 400.0)
 
@@ -255,12 +259,18 @@ def test_the_controller_crosses_on_time_and_heading_from_any_side(
     heading: float, early: float, follows_speed: bool
 ) -> None:
     plane = Kinematic(2000.0, 300.0, math.pi, 30.0, follows_speed=follows_speed)
-    # The time a bid would offer: the modelled shortest path at cruise with the bids'
-    # margin (MavlinkExecutor bids turns 1.25 times wider), plus ``early`` s to lose.
-    ctl = EtaController(CONFIG, (0.0, 0.0), heading, 0.0)
-    shortest = min(float(ctl.approach_points(EtaFix(2000.0, 300.0, math.pi, 30.0))[2].min()),
-                   ctl.direct_length(EtaFix(2000.0, 300.0, math.pi, 30.0)))  # fmt: skip
-    when = 1.1 * shortest / 30.0 + early
+    # The time its bid offers (the body's estimator: turns BID_MARGIN times wider, through
+    # the gate), at cruise, plus ``early`` seconds to lose.
+    kind = load_vehicle_kinds()["fixed-wing"].replace(
+        max_speed=CONFIG.cruise,
+        min_turn_radius=BID_MARGIN * CONFIG.turn_radius,
+        approach_distance=CONFIG.run_in + 3.0 * CONFIG.turn_radius,
+    )
+    app = GatedFixedWingEstimator().approach(
+        kind=kind, start=Pose(2000.0, 300.0, 180.0), target=(0.0, 0.0),
+        headings=np.array([heading]),
+    )  # fmt: skip
+    when = float(app.min_duration[0]) + early
     ctl = EtaController(CONFIG, (0.0, 0.0), heading, when)
     t, h, reasons = _fly(ctl, plane, when + 30.0)
     assert t is not None and h is not None, reasons
