@@ -57,7 +57,7 @@ from collabtask.tasks import Bidder, ExecutableTask
 from collabtask.vehicles import VehicleBidder, VehicleKind, VehicleState
 
 from ._body import Crossing, ExecutorHost, GiveBack
-from ._mavlink_bid import GatedFixedWingEstimator, MavlinkBidder
+from ._mavlink_bid import GatedBidder, MavlinkBidder
 from ._mavlink_eta import EtaConfig, EtaController, EtaFix, Guidance, Phase
 from ._mavlink_link import (
     ARDUCOPTER_MODES,
@@ -197,11 +197,10 @@ class MavlinkExecutor:
             # Its approach comes along the line from Q, three turn radii before the gate.
             changes["approach_distance"] = config.run_in + 3.0 * self.eta_config.turn_radius
             changes["min_turn_radius"] = BID_MARGIN * self.eta_config.turn_radius
-            changes["estimator"] = GatedFixedWingEstimator.name
         self.kind: VehicleKind = kind.replace(**changes)
-        self._bidder = MavlinkBidder(
-            VehicleBidder(self.kind, lambda: self.bid_state), self.unready, config.fence, self.stats
-        )
+        bid_state = lambda: self.bid_state  # noqa: E731
+        inner = VehicleBidder(self.kind, bid_state) if rotor else GatedBidder(self.kind, bid_state)
+        self._bidder = MavlinkBidder(inner, self.unready, config.fence, self.stats)
         self._fuel0 = kind.fuel_capacity if vehicle.fuel is None else float(vehicle.fuel)
         self.payload: dict[str, float] = dict(vehicle.payload) or dict(
             VehicleState.full(kind, *vehicle.at).payload

@@ -22,23 +22,23 @@ import numpy as np
 from collabtask.costs import CostFunction, FloatArray
 from collabtask.tasks import Commitment, ExecutableTask
 from collabtask.vehicles import (
-    ESTIMATORS,
     Approach,
     CostEstimator,
     FixedWingEstimator,
     Pose,
     VehicleBidder,
     VehicleKind,
+    VehicleState,
     dubins_lengths,
 )
 
-__all__ = ["GatedFixedWingEstimator", "MavlinkBidder"]
+__all__ = ["GatedBidder", "GatedFixedWingEstimator", "MavlinkBidder"]
 
 
 class GatedFixedWingEstimator(FixedWingEstimator):
     """A fixed wing that flies a straight run-in of ``approach_distance`` m before the target."""
 
-    name = "fixed-wing-gated"
+    name = "fixed-wing"
 
     def approach(
         self,
@@ -67,8 +67,18 @@ class GatedFixedWingEstimator(FixedWingEstimator):
         return Approach(length, length / kind.max_speed)
 
 
-ESTIMATORS.setdefault(GatedFixedWingEstimator.name, GatedFixedWingEstimator)
-_: type[CostEstimator] = GatedFixedWingEstimator
+class GatedBidder(VehicleBidder):
+    """The kind's :class:`~collabtask.vehicles.VehicleBidder` pricing a fixed wing's approach
+    through the gate (:class:`GatedFixedWingEstimator`).  Not a registered estimator:
+    only a MAVLink body flies a gate, and every registered estimator has a flight model."""
+
+    def __init__(self, kind: VehicleKind, state: Callable[[], VehicleState]) -> None:
+        super().__init__(kind, state)
+        self._estimator: CostEstimator = GatedFixedWingEstimator()
+
+    @property
+    def estimator(self) -> CostEstimator:
+        return self._estimator
 
 
 class MavlinkBidder:
