@@ -70,6 +70,7 @@ class Aircraft:
         fdm = jsbsim.FGFDMExec(None)
         fdm.set_debug_level(0)
         fdm.load_model("c172x")
+        fdm.disable_output()  # the model's own CSV logging: nothing written to the cwd
         fdm["ic/h-sl-ft"] = (self.home_alt + alt) / FT
         fdm["ic/vc-kts"] = speed / KT
         fdm["ic/psi-true-deg"] = bearing
