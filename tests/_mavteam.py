@@ -87,9 +87,7 @@ class MavTeam:
         argv += ["--track", str(tmp / "track.csv")]
         self.logs["sim"] = tmp / "sim.log"
         with self.logs["sim"].open("wb") as f:
-            self.sim = subprocess.Popen(
-                argv, stdin=subprocess.PIPE, stdout=f, stderr=f, cwd=tmp
-            )
+            self.sim = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=f, stderr=f, cwd=tmp)
 
     def journal(self, i: int) -> Path:
         return self.tmp / f"v{i}.db"
