@@ -227,7 +227,8 @@ def _fly(
         if now >= next_control:
             next_control += period
             fix = EtaFix(plane.x, plane.y, plane.course, plane.speed)
-            g = ctl.update(now, fix, None if plane.follows_speed else plane.speed)
+            held = None if plane.follows_speed else plane.speed
+            g = ctl.update(now, fix, held, held)
             if g.give_up:
                 reasons.append(g.give_up)
                 return None, None, reasons

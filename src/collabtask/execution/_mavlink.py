@@ -496,7 +496,9 @@ class MavlinkExecutor:
         job = self._job
         if job is None or job.controller is None:
             return
-        g = job.controller.update(now, self._eta_fix(), self._fastest(now))
+        fastest = self._fastest(now)
+        fixed = self._speed_refused or self._speed_ignored  # requests do not change its speed
+        g = job.controller.update(now, self._eta_fix(), fastest, fastest if fixed else None)
         self.guidance = [*self.guidance[-1999:], (now, job.task_id, g)]
         if log.isEnabledFor(logging.DEBUG):
             x, y, h = self._pose()

@@ -198,6 +198,7 @@ class EtaController:
         self._side = 0.0
         self._late_since: float | None = None
         self._here = self.pre_gate
+        self._slowest = config.min_speed
 
     # ------------------------------------------------------------------ geometry
 
@@ -248,10 +249,21 @@ class EtaController:
 
     # ------------------------------------------------------------------ control
 
-    def update(self, now: float, fix: EtaFix, fastest: float | None = None) -> Guidance:
-        """The guidance for the coming period (see the module doc)."""
+    def update(
+        self,
+        now: float,
+        fix: EtaFix,
+        fastest: float | None = None,
+        slowest: float | None = None,
+    ) -> Guidance:
+        """The guidance for the coming period (see the module doc).
+
+        ``fastest`` and ``slowest``: the speeds it can count on (default the
+        configured ones; the speed it holds when speed requests are ignored).
+        """
         c = self.config
         self._here = (fix.x, fix.y)
+        self._slowest = c.min_speed if slowest is None else max(slowest, c.min_speed)
         fastest = c.max_speed if fastest is None else max(min(fastest, c.max_speed), 0.1)
         left = self.time - now
         if self.phase is Phase.GATE and self._through_gate(fix):
@@ -271,8 +283,29 @@ class EtaController:
             return self._committed(now, left, path, fastest, self._on_line(fix), give_back=False)
         if self.phase is Phase.GATE:
             path = self.direct_length(fix)
-            return self._committed(now, left, path, fastest, self.gate, give_back=True)
+            return self._committed(
+                now, left, path, fastest, self._dogleg(fix, left, path), give_back=True
+            )
         return self._transit(now, left, fix, fastest)
+
+    def _dogleg(self, fix: EtaFix, left: float, path: float) -> tuple[float, float]:
+        """To the gate -- or, early beyond what flying slower can absorb and with room
+        left, to a point beside the straight way to it, as far out as makes up the time."""
+        c = self.config
+        gx, gy = self.gate
+        d = math.hypot(gx - fix.x, gy - fix.y)
+        slow = max(self._slowest, 1.0)
+        extra = slow * left - path  # metres it must add even at the slowest speed
+        if extra <= slow * c.late_ok or d < 2.0 * c.turn_radius:
+            return self.gate
+        half = d / 2.0
+        o = min(math.sqrt(max((half + extra / 2.0) ** 2 - half * half, 0.0)), d)
+        nx, ny = -(gy - fix.y) / d, (gx - fix.x) / d
+        if (fix.x + nx - self.target[0]) * self._u[1] - (fix.y + ny - self.target[1]) * self._u[
+            0
+        ] > 0:
+            nx, ny = -nx, -ny  # away from the line it will fly on: the turn at the gate stays mild
+        return (fix.x + half * (gx - fix.x) / d + o * nx, fix.y + half * (gy - fix.y) / d + o * ny)
 
     def _through_gate(self, fix: EtaFix) -> bool:
         """At the gate (turn anticipated), or aligned on the line close to it."""
@@ -312,7 +345,7 @@ class EtaController:
         give_back: bool,
     ) -> Guidance:
         c = self.config
-        want = fastest if left <= 0.0 else min(max(path / left, c.min_speed), fastest)
+        want = fastest if left <= 0.0 else min(max(path / left, self._slowest), fastest)
         if c.hover:
             want = max(want, min(c.cruise, fastest) * 0.25)
         error = path / max(want, 1e-6) - left
