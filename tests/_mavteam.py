@@ -36,7 +36,7 @@ GRID = [
 ]  # fmt: skip
 MAV = [
     "--kind", "fixed-wing", "--executor", "mavlink", "--origin", ORIGIN,
-    "--mav-cruise", "34", "--mav-max-speed", "40", "--mav-turn-radius", "150",
+    "--mav-cruise", "34", "--mav-max-speed", "40", "--mav-min-speed", "30", "--mav-turn-radius", "150",
 ]  # fmt: skip
 """The c172x cruises at 36 m/s and turns on ~100 m at 45 degrees of bank: it bids a
 little slower and wider, and the ETA controller takes up the difference."""
@@ -97,7 +97,7 @@ class MavTeam:
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", *MAV]
             argv += ["--mavlink", f"udpin:127.0.0.1:{self.ports[i]}", "--at", "0,0,0"]
             argv += ["--journal", str(self.journal(i)), "--epoch", self.epoch, *self.net]
-            argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0"]
+            argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0", "-vv"]
             log = self.tmp / f"v{i}.log"
             self.logs[f"v{i}"] = log
             with log.open("wb") as f:

@@ -122,6 +122,9 @@ class MavlinkConfig:
     """Speed (m/s) it bids with and flies on time; ``None``: the kind's max speed."""
     max_speed: float | None = None
     """Fastest speed (m/s) it asks for when late; ``None``: 1.25 x cruise."""
+    min_speed: float | None = None
+    """Slowest speed (m/s) it asks for when early (the autopilot's own minimum, e.g.
+    ArduPlane's AIRSPEED_MIN); ``None``: the kind's."""
     run_in: float = 300.0
     """Straight run-in to the target on the assigned heading (m)."""
     late_ok: float = 1.0
@@ -181,7 +184,7 @@ class MavlinkExecutor:
             turn_radius=max(radius, 1.0),
             cruise=cruise,
             max_speed=max(top, cruise),
-            min_speed=0.0 if rotor else min(kind.min_speed, cruise),
+            min_speed=0.0 if rotor else min(config.min_speed or kind.min_speed, cruise),
             run_in=config.run_in,
             late_ok=config.late_ok,
             hover=rotor,
@@ -215,7 +218,8 @@ class MavlinkExecutor:
         self._speed_refused = False
         self._speed_ignored = False
         self._short_since: float | None = None
-        """Since when the airspeed has stayed short of the speed asked for."""
+        """Since when the airspeed has stayed 3 m/s off the speed asked for."""
+        self._short_gap = 0.0
         self._altitude: float | None = config.altitude
         self._prev_fix: tuple[float, float, float] | None = None
         """(time, x, y) of the previous position fix (crossing interpolation)."""
@@ -477,19 +481,24 @@ class MavlinkExecutor:
         if self._speed_refused or self._speed_ignored:
             return held
         asked = self._last_speed
-        if asked is None or t.airspeed is None or t.airspeed >= asked - 3.0:
+        if asked is None or t.airspeed is None or abs(t.airspeed - asked) <= 3.0:
             self._short_since = None
-        elif self._short_since is None:
-            self._short_since = now
-        short = self._short_since
-        if short is not None and now - self._speed_asked_at > 10.0 and now - short > 8.0:
-            self._speed_ignored = True
-            self.stats["mavlink.speed_ignored"] += 1
-            log.warning(
-                "%s: mavlink: asked for %.0f m/s, flies %.0f: counting on the speed it holds",
-                self._host.vehicle_id, asked, t.airspeed,
-            )  # fmt: skip
-            return held
+            return self.eta_config.max_speed
+        gap = abs(t.airspeed - asked)
+        if self._short_since is None:
+            self._short_since, self._short_gap = now, gap
+            return self.eta_config.max_speed
+        if now - self._short_since > 8.0:
+            if gap > self._short_gap - 1.0:
+                # 8 s off the request and not closing on it: requests are not followed.
+                self._speed_ignored = True
+                self.stats["mavlink.speed_ignored"] += 1
+                log.warning(
+                    "%s: mavlink: asked for %.0f m/s, flies %.0f: counting on the speed it holds",
+                    self._host.vehicle_id, asked, t.airspeed,
+                )  # fmt: skip
+                return held
+            self._short_since, self._short_gap = now, gap  # closing: measure again
         return self.eta_config.max_speed
 
     def _control(self, now: float) -> None:

@@ -54,7 +54,7 @@ import numpy as np
 
 __all__ = ["EtaConfig", "EtaController", "EtaFix", "Guidance", "Phase"]
 
-_ANTICIPATE = 120.0
+_ANTICIPATE = 90.0
 """Turns up to this many degrees start early, ``R tan(phi / 2)`` before the point."""
 _PRE_GATE = 3.0
 """``Q`` lies this many turn radii before the gate: room to finish a turn onto the line."""
@@ -417,9 +417,11 @@ class EtaController:
         into = math.atan2(self.gate[1] - wp[1], self.gate[0] - wp[0])
         turn = abs(_wrap(into - fix.course))
         lead = c.turn_radius * math.tan(min(turn, math.radians(_ANTICIPATE)) / 2.0)
-        if (
-            math.hypot(wp[0] - fix.x, wp[1] - fix.y) <= c.capture + lead
-            and need <= length + v * c.late_ok
+        direct = self.direct_length(fix)
+        # What flying the rest at the slowest speed it can count on absorbs.
+        absorbs = direct / max(self._slowest, 1.0) - direct / v if self._slowest > 0 else math.inf
+        if math.hypot(wp[0] - fix.x, wp[1] - fix.y) <= c.capture + lead and need <= direct + v * (
+            c.late_ok + absorbs
         ):
             self.phase = Phase.GATE
             path = self.direct_length(fix)
@@ -507,7 +509,7 @@ def reach(
 def corner(incoming: np.ndarray, outgoing: np.ndarray | float, r: float) -> np.ndarray:
     """Length (m) a turn from ``incoming`` to ``outgoing`` course adds at a waypoint.
 
-    Anticipated (the turn starts ``r tan(phi / 2)`` before the point, up to 120
+    Anticipated (the turn starts ``r tan(phi / 2)`` before the point, up to 90
     degrees' worth) it cuts the corner; a sharper turn overshoots and adds.
     """
     phi = np.abs(np.mod(outgoing - incoming + math.pi, 2.0 * math.pi) - math.pi)

@@ -44,6 +44,9 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--mav-max-speed", metavar="M/S", help="fastest it asks for (default 1.25 x cruise)"
     )
+    g.add_argument(
+        "--mav-min-speed", metavar="M/S", help="slowest it asks for (default: the kind's)"
+    )
     g.add_argument("--mav-run-in", default="300", metavar="M", help="straight run-in (default 300)")
     g.add_argument(
         "--mav-mission-item",
@@ -98,6 +101,7 @@ def mavlink_executor_factory(args: argparse.Namespace, origin: Any) -> Any:
         turn_radius=_number(args, "mav-turn-radius"),
         cruise=_number(args, "mav-cruise"),
         max_speed=_number(args, "mav-max-speed"),
+        min_speed=_number(args, "mav-min-speed"),
         run_in=run_in,
         mission_item=bool(args.mav_mission_item),
         take_guided=bool(args.mav_take_guided),
