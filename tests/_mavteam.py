@@ -97,7 +97,7 @@ class MavTeam:
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}", *MAV]
             argv += ["--mavlink", f"udpin:127.0.0.1:{self.ports[i]}", "--at", "0,0,0"]
             argv += ["--journal", str(self.journal(i)), "--epoch", self.epoch, *self.net]
-            argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0", "-vv"]
+            argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0"]
             log = self.tmp / f"v{i}.log"
             self.logs[f"v{i}"] = log
             with log.open("wb") as f:

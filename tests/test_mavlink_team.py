@@ -3,7 +3,8 @@
 Each aircraft is a JSBSim ``c172x`` behind the test endpoint
 (``tests/_mavsim.py``, ArduPlane's guided-mode behaviour the executor relies
 on), each flown by its own ``collabtask node --executor mavlink`` process
-over UDP on loopback.  Real time: each test flies about a minute and a half.
+over UDP on loopback.  Real time: a test flies one to three minutes (re-offers after a
+give-back re-plan the whole group).
 """
 
 from __future__ import annotations
