@@ -29,8 +29,9 @@ behaviour controller), every control period, from the aircraft's own fix:
   long enough a fixed wing **loiters** at ``Q`` (an autopilot circles a
   guided target it reached) and a rotorcraft **holds** at the gate.  When
   the straight way to the gate is not early it goes there directly.
-* **Gate and run-in.**  Within reach of ``W`` (and not early) it heads for
-  the gate, then, aligned or at the gate, through the target to a point
+* **Gate and run-in.**  Within reach of ``W``, and not early by more than
+  flying slower absorbs, it heads for the gate (early on the way, through
+  a dogleg beside it: :meth:`EtaController._dogleg`), then, aligned or at the gate, through the target to a point
   beyond it (so that no autopilot starts circling the target itself); from
   there on only the speed it asks for changes.
 * **Giving back.**  Before the run-in, when the shortest path at the
