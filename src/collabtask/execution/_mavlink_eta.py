@@ -30,10 +30,10 @@ behaviour controller), every control period, from the aircraft's own fix:
   guided target it reached) and a rotorcraft **holds** at the gate.  When
   the straight way to the gate is not early it goes there directly.
 * **Gate and run-in.**  Within reach of ``W``, and not early by more than
-  flying slower absorbs, it heads for the gate (early on the way, through
-  a dogleg beside it: :meth:`EtaController._dogleg`), then, aligned or at the gate, through the target to a point
-  beyond it (so that no autopilot starts circling the target itself); from
-  there on only the speed it asks for changes.
+  flying slower absorbs, it heads for the gate (still early on the way, by
+  a dogleg beside it), then, aligned or at the gate, along the line through
+  the target to a point beyond it (so that no autopilot starts circling the
+  target itself); from there on only the speed it asks for changes.
 * **Giving back.**  Before the run-in, when the shortest path at the
   fastest speed it can count on arrives more than ``late_ok`` seconds late
   (for ``late_hold`` seconds, or three times that at once), the controller
