@@ -117,6 +117,7 @@ class MavTeam:
 
     def inject(self) -> str:
         argv = [sys.executable, "-m", "collabtask", "inject", "three-phase", "--at=0,0"]
+        argv += ["--origin", ORIGIN]  # the team declares it: targets travel as WGS84
         argv += [*self.net, "--epoch", self.epoch, "--timeout", "20", "--insecure"]
         res = subprocess.run(argv, capture_output=True, text=True, timeout=60)
         assert res.returncode == 0, res.stderr

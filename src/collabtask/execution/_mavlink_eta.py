@@ -116,8 +116,11 @@ class EtaConfig:
         return self.extend if self.extend > 0 else 2.0 * self.turn_radius + 100.0
 
 
-class Phase(enum.StrEnum):
-    """Where the aircraft is in its timed approach."""
+class Phase(str, enum.Enum):
+    """Where the aircraft is in its timed approach (its value is its name in logs)."""
+
+    def __str__(self) -> str:
+        return str(self.value)
 
     TRANSIT = "transit"
     """Flying to the approach point, whose offset sets the time it takes."""

@@ -56,12 +56,6 @@ def configure(p: argparse.ArgumentParser) -> None:
         "assigned time; mavlink: an autopilot flies it (--mavlink URL, docs/autopilot.md); "
         "auto (default): flight when available for the kind",
     )
-    p.add_argument(
-        "--origin",
-        metavar="LAT,LON[,ALT]",
-        help="the team's origin (WGS84 degrees, metres): local metres are east-north-up "
-        "about it (needed by --executor mavlink)",
-    )
     p.add_argument("--journal", metavar="PATH", help="SQLite journal: resume duties after a crash")
     p.add_argument(
         "--telemetry",
@@ -116,22 +110,6 @@ async def _report_stats(node: Any, every: float) -> None:
         log.info("%s", stats_line(node.id, node.stats))
 
 
-def _origin(args: argparse.Namespace) -> Any:
-    """``--origin LAT,LON[,ALT]`` as a GeoPoint (``None`` when not given)."""
-    from collabtask.geo import GeoPoint
-
-    from ._options import UsageError, parse_floats
-
-    if args.origin is None:
-        return None
-    n = len(args.origin.split(","))
-    values = parse_floats(args.origin, 3 if n == 3 else 2, "--origin", "LAT,LON[,ALT]")
-    try:
-        return GeoPoint(*values)
-    except ValueError as exc:
-        raise UsageError(f"--origin: {exc}") from None
-
-
 def _executor_factory(choice: str, vehicle: Any, args: argparse.Namespace | None = None) -> Any:
     """The body of ``--executor``: ``flight`` and ``auto`` fly a packaged kind's
     kinematics, ``static`` (and ``auto`` for kind ``"simple"``) performs by fiat,
@@ -148,7 +126,9 @@ def _executor_factory(choice: str, vehicle: Any, args: argparse.Namespace | None
             raise UsageError(
                 "--executor mavlink: needs a packaged --kind (fixed-wing, rotorcraft...)"
             )
-        origin = _origin(args)
+        from ._options import parse_origin
+
+        origin = parse_origin(args.origin)
         if origin is None:
             raise UsageError("--executor mavlink: needs --origin LAT,LON[,ALT] (the team's origin)")
         return mavlink_executor_factory(args, origin)
