@@ -248,14 +248,25 @@ CONFIG = EtaConfig(turn_radius=110.0, cruise=30.0, max_speed=36.0, min_speed=22.
 
 IGNORED = pytest.mark.xfail(
     reason="known limitation: with every speed request ignored, the path model's corner "
-    "and pursuit errors are left uncorrected on these geometries (docs/autopilot.md)",
-    strict=False,
+    "and pursuit errors are left uncorrected on this geometry (docs/autopilot.md)",
+    strict=True,
 )
+"""Only where it is known to miss: a geometry that starts passing must lose its mark."""
+
+_SIDES = [
+    pytest.param(
+        follows,
+        early,
+        heading,
+        marks=IGNORED if (not follows, early, heading) == (True, 0.0, 45.0) else (),
+    )
+    for follows in (True, False)
+    for early in (0.0, 20.0)
+    for heading in (0.0, 90.0, 180.0, 270.0, 45.0)
+]
 
 
-@pytest.mark.parametrize("heading", [0.0, 90.0, 180.0, 270.0, 45.0])
-@pytest.mark.parametrize("early", [0.0, 20.0])
-@pytest.mark.parametrize("follows_speed", [True, pytest.param(False, marks=IGNORED)])
+@pytest.mark.parametrize(("follows_speed", "early", "heading"), _SIDES)
 def test_the_controller_crosses_on_time_and_heading_from_any_side(
     heading: float, early: float, follows_speed: bool
 ) -> None:
