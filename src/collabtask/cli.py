@@ -38,6 +38,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "costs": ("collabtask.bench.costs", "cost-function computation time and encoding sizes"),
     "assign": ("collabtask.bench.assign", "assigner solve time and cost by solver"),
     "net": ("collabtask.bench.net", "injection-to-award latency and node throughput on loopback"),
+    "cbba": ("collabtask.bench.cbba", "collabtask on CBBA's own instances, beside CBBA's results"),
 }
 
 

@@ -22,10 +22,13 @@ class StaticExecutor:
     The vehicle "crosses" the target at the assigned time on the assigned
     heading if it is still alive and the task was not released in between;
     it stays at its start pose and bids from there.  Implements
-    :class:`collabtask.execution.VehicleExecutor`.
+    :class:`collabtask.execution.VehicleExecutor`.  ``bidder`` replaces the
+    kind's default estimator (:func:`default_bidder`).
     """
 
-    def __init__(self, vehicle: Vehicle, host: ExecutorHost) -> None:
+    def __init__(
+        self, vehicle: Vehicle, host: ExecutorHost, *, bidder: Bidder | None = None
+    ) -> None:
         self._vehicle = vehicle
         self._host = host
         kind = vehicle_kind_of(vehicle)
@@ -39,7 +42,9 @@ class StaticExecutor:
             payload = dict(full.payload) if not vehicle.payload else dict(vehicle.payload)
         self._fuel = fuel
         self._payload = payload
-        self._bidder = default_bidder(vehicle, lambda: host.now, state=lambda: self.state)
+        self._bidder = bidder or default_bidder(
+            vehicle, lambda: host.now, state=lambda: self.state
+        )
         self._tokens = itertools.count(1)
         self._pending: dict[str, int] = {}
         """Task id -> token of its scheduled performance (a re-award bumps it)."""

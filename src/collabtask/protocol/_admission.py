@@ -203,7 +203,7 @@ def _outside(x: float, y: float, area: Area | None) -> bool:
     return not (xmin <= x <= xmax and ymin <= y <= ymax)
 
 
-_SECONDS_PARAMS = ("t_peer", "duration", "deadline")
+_SECONDS_PARAMS = ("t_peer", "duration", "deadline", "not_before")
 
 
 def request_problem(

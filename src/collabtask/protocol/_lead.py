@@ -140,7 +140,7 @@ class LeadRole:
             task = g.tasks[i]
             lo, hi, _ = windows[i]
             stale = any(a.name == "time" and a.stop < now for a in task.axes)
-            if fixed or epoch > 0 or stale:
+            if fixed or epoch > 0 or stale or pb.windowed(lo, hi):
                 axes = pb.round_axes(self.ctx.config, g, i, lo, hi, now)
                 if axes is not None:
                     task = _with_axes(task, axes)

@@ -104,6 +104,12 @@ def replannable(
     )
 
 
+def windowed(lo: float, hi: float) -> bool:
+    """Whether a task's window is bounded: its round samples the window, not the lattice
+    of the decomposition (which may start long before the window and end before it)."""
+    return math.isfinite(lo) or math.isfinite(hi)
+
+
 def round_axes(
     config: NodeConfig, g: _Group, i: int, lo: float, hi: float, now: float
 ) -> tuple[Axis, ...] | None:

@@ -90,6 +90,7 @@ PARAMS: Mapping[str, str] = MappingProxyType(
         "t_peer": "seconds a peer waits for a status report (> 0), for every task",
         "duration": "seconds each vehicle stays busy after its performance time (>= 0)",
         "deadline": "seconds after injection by which every task is performed (> 0)",
+        "not_before": "seconds after injection before which no task is performed (>= 0)",
     }
 )
 """Keys :meth:`TaskLibrary.decompose` accepts in ``params``, with their meaning."""
@@ -377,7 +378,8 @@ class TaskLibrary:
           if the kind takes headings (8 samples by default).
 
         ``params`` (keys in :data:`PARAMS`) override priority, ``t_peer`` and
-        duration of every task and may add a deadline.  The template's
+        duration of every task and may add a window (``not_before`` and/or
+        ``deadline``) on every task.  The template's
         coupling constraints come out by task index, windows made absolute.
         """
         template = self.template(name)
@@ -414,8 +416,14 @@ class TaskLibrary:
             TimeWindow(c.task, now + c.lo, now + c.hi) if isinstance(c, TimeWindow) else c
             for c in template.constraints
         ]
-        if "deadline" in p:
-            constraints += [TimeWindow(i, now, now + p["deadline"]) for i in range(len(tasks))]
+        if "deadline" in p or "not_before" in p:
+            lo = now + p.get("not_before", 0.0)
+            hi = now + p["deadline"] if "deadline" in p else math.inf
+            if lo > hi:
+                raise TaskLanguageError(
+                    f"params: not_before {p['not_before']!r} is after deadline {p['deadline']!r}"
+                )
+            constraints += [TimeWindow(i, lo, hi) for i in range(len(tasks))]
         return Decomposition(template.name, tuple(tasks), tuple(constraints))
 
 
@@ -449,7 +457,7 @@ def _check_params(params: Mapping[str, float] | None) -> dict[str, float]:
             # Priorities travel as 32-bit integers in every message about the task.
             ok = ok and float(value).is_integer() and abs(value) <= PRIORITY_LIMIT
             want = f"an integer between -{PRIORITY_LIMIT} and {PRIORITY_LIMIT}"
-        elif key == "duration":
+        elif key in ("duration", "not_before"):
             ok = ok and value >= 0
             want = "a finite number >= 0"
         else:
