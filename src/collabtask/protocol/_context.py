@@ -112,6 +112,13 @@ class NodeConfig:
     """Override every task kind's t_peer (None: use the task's own)."""
     t_bid: float = 1.0
     """How long a lead collects bids (reply_by = solicitation time + t_bid)."""
+    t_bid_stagger: float = 0.01
+    """Extra seconds of a first round's reply window per second its tasks' own time
+    window opens after now (at most ``t_bid_stagger_max``): rounds of many tasks
+    offered at once close in the order their windows open, so each lead awards
+    knowing the awards of the more urgent ones (docs/cbba.md)."""
+    t_bid_stagger_max: float = 2.0
+    """Longest extra reply window ``t_bid_stagger`` gives a round."""
     t_retry: float = 0.4
     """Retransmission interval for offers, claims, bids and awards."""
     award_tries: int = 6

@@ -147,7 +147,8 @@ class LeadRole:
                     g.tasks[i] = task
             tasks[i] = task
         self.ctx.rid += 1
-        r = _Round(self.ctx.rid, g.id, g.epoch, epoch, indices, tasks, now + self.ctx.config.t_bid)
+        close = pb.reply_by(self.ctx.config, windows, fixed, now)
+        r = _Round(self.ctx.rid, g.id, g.epoch, epoch, indices, tasks, close)
         r.relaxed = relax
         self.ctx.rounds[r.rid] = r
         for i in indices:
@@ -255,7 +256,7 @@ class LeadRole:
             r.move("superseded")
             self.forget_round(r)
             return
-        sol = pb.assign(self.ctx.config, g, r)
+        sol = pb.assign(self.ctx.config, g, r, others=self.ctx.groups.values())
         if not sol.feasible:
             r.move("no_feasible_assignment")
             step = pb.escalate(self.ctx.config, g, r.indices, r.relaxed, now)
@@ -388,12 +389,14 @@ class LeadRole:
         r.move("award_declined")
         # First try to move only the declined task, holding every other award fixed;
         # failing that, re-solve every task not yet accepted.
-        sol = pb.assign(self.ctx.config, g, r, hold=set(r.items))
+        sol = pb.assign(self.ctx.config, g, r, hold=set(r.items), others=self.ctx.groups.values())
         if not sol.feasible and len(r.items) > len(r.accepted):
             for i in [i for i in r.items if i not in r.accepted]:
                 r.next_epoch[i] = r.items.pop(i).epoch + 1
                 g.slots[i].epoch = r.next_epoch[i]
-            sol = pb.assign(self.ctx.config, g, r, hold=set(r.accepted))
+            sol = pb.assign(
+                self.ctx.config, g, r, hold=set(r.accepted), others=self.ctx.groups.values()
+            )
         if not sol.feasible:
             r.move("no_feasible_assignment")
             if r.accepted and len(r.indices) > 1:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
 
 from collabtask.assign import Bid as AssignBid
 from collabtask.assign import Problem, Solution, solve
-from collabtask.costs import Axis
+from collabtask.costs import Axis, CostFunction
 from collabtask.tasks import (
     Constraint,
     DistinctVehicles,
@@ -110,6 +112,25 @@ def windowed(lo: float, hi: float) -> bool:
     return math.isfinite(lo) or math.isfinite(hi)
 
 
+def reply_by(
+    config: NodeConfig,
+    windows: Mapping[int, tuple[float, float, tuple[tuple[float, float], ...]]],
+    fixed: Mapping[int, _Slot],
+    now: float,
+) -> float:
+    """When a round opened ``now`` closes: ``t_bid`` later, and for a first round (nothing
+    held fixed) of tasks with their own window, later by ``t_bid_stagger`` per second
+    until the earliest window opens (capped), so concurrent rounds close in the order
+    their windows open."""
+    close = now + config.t_bid
+    if fixed:
+        return close
+    opens = [lo for lo, _, _ in windows.values() if math.isfinite(lo) and lo > now]
+    if not opens:
+        return close
+    return close + min(config.t_bid_stagger * (min(opens) - now), config.t_bid_stagger_max)
+
+
 def round_axes(
     config: NodeConfig, g: _Group, i: int, lo: float, hi: float, now: float
 ) -> tuple[Axis, ...] | None:
@@ -120,8 +141,57 @@ def round_axes(
     return reoffer_axes(g.tasks[i].axes, lo, hi, now, config.grid)
 
 
-def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = None) -> Solution:
+def busy_times(groups: Iterable[_Group], exclude: str) -> dict[str, list[tuple[float, float, int]]]:
+    """Per vehicle, the ``(time, time + duration, priority)`` of every task it is known to
+    hold (awarded, not performed) in a group other than ``exclude``."""
+    busy: dict[str, list[tuple[float, float, int]]] = {}
+    for other in groups:
+        if other.id == exclude:
+            continue
+        for i, s in enumerate(other.slots):
+            t = s.values.get("time")
+            if s.assignee and not s.done and t is not None and i < len(other.tasks):
+                task = other.tasks[i]
+                busy.setdefault(s.assignee, []).append((t, t + task.duration, task.priority))
+    return busy
+
+
+def mask_busy(
+    cf: CostFunction, task: ExecutableTask, busy: Sequence[tuple[float, float, int]]
+) -> CostFunction:
+    """``cf`` infeasible at every time whose busy span ``[t, t + duration]`` meets one of a
+    vehicle's known commitments of no lower priority (which it cannot leave for this)."""
+    try:
+        k = cf.axis_index("time")
+    except KeyError:
+        return cf
+    times = cf.axes[k].values()
+    bad = np.zeros(times.shape, dtype=bool)
+    for lo, hi, priority in busy:
+        if priority >= task.priority:
+            bad |= (times <= hi + 1e-9) & (times + task.duration >= lo - 1e-9)
+    if not bad.any():
+        return cf
+    shape = [1] * cf.values.ndim
+    shape[k] = len(times)
+    return CostFunction(cf.axes, np.where(bad.reshape(shape), np.inf, cf.values))
+
+
+def assign(
+    config: NodeConfig,
+    g: _Group,
+    r: _Round,
+    hold: set[int] | None = None,
+    *,
+    others: Iterable[_Group] = (),
+) -> Solution:
     """Solve the round's assignment problem over the bids in hand.
+
+    Bids were priced with the pending tasks each bidder had then; a bidder may
+    have won other tasks since (parallel rounds, re-awards after declines).  The
+    lead knows those awards from the records of ``others`` (every group it
+    holds), so the times they take are struck from that bidder's bids
+    (:func:`mask_busy`) rather than awarded only to be declined.
 
     Tasks in ``hold`` keep their current award and constrain the others
     exactly as already-assigned siblings do.  A relaxed round (``_Round.relaxed``)
@@ -166,6 +236,7 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
         if math.isfinite(lo) or math.isfinite(hi):
             constraints.append(TimeWindow(local[i], lo, hi))
     bids = []
+    busy = busy_times(others, g.id)
     for vehicle in sorted(r.bids):
         for i, cf in r.bids[vehicle].items():
             if i not in local or (vehicle, i) in r.excluded or vehicle in banned[i]:
@@ -173,6 +244,8 @@ def assign(config: NodeConfig, g: _Group, r: _Round, hold: set[int] | None = Non
             exclusions = windows[i][2] if r.relaxed < 2 else ()
             if exclusions:
                 cf = mask_headings(cf, exclusions)
+            if vehicle in busy:
+                cf = mask_busy(cf, g.tasks[i], busy[vehicle])
             bids.append(AssignBid(vehicle, local[i], cf))
     sol = solve(Problem(len(open_idx), tuple(bids), tuple(constraints)), solver=config.solver)
     if not sol.feasible:
