@@ -35,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import time
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -197,9 +198,7 @@ def load_instances(where: Path | None) -> list[Instance]:
 # CBBA's score, reproduced
 
 
-def cbba_schedule(
-    inst: Instance, paths: Sequence[Sequence[int]]
-) -> tuple[dict[int, float], float]:
+def cbba_schedule(inst: Instance, paths: Sequence[Sequence[int]]) -> tuple[dict[int, float], float]:
     """Start time of every task of ``paths`` (one task sequence per agent) as CBBA sets it,
     and the score: CBBA's ``Scoring_CalcScore_Original`` model.
 
@@ -340,22 +339,37 @@ def _bodies(inst: Instance, origin: float, clock: _Clock) -> Any:
     return factory
 
 
-def bench_instance(inst: Instance, *, origin: float = ORIGIN, seed: int = 1) -> dict[str, Any]:
-    """Run one instance through the protocol in the simulator; the figures of one row."""
+def bench_instance(
+    inst: Instance, *, origin: float = ORIGIN, seed: int = 1, repeat: int = 1
+) -> dict[str, Any]:
+    """Run one instance through the protocol in the simulator; the figures of one row.
+
+    The run is deterministic, so ``repeat`` runs give the same outcome; the wall
+    times reported are the medians over them.
+    """
     from collabtask.sim import Simulation
 
-    scenario = scenario_of(inst, origin=origin, seed=seed)
-    clock = _Clock(len(inst.task_list))
-    sim = Simulation(
-        scenario,
-        seed,
-        library=_library(),
-        executors={"simple": _bodies(inst, origin, clock)},
-        log_events=False,
-    )
-    clock.t0 = time.perf_counter()
-    report = sim.run()
-    return _row(inst, report, clock, origin)
+    rows = []
+    library = _library()
+    for _ in range(max(1, repeat)):
+        scenario = scenario_of(inst, origin=origin, seed=seed)
+        clock = _Clock(len(inst.task_list))
+        sim = Simulation(
+            scenario,
+            seed,
+            library=library,
+            executors={"simple": _bodies(inst, origin, clock)},
+            log_events=False,
+        )
+        clock.t0 = time.perf_counter()
+        report = sim.run()
+        rows.append(_row(inst, report, clock, origin))
+    row = rows[0]
+    for key in ("allocation_seconds", "run_seconds"):
+        values = [r[key] for r in rows]
+        row[key] = None if None in values else statistics.median(values)
+    row["repeats"] = len(rows)
+    return _verdict(inst, row)
 
 
 def _row(inst: Instance, report: Report, clock: _Clock, origin: float) -> dict[str, Any]:
@@ -384,13 +398,6 @@ def _row(inst: Instance, report: Report, clock: _Clock, origin: float) -> dict[s
     missed = sorted(set(cbba_starts) - in_window)
     c = inst.cbba
     alloc = clock.all_awarded
-    meets = (
-        not missed
-        and len(in_window) >= c.in_window
-        and score >= c.score - 1e-9
-        and alloc is not None
-        and alloc < c.seconds_on_2_core_machine
-    )
     return {
         "instance": inst.name,
         "agents": len(inst.agent_list),
@@ -405,14 +412,28 @@ def _row(inst: Instance, report: Report, clock: _Clock, origin: float) -> dict[s
         "allocation_sim_seconds": clock.sim_all_awarded,
         "run_seconds": report.wall_time,
         "cbba_seconds": c.seconds_on_2_core_machine,
-        "allocation_ratio": None if alloc is None else alloc / c.seconds_on_2_core_machine,
         "missed": missed,
         "executed": len(first),
         "duplicated": report.tasks.duplicated,
         "messages": report.total_messages,
-        "meets_cbba": bool(meets),
-        "cbba_score_check": cbba_score,
+        "cbba_score_recomputed": cbba_score,
     }
+
+
+def _verdict(inst: Instance, row: dict[str, Any]) -> dict[str, Any]:
+    """Ratios and ``meets_cbba``: every task CBBA starts in its window started in its
+    window, at least CBBA's count and score, and allocation faster than CBBA."""
+    c = inst.cbba
+    alloc = row["allocation_seconds"]
+    row["allocation_ratio"] = None if alloc is None else alloc / c.seconds_on_2_core_machine
+    row["meets_cbba"] = bool(
+        not row["missed"]
+        and row["tasks_in_window"] >= c.in_window
+        and row["score"] >= c.score - 1e-9
+        and alloc is not None
+        and alloc < c.seconds_on_2_core_machine
+    )
+    return row
 
 
 # ---------------------------------------------------------------------------
@@ -434,6 +455,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=ORIGIN,
         help=f"mission seconds between injection and the instance's time 0 (default {ORIGIN:g})",
     )
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="runs per instance; wall times are their medians (default 3)",
+    )
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--figure", type=Path, default=None, help="write a PNG of the figures")
 
@@ -446,6 +473,9 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.origin) and args.origin >= 0):
         console.print(f"collabtask bench cbba: error: --origin must be >= 0, got {args.origin}")
         return 2
+    if args.repeat < 1:
+        console.print(f"collabtask bench cbba: error: --repeat must be >= 1, got {args.repeat}")
+        return 2
     try:
         instances = load_instances(args.instances)
     except InstanceError as exc:
@@ -456,7 +486,9 @@ def run(args: argparse.Namespace) -> int:
         job = progress.add_task("instances", total=len(instances))
         for inst in instances:
             progress.update(job, description=inst.name)
-            rows.append(bench_instance(inst, origin=args.origin, seed=args.seed))
+            rows.append(
+                bench_instance(inst, origin=args.origin, seed=args.seed, repeat=args.repeat)
+            )
             progress.advance(job)
     if args.figure is not None:
         _figure(rows, args.figure)

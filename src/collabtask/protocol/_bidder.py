@@ -34,6 +34,8 @@ class BidderRole:
         self.lead = lead
         self.monitor = monitor
         self.knowledge = knowledge
+        self.deferred: dict[tuple[str, int, int, str], Solicitation] = {}
+        """Solicitations to bid on later (``bid_due`` timers), by bid key."""
 
     def on_Solicitation(self, m: Solicitation, sender: str, now: float) -> None:
         g = self.knowledge.merge(m.record, now)
@@ -68,10 +70,32 @@ class BidderRole:
         self.bid_on(m, sender, now)
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None:
+        """Bid on ``m`` now, or -- when its lead gave more than ``t_bid`` to reply (a round
+        closing in the order of its window, docs/cbba.md) -- ``t_bid`` before it closes,
+        so that the bid counts the tasks this vehicle wins meanwhile in rounds closing
+        first."""
         if self.ctx.bidder is None:
             return
         key = (m.record.group, m.record.epoch, m.epoch, lead)
-        if key in self.ctx.bids or now > m.reply_by:
+        if key in self.ctx.bids or key in self.deferred or now > m.reply_by:
+            return
+        due = m.reply_by - self.ctx.config.t_bid
+        if due > now + 1e-9:
+            self.deferred[key] = m
+            self.ctx.set_timer(("bid_due", *key), due)
+            return
+        self.bid_now(m, lead, now)
+
+    def on_timer_bid_due(self, now: float, group: str, gepoch: int, epoch: int, lead: str) -> None:
+        m = self.deferred.pop((group, gepoch, epoch, lead), None)
+        g = self.ctx.groups.get(group)
+        if m is None or g is None or g.epoch != gepoch:
+            return  # the group moved on (a re-plan, a retraction): that round is gone
+        self.bid_now(m, lead, now)
+
+    def bid_now(self, m: Solicitation, lead: str, now: float) -> None:
+        key = (m.record.group, m.record.epoch, m.epoch, lead)
+        if self.ctx.bidder is None or key in self.ctx.bids or now > m.reply_by:
             return
         g = self.ctx.groups[m.record.group]
         commitments = self.ctx.commitments()

@@ -112,12 +112,13 @@ class NodeConfig:
     """Override every task kind's t_peer (None: use the task's own)."""
     t_bid: float = 1.0
     """How long a lead collects bids (reply_by = solicitation time + t_bid)."""
-    t_bid_stagger: float = 0.01
+    t_bid_stagger: float = 0.1
     """Extra seconds of a first round's reply window per second its tasks' own time
     window opens after now (at most ``t_bid_stagger_max``): rounds of many tasks
-    offered at once close in the order their windows open, so each lead awards
-    knowing the awards of the more urgent ones (docs/cbba.md)."""
-    t_bid_stagger_max: float = 2.0
+    offered at once close in the order their windows open, and vehicles bid ``t_bid``
+    before the close, so each bid and award counts what the more urgent rounds
+    awarded (docs/cbba.md)."""
+    t_bid_stagger_max: float = 30.0
     """Longest extra reply window ``t_bid_stagger`` gives a round."""
     t_retry: float = 0.4
     """Retransmission interval for offers, claims, bids and awards."""

@@ -169,7 +169,7 @@ class LeadRole:
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
         self.ctx.send(sol)
         self.ctx.set_timer(("reply_by", r.rid), r.reply_by)
-        self.ctx.set_timer(("echo", r.rid), now + self.ctx.config.t_bid / 2)
+        self.ctx.set_timer(("echo", r.rid), r.reply_by - self.ctx.config.t_bid / 2)
         self.ctx.set_timer(("lead_status", r.rid), now + self.ctx.config.t_status)
         # The lead is one of the team: it bids on its own solicitation like everyone else.
         self.ctx.ports.bid_on(sol, self.ctx.id, now)

@@ -178,6 +178,7 @@ TIMER_HANDLERS: dict[str, tuple[type[Any], Callable[..., None]]] = {
     "award": (LeadRole, LeadRole.on_timer_award),
     "resolicit": (LeadRole, LeadRole.on_timer_resolicit),
     "bid": (BidderRole, BidderRole.on_timer_bid),
+    "bid_due": (BidderRole, BidderRole.on_timer_bid_due),
     "status": (AssigneeRole, AssigneeRole.on_timer_status),
     "gate": (AssigneeRole, AssigneeRole.on_timer_gate),
     "monitor": (MonitorRole, MonitorRole.on_timer_monitor),
