@@ -36,6 +36,7 @@ import argparse
 import json
 import math
 import statistics
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from importlib import resources
@@ -471,15 +472,21 @@ def run(args: argparse.Namespace) -> int:
 
     console = Console(stderr=True)
     if not (math.isfinite(args.origin) and args.origin >= 0):
-        console.print(f"collabtask bench cbba: error: --origin must be >= 0, got {args.origin}")
+        print(
+            f"collabtask bench cbba: error: --origin must be >= 0, got {args.origin}",
+            file=sys.stderr,
+        )
         return 2
     if args.repeat < 1:
-        console.print(f"collabtask bench cbba: error: --repeat must be >= 1, got {args.repeat}")
+        print(
+            f"collabtask bench cbba: error: --repeat must be >= 1, got {args.repeat}",
+            file=sys.stderr,
+        )
         return 2
     try:
         instances = load_instances(args.instances)
     except InstanceError as exc:
-        console.print(f"collabtask bench cbba: error: {exc}", markup=False, highlight=False)
+        print(f"collabtask bench cbba: error: {exc}", file=sys.stderr)
         return 2
     rows: list[dict[str, Any]] = []
     with Progress(console=console, transient=True) as progress:

@@ -208,11 +208,11 @@ class DistanceDelayBidder:
                 direct = float(self._leg(prev.x, prev.y, prev.heading, (nxt.x, nxt.y), on))
                 fit &= t + task.duration + back[None, :] <= nxt.time + _TIME_EPS
                 added = added + back[None, :] - direct
-            cost = (
-                np.maximum(added, 0.0)
-                + self.wait_cost * (t - earliest)
-                + self.time_cost * np.maximum(t - t0, 0.0)
-            )
+            cost = np.maximum(added, 0.0)
+            if self.wait_cost:
+                cost = cost + self.wait_cost * (t - earliest)
+            if self.time_cost and math.isfinite(t0):
+                cost = cost + self.time_cost * np.maximum(t - t0, 0.0)
             out[lo:hi] = np.where(fit, cost, np.inf)
         if self.min_gap > 0:
             for c in kept:

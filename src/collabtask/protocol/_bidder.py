@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator, Sequence
+from typing import overload
 
 from collabtask.costs import CostFunction, encode_cost, encoded_size
 from collabtask.tasks import (
+    Commitment,
     ExecutableTask,
 )
 
@@ -22,6 +25,32 @@ from ._wire import (
     Solicitation,
     WireCost,
 )
+
+
+class _Pending(Sequence[Commitment]):
+    """This node's pending tasks, listed on first use."""
+
+    def __init__(self, load: Callable[[], list[Commitment]]) -> None:
+        self._load = load
+        self._items: list[Commitment] | None = None
+
+    def _list(self) -> list[Commitment]:
+        if self._items is None:
+            self._items = self._load()
+        return self._items
+
+    @overload
+    def __getitem__(self, index: int) -> Commitment: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[Commitment]: ...
+    def __getitem__(self, index: int | slice) -> Commitment | Sequence[Commitment]:
+        return self._list()[index]
+
+    def __len__(self) -> int:
+        return len(self._list())
+
+    def __iter__(self) -> Iterator[Commitment]:
+        return iter(self._list())
 
 
 class BidderRole:
@@ -98,15 +127,16 @@ class BidderRole:
         if self.ctx.bidder is None or key in self.ctx.bids or now > m.reply_by:
             return
         g = self.ctx.groups[m.record.group]
-        commitments = self.ctx.commitments()
+        # Listed only if the estimator asks: one that cannot do the task says so first.
+        commitments = _Pending(self.ctx.commitments)
         budget = _bid_budget(self.ctx.id, m.record.group, self.ctx.auth_overhead)
         costs: list[WireCost] = []
         for i in m.indices:
             if g.slots[i].done:
                 continue
             task = g.tasks[i]
-            if any(c.task_id == f"{g.id}/{i}" for c in commitments):
-                continue
+            if g.slots[i].mine is st.Assignee.ASSIGNED:
+                continue  # ours already (one of our commitments)
             if self.too_large(task, budget):
                 continue
             cf = self.ctx.bidder.cost(task, now=now, commitments=commitments)
