@@ -17,10 +17,12 @@ vehicle's pending tasks, in time order, are a schedule, and a new task fits
 into any gap of it.  At a performance time ``t`` between two pending tasks
 the vehicle leaves the earlier one (at its time plus its duration, from its
 target on its heading), must reach the new target by ``t``, and after the new
-task's duration must still reach the later one by that one's time; the cost
-is the leg from the earlier task (or from where the vehicle is before its
-first one), so a vehicle that is passing by bids low.  ``min_gap`` seconds
-are kept between commitments on top of that.
+task's duration must still reach the later one by that one's time.  The
+travel part of the cost is what the task adds to the schedule: the leg in
+(from the earlier task, or from where the vehicle is before its first one)
+plus the leg on to the later one, less the direct leg between them, so a
+vehicle passing by bids low.  ``min_gap`` seconds are kept between
+commitments on top of that.
 
 It honours the vehicle's capabilities and payload, and names lower-priority
 commitments that an award would displace: those are not chained through (an

@@ -42,9 +42,7 @@ class StaticExecutor:
             payload = dict(full.payload) if not vehicle.payload else dict(vehicle.payload)
         self._fuel = fuel
         self._payload = payload
-        self._bidder = bidder or default_bidder(
-            vehicle, lambda: host.now, state=lambda: self.state
-        )
+        self._bidder = bidder or default_bidder(vehicle, lambda: host.now, state=lambda: self.state)
         self._tokens = itertools.count(1)
         self._pending: dict[str, int] = {}
         """Task id -> token of its scheduled performance (a re-award bumps it)."""
