@@ -100,20 +100,36 @@ class BidderRole:
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None:
         """Bid on ``m`` now, or -- when its lead gave more than ``t_bid`` to reply (a round
-        closing in the order of its window, docs/cbba.md) -- ``t_bid`` before it closes,
-        so that the bid counts the tasks this vehicle wins meanwhile in rounds closing
-        first."""
+        closing in the order of its window, docs/cbba.md) and none of its tasks can
+        start before the close -- ``t_bid`` before it closes, so that the bid counts
+        the tasks this vehicle wins meanwhile in rounds closing first."""
         if self.ctx.bidder is None:
             return
         key = (m.record.group, m.record.epoch, m.epoch, lead)
         if key in self.ctx.bids or key in self.deferred or now > m.reply_by:
             return
         due = m.reply_by - self.ctx.config.t_bid
-        if due > now + 1e-9:
+        if due > now + 1e-9 and self.starts_after(m, m.reply_by):
             self.deferred[key] = m
             self.ctx.set_timer(("bid_due", *key), due)
             return
         self.bid_now(m, lead, now)
+
+    def starts_after(self, m: Solicitation, when: float) -> bool:
+        """Whether no solicited task can be performed before ``when`` (its earliest time
+        sample is later): a bid then loses nothing by waiting, and gains what this
+        vehicle wins meanwhile."""
+        g = self.ctx.groups.get(m.record.group)
+        if g is None:
+            return False
+        starts = [
+            a.start
+            for i in m.indices
+            if i < len(g.tasks)
+            for a in g.tasks[i].axes
+            if a.name == "time"
+        ]
+        return bool(starts) and min(starts) >= when
 
     def on_timer_bid_due(self, now: float, group: str, gepoch: int, epoch: int, lead: str) -> None:
         m = self.deferred.pop((group, gepoch, epoch, lead), None)
