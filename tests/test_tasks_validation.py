@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -314,4 +315,4 @@ def test_a_window_that_closes_before_it_opens_is_refused_in_words() -> None:
     ):
         lib.decompose("verify", (0.0, 0.0), now=0.0, params={"not_before": -1})
     window = lib.decompose("verify", (0.0, 0.0), now=5.0, params={"not_before": 10}).constraints
-    assert [(c.lo, c.hi) for c in window] == [(15.0, 5.0 + 10.0 + 3600.0)]
+    assert [(c.lo, c.hi) for c in window] == [(15.0, math.inf)]

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator, Sequence
+from typing import overload
 
 from collabtask.costs import CostFunction, encode_cost, encoded_size
 from collabtask.tasks import (
+    Commitment,
     ExecutableTask,
 )
 
@@ -24,6 +27,32 @@ from ._wire import (
 )
 
 
+class _Pending(Sequence[Commitment]):
+    """This node's pending tasks, listed on first use."""
+
+    def __init__(self, load: Callable[[], list[Commitment]]) -> None:
+        self._load = load
+        self._items: list[Commitment] | None = None
+
+    def _list(self) -> list[Commitment]:
+        if self._items is None:
+            self._items = self._load()
+        return self._items
+
+    @overload
+    def __getitem__(self, index: int) -> Commitment: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[Commitment]: ...
+    def __getitem__(self, index: int | slice) -> Commitment | Sequence[Commitment]:
+        return self._list()[index]
+
+    def __len__(self) -> int:
+        return len(self._list())
+
+    def __iter__(self) -> Iterator[Commitment]:
+        return iter(self._list())
+
+
 class BidderRole:
     """Answer solicitations with cost functions, one datagram at a time, until acknowledged."""
 
@@ -34,6 +63,8 @@ class BidderRole:
         self.lead = lead
         self.monitor = monitor
         self.knowledge = knowledge
+        self.deferred: dict[tuple[str, int, int, str], Solicitation] = {}
+        """Solicitations to bid on later (``bid_due`` timers), by bid key."""
 
     def on_Solicitation(self, m: Solicitation, sender: str, now: float) -> None:
         g = self.knowledge.merge(m.record, now)
@@ -68,21 +99,60 @@ class BidderRole:
         self.bid_on(m, sender, now)
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None:
+        """Bid on ``m`` now, or -- when its lead gave more than ``t_bid`` to reply (a round
+        closing in the order of its window, docs/cbba.md) and none of its tasks can
+        start before the close -- ``t_bid`` before it closes, so that the bid counts
+        the tasks this vehicle wins meanwhile in rounds closing first."""
         if self.ctx.bidder is None:
             return
         key = (m.record.group, m.record.epoch, m.epoch, lead)
-        if key in self.ctx.bids or now > m.reply_by:
+        if key in self.ctx.bids or key in self.deferred or now > m.reply_by:
+            return
+        due = m.reply_by - self.ctx.config.t_bid
+        if due > now + 1e-9 and self.starts_after(m, m.reply_by):
+            self.deferred[key] = m
+            self.ctx.set_timer(("bid_due", *key), due)
+            return
+        self.bid_now(m, lead, now)
+
+    def starts_after(self, m: Solicitation, when: float) -> bool:
+        """Whether no solicited task can be performed before ``when`` (its earliest time
+        sample is later): a bid then loses nothing by waiting, and gains what this
+        vehicle wins meanwhile."""
+        g = self.ctx.groups.get(m.record.group)
+        if g is None:
+            return False
+        starts = [
+            a.start
+            for i in m.indices
+            if i < len(g.tasks)
+            for a in g.tasks[i].axes
+            if a.name == "time"
+        ]
+        return bool(starts) and min(starts) >= when
+
+    def on_timer_bid_due(self, now: float, group: str, gepoch: int, epoch: int, lead: str) -> None:
+        m = self.deferred.pop((group, gepoch, epoch, lead), None)
+        g = self.ctx.groups.get(group)
+        if m is None or g is None or g.epoch != gepoch:
+            return  # the group moved on (a re-plan, a retraction): that round is gone
+        self.bid_now(m, lead, now)
+
+    def bid_now(self, m: Solicitation, lead: str, now: float) -> None:
+        key = (m.record.group, m.record.epoch, m.epoch, lead)
+        if self.ctx.bidder is None or key in self.ctx.bids or now > m.reply_by:
             return
         g = self.ctx.groups[m.record.group]
-        commitments = self.ctx.commitments()
+        # Listed only if the estimator asks: one that cannot do the task says so first.
+        commitments = _Pending(self.ctx.commitments)
         budget = _bid_budget(self.ctx.id, m.record.group, self.ctx.auth_overhead)
         costs: list[WireCost] = []
         for i in m.indices:
             if g.slots[i].done:
                 continue
             task = g.tasks[i]
-            if any(c.task_id == f"{g.id}/{i}" for c in commitments):
-                continue
+            if g.slots[i].mine is st.Assignee.ASSIGNED:
+                continue  # ours already (one of our commitments)
             if self.too_large(task, budget):
                 continue
             cf = self.ctx.bidder.cost(task, now=now, commitments=commitments)

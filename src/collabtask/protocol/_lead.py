@@ -157,14 +157,15 @@ class LeadRole:
             task = g.tasks[i]
             lo, hi, _ = windows[i]
             stale = any(a.name == "time" and a.stop < now for a in task.axes)
-            if fixed or epoch > 0 or stale:
+            if fixed or epoch > 0 or stale or pb.windowed(lo, hi):
                 axes = pb.round_axes(self.ctx.config, g, i, lo, hi, now)
                 if axes is not None:
                     task = _with_axes(task, axes)
                     g.tasks[i] = task
             tasks[i] = task
         self.ctx.rid += 1
-        r = _Round(self.ctx.rid, g.id, g.epoch, epoch, indices, tasks, now + self.ctx.config.t_bid)
+        close = pb.reply_by(self.ctx.config, windows, fixed, now)
+        r = _Round(self.ctx.rid, g.id, g.epoch, epoch, indices, tasks, close)
         r.relaxed = relax
         self.ctx.rounds[r.rid] = r
         for i in indices:
@@ -181,7 +182,7 @@ class LeadRole:
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
         self.ctx.send(sol)
         self.ctx.set_timer(("reply_by", r.rid), r.reply_by)
-        self.ctx.set_timer(("echo", r.rid), now + self.ctx.config.t_bid / 2)
+        self.ctx.set_timer(("echo", r.rid), r.reply_by - self.ctx.config.t_bid / 2)
         self.ctx.set_timer(("lead_status", r.rid), now + self.ctx.config.t_status)
         # The lead is one of the team: it bids on its own solicitation like everyone else.
         self.ctx.ports.bid_on(sol, self.ctx.id, now)
@@ -287,7 +288,7 @@ class LeadRole:
             r.move("superseded")
             self.forget_round(r)
             return
-        sol = pb.assign(self.ctx.config, g, r)
+        sol = pb.assign(self.ctx.config, g, r, others=self.ctx.groups.values())
         if not sol.feasible:
             r.move("no_feasible_assignment")
             step = pb.escalate(self.ctx.config, g, r.indices, r.relaxed, now)
@@ -420,12 +421,14 @@ class LeadRole:
         r.move("award_declined")
         # First try to move only the declined task, holding every other award fixed;
         # failing that, re-solve every task not yet accepted.
-        sol = pb.assign(self.ctx.config, g, r, hold=set(r.items))
+        sol = pb.assign(self.ctx.config, g, r, hold=set(r.items), others=self.ctx.groups.values())
         if not sol.feasible and len(r.items) > len(r.accepted):
             for i in [i for i in r.items if i not in r.accepted]:
                 r.next_epoch[i] = r.items.pop(i).epoch + 1
                 g.slots[i].epoch = r.next_epoch[i]
-            sol = pb.assign(self.ctx.config, g, r, hold=set(r.accepted))
+            sol = pb.assign(
+                self.ctx.config, g, r, hold=set(r.accepted), others=self.ctx.groups.values()
+            )
         if not sol.feasible:
             r.move("no_feasible_assignment")
             if r.accepted and len(r.indices) > 1:

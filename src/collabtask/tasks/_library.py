@@ -84,10 +84,6 @@ AXIS_NAMES: tuple[str, ...] = ("time", "heading")
 PRIORITY_LIMIT = 2**31 - 1
 """Largest task priority (priorities are 32-bit on the wire)."""
 
-MAX_WINDOW = 3600.0
-"""How long a window opened by ``not_before`` alone stays open (s): the longest a task
-may ask for (``NodeConfig.max_task_seconds``' default)."""
-
 PARAMS: Mapping[str, str] = MappingProxyType(
     {
         "priority": "priority of every task (an integer), overriding role, template and kind",
@@ -383,7 +379,8 @@ class TaskLibrary:
           if the kind takes headings (8 samples by default).
 
         ``params`` (keys in :data:`PARAMS`) override priority, ``t_peer`` and
-        duration of every task and may add a deadline.  The template's
+        duration of every task and may add a window (``not_before`` and/or
+        ``deadline``) on every task.  The template's
         coupling constraints come out by task index, windows made absolute.
         """
         template = self.template(name)
@@ -422,9 +419,9 @@ class TaskLibrary:
         ]
         if "deadline" in p or "not_before" in p:
             # The window every role of the mission must fall in: [not_before, deadline]
-            # after the injection (an open end: the longest a task may ask for).
+            # after the injection, open-ended without a deadline.
             lo = now + p.get("not_before", 0.0)
-            hi = now + p.get("deadline", p.get("not_before", 0.0) + MAX_WINDOW)
+            hi = now + p["deadline"] if "deadline" in p else math.inf
             constraints += [TimeWindow(i, lo, hi) for i in range(len(tasks))]
         return Decomposition(template.name, tuple(tasks), tuple(constraints))
 
