@@ -63,6 +63,7 @@ __all__ = [
     "KeyFileError",
     "Roster",
     "RosterError",
+    "SignatureMemo",
     "decode_key",
     "encode_key",
     "load_identity",
@@ -296,6 +297,50 @@ def parse_roster(data: Mapping[str, object], *, source: str = "<roster>") -> Ros
 # --------------------------------------------------------------------------- authenticator
 
 
+class SignatureMemo:
+    """Signature checks already made, shared by the authenticators of one process.
+
+    Whether a tag is a valid Ed25519 signature of an envelope by a key is a pure
+    function of the three; the freshness and replay checks that follow are not,
+    and stay with each node.  The simulator runs a whole team in one process, so
+    a broadcast would otherwise be checked once per receiver: with a memo it is
+    checked once.  Bounded: past ``size`` entries the oldest half is forgotten
+    (a forgotten check is simply made again).
+    """
+
+    __slots__ = ("_seen", "size")
+
+    def __init__(self, size: int = 4096) -> None:
+        if size < 2:
+            raise ValueError(f"size must be >= 2, got {size}")
+        self.size = size
+        self._seen: dict[tuple[bytes, bytes, bytes], bool] = {}
+
+    def __len__(self) -> int:
+        return len(self._seen)
+
+    def check(self, key: Ed25519PublicKey, raw: bytes, tag: bytes, unsigned: bytes) -> bool:
+        """Whether ``tag`` signs ``unsigned`` under ``key`` (whose public bytes are ``raw``)."""
+        entry = (raw, tag, unsigned)
+        ok = self._seen.get(entry)
+        if ok is None:
+            ok = _valid(key, tag, unsigned)
+            seen = self._seen
+            if len(seen) >= self.size:
+                for old in list(seen)[: self.size // 2]:
+                    del seen[old]
+            seen[entry] = ok
+        return ok
+
+
+def _valid(key: Ed25519PublicKey, tag: bytes, unsigned: bytes) -> bool:
+    try:
+        key.verify(tag, unsigned)
+    except InvalidSignature:
+        return False
+    return True
+
+
 class _PeerWindow:
     """Replay state for one sender (see the module docstring, step 5)."""
 
@@ -314,7 +359,8 @@ class Ed25519Authenticator:
     ``window`` is the freshness window (seconds either side of the receiver's
     clock); ``reorder`` how many sequence numbers behind the highest seen are
     still accepted (once each) from a radio that reorders; ``max_tracked``
-    bounds the remembered (seq, sent_at) pairs per sender.
+    bounds the remembered (seq, sent_at) pairs per sender; ``memo``, shared by
+    the authenticators of one process, makes each signature check once.
     """
 
     overhead = SIGNATURE_BYTES
@@ -327,6 +373,7 @@ class Ed25519Authenticator:
         window: float = 30.0,
         reorder: int = 64,
         max_tracked: int = 8192,
+        memo: SignatureMemo | None = None,
     ) -> None:
         if not window > 0:
             raise ValueError(f"window must be > 0 seconds, got {window}")
@@ -337,6 +384,7 @@ class Ed25519Authenticator:
         self.window = float(window)
         self.reorder = int(reorder)
         self.max_tracked = int(max_tracked)
+        self.memo = memo
         self._keys: dict[bytes, Ed25519PublicKey] = {}
         self._peers: dict[str, _PeerWindow] = {}
 
@@ -360,9 +408,10 @@ class Ed25519Authenticator:
         key = self._keys.get(raw)
         if key is None:
             key = self._keys[raw] = Ed25519PublicKey.from_public_bytes(raw)
-        try:
-            key.verify(tag, unsigned)
-        except InvalidSignature:
+        memo = self.memo
+        if not (
+            _valid(key, tag, unsigned) if memo is None else memo.check(key, raw, tag, unsigned)
+        ):
             return "bad_signature"
         if not abs(now - sent_at) <= self.window:
             return "stale"

@@ -70,6 +70,7 @@ from collabtask.protocol import (
     Outgoing,
     Retract,
     Roster,
+    SignatureMemo,
     decode,
     encode,
 )
@@ -158,6 +159,8 @@ class HostileSimulation(Simulation):
         self.auth = scenario.security.auth
         self._identities = team_identities(scenario, self.seed)
         self._roster = Roster.of(scenario.name, self._identities.values())
+        self._signatures = SignatureMemo()
+        """Signature checks shared by every node: a broadcast is checked once, not per copy."""
         self._inner_factory: NodeFactory = node_factory or Node
         if self.auth:
             self._node_factory = self._authenticated_node
@@ -181,7 +184,10 @@ class HostileSimulation(Simulation):
         rng: random.Random,
     ) -> NodeLike:
         auth = Ed25519Authenticator(
-            self._identities[node_id], self._roster, window=self.scenario.security.window
+            self._identities[node_id],
+            self._roster,
+            window=self.scenario.security.window,
+            memo=self._signatures,
         )
         if self._inner_factory is Node:
             return Node(
