@@ -20,6 +20,7 @@ from ._events import (
     VehicleFix,
     VehicleSeen,
 )
+from ._memo import DatagramMemo
 from ._node import (
     BID_FALLBACK,
     BROADCAST,
@@ -92,6 +93,7 @@ __all__ = [
     "Challenge",
     "ClaimLead",
     "Complete",
+    "DatagramMemo",
     "Ed25519Authenticator",
     "Envelope",
     "Event",

@@ -68,8 +68,6 @@ from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any, ClassVar
 
-import msgspec
-
 from collabtask.tasks import Bidder, Commitment, TaskLibrary
 
 from . import _admission as adm
@@ -102,6 +100,7 @@ from ._events import (
 from ._injector import InjectorRole
 from ._knowledge import _Claim, _Group
 from ._lead import LeadRole
+from ._memo import DatagramMemo, unsigned_encoding
 from ._merge import Knowledge
 from ._monitor import MonitorRole
 from ._persistence import Persistence, _Snapshot
@@ -260,7 +259,10 @@ class Node:
         library: TaskLibrary | None = None,
         rng: random.Random | None = None,
         authenticator: Authenticator | None = None,
+        memo: DatagramMemo | None = None,
     ) -> None:
+        self._memo = memo
+        """Decoded datagrams shared with the other nodes of this process (``_memo.py``)."""
         ctx = self._ctx = Context(
             node_id, config, bidder=bidder, library=library, rng=rng, authenticator=authenticator
         )
@@ -425,15 +427,16 @@ class Node:
 
     def _receive(self, data: bytes, now: float) -> None:
         ctx = self._ctx
+        memo = self._memo
         try:
-            env = decode(data)
+            env = decode(data) if memo is None else memo.decode(data)
         except WireError as exc:
             ctx.stats[f"drop.{exc.reason}"] += 1
             log.debug("%s: dropped datagram: %s", ctx.id, exc)
             return
         if ctx.authenticator is not None:
             # No size check here: what was signed is re-encoded exactly, whatever its size.
-            unsigned = msgspec.msgpack.encode(msgspec.structs.replace(env, auth=b""))
+            unsigned = unsigned_encoding(env) if memo is None else memo.unsigned(data, env)
             why = ctx.authenticator.verify(
                 env.sender, env.seq, env.sent_at, unsigned, env.auth, now
             )

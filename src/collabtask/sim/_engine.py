@@ -39,6 +39,7 @@ relaxed), never to decide whether the coupling held.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import random
 import time
@@ -60,6 +61,7 @@ from collabtask.execution import (
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Alert,
+    DatagramMemo,
     LinkRestored,
     Node,
     NodeConfig,
@@ -234,7 +236,9 @@ class Simulation:
             library=self.library,
             auth_overhead=SIGNATURE_BYTES if scenario.security.auth else 0,
         )
-        self._node_factory: NodeFactory = node_factory or Node
+        self._node_factory: NodeFactory = node_factory or self._shared_decoding
+        self._datagrams = DatagramMemo()
+        """Every node decodes through it: a broadcast is decoded once for all receivers."""
         self._executors = dict(EXECUTORS if executors is None else executors)
         self._log_events = log_events
         self._tap = tap
@@ -307,6 +311,18 @@ class Simulation:
                 return o.start
         return 0.0  # pragma: no cover - every slot comes from the scenario
 
+    def _shared_decoding(
+        self,
+        node_id: str,
+        config: NodeConfig,
+        *,
+        bidder: Bidder | None,
+        library: TaskLibrary | None,
+        rng: random.Random,
+    ) -> NodeLike:
+        """The default node factory: a :class:`Node` decoding through the shared memo."""
+        return Node(node_id, config, bidder=bidder, library=library, rng=rng, memo=self._datagrams)
+
     # ------------------------------------------------------------------ lifecycle
 
     def _start(self, slot: _Slot, _: object) -> None:
@@ -327,8 +343,7 @@ class Simulation:
         slot.node = self._node_factory(
             slot.id, self.config, bidder=bidder, library=self.library, rng=rng
         )
-        self._running.append(slot)
-        self._running.sort(key=lambda s: self._order[s.id])
+        bisect.insort(self._running, slot, key=lambda s: self._order[s.id])
         self._log(slot.id, "start", detail=f"incarnation {slot.incarnation}")
         self._pump(slot)
 
@@ -500,14 +515,19 @@ class Simulation:
                 call_at(now, deliver, dest, data)
                 return
             receivers = [dest]
+        times: list[float] = []
+        targets: list[_Slot] = []
         for r in receivers:
             fate = transit(src, r.id, now)
             if type(fate) is float:
-                call_at(now + fate, deliver, r, data)
+                times.append(now + fate)
+                targets.append(r)
             elif fate == DROP_LOSS:
                 copies.loss += 1
             else:
                 copies.partition += 1
+        # One batch for all the copies: delivered in the order one call_at each would give.
+        self.clock.call_each(times, deliver, targets, data)
 
     def _deliver(self, slot: _Slot, data: bytes) -> None:
         node = slot.node

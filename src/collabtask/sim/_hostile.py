@@ -191,7 +191,13 @@ class HostileSimulation(Simulation):
         )
         if self._inner_factory is Node:
             return Node(
-                node_id, config, bidder=bidder, library=library, rng=rng, authenticator=auth
+                node_id,
+                config,
+                bidder=bidder,
+                library=library,
+                rng=rng,
+                authenticator=auth,
+                memo=self._datagrams,
             )
         return self._inner_factory(node_id, config, bidder=bidder, library=library, rng=rng)
 
