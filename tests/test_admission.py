@@ -308,7 +308,7 @@ def test_a_scenario_sets_the_operating_area() -> None:
 def test_a_solicitation_from_anyone_but_its_lead_is_dropped() -> None:
     net = _team()
     net.inject("op", "verify", PAPER_TARGET)
-    net.run_until(0.5)
+    net.run_until(1.5)  # the claim back-off and the solicitation
     sent = next(s for s in net.sent if s.kind == "Solicitation")
     late = Node("v9")
     late.receive(_datagram("evil", sent.body), net.now)

@@ -11,8 +11,13 @@ hidden.  ``collabtask soak`` runs the same check over many more seeds.
 
 from __future__ import annotations
 
+import statistics
+
+import msgspec
 import pytest
 
+from collabtask.bench.sim import bench_scenario
+from collabtask.protocol._claim import claim_rank, offer_backoff
 from collabtask.sim import random_fault_scenario, run
 
 SEEDS = range(500)
@@ -71,3 +76,34 @@ def test_claim2_a_partition_lasting_through_execution_is_reported_as_a_duplicate
         duplicated_runs += report.tasks.duplicated > 0
     # Both sides of a lasting partition perform the task in most runs: visible, not hidden.
     assert duplicated_runs >= 30
+
+
+# --------------------------------------------------------------------------- offer back-off
+
+
+def test_offer_backoff_spreads_candidates_by_rank_within_the_window() -> None:
+    waits = [offer_backoff(1.0, 1000, "op#0001.0", 0, f"v{i}") for i in range(20_000)]
+    assert all(0.0 <= w <= 1.0 for w in waits)
+    # About one candidate in `team` claims at once; the ranks are spread, not clumped.
+    at_once = sum(1 for w in waits if w == 0.0)
+    assert 5 <= at_once <= 40
+    assert 0.5 < statistics.median(waits) < 1.0
+    # The rank is a function of group, epoch and id only: any node can recompute it.
+    assert claim_rank("g", 3, "v7") == claim_rank("g", 3, "v7") != claim_rank("g", 4, "v7")
+    assert offer_backoff(0.0, 1000, "g", 0, "v1") == 0.0
+    assert offer_backoff(1.0, 0, "g", 0, "v1") <= 1.0  # a degenerate team size is no error
+
+
+@pytest.mark.parametrize("vehicles", [3, 10, 30, 100])
+def test_a_loss_free_team_claims_each_offer_about_once_whatever_its_size(vehicles: int) -> None:
+    # Uniform back-off claimed 1.5, 2.4, 4.9 and 8.0 times per task on this bench;
+    # ranked back-off keeps it near one (issue 14: at most 2 on average).
+    scenario = bench_scenario(vehicles, {3: 200.0, 10: 200.0, 30: 120.0, 100: 60.0}[vehicles])
+    scenario = msgspec.structs.replace(
+        scenario, network=msgspec.structs.replace(scenario.network, loss=0.0)
+    )
+    report = run(scenario, 1, log_events=False)
+    offers = report.messages["TaskOffer"]
+    assert offers == report.tasks.injected  # no offer had to be repeated
+    assert report.messages["ClaimLead"] / offers <= 2.0
+    assert report.messages["LeadAck"] <= report.messages["ClaimLead"]

@@ -145,8 +145,9 @@ def test_retraction_before_any_claim_stops_the_offer() -> None:
 def test_retraction_while_bids_are_collected_cancels_the_round() -> None:
     net = paper_team()
     gid = net.inject("op", "verify", PAPER_TARGET)
-    net.run_until(0.5)  # solicitation out, reply-by not reached
-    assert net.counts()["Solicitation"] == 1
+    while not net.counts()["Solicitation"] and net.now < 2.0:  # the claim backs off first
+        net.run_until(net.now + 0.05)
+    assert net.counts()["Solicitation"] == 1  # out, and its reply-by t_bid away
     net.call("op", lambda n, now: n.retract(gid, now))
     net.run_until(100)
     assert net.executions() == {}

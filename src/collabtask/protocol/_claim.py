@@ -1,11 +1,37 @@
-"""Claiming the lead: offers, claims, acknowledgements."""
+"""Claiming the lead: offers, claims, acknowledgements.
+
+Theory of operation: the offer back-off
+---------------------------------------
+Figure 1a: the injector acknowledges *one* claimer, and Claim 3 counts one
+claim per task.  Every vehicle that hears an offer is a candidate lead; each
+waits before claiming and stays a peer if it hears a claim first.  A uniform
+wait does not scale: the candidates whose waits fall within one radio delay of
+the earliest all claim, about ``V x delay / window`` of them (6.6 claims per
+task at 100 vehicles with a 0.3 s window, about 40 at 1,000).
+
+So the wait is the candidate's *rank*, not only jitter.  Each candidate draws
+its place ``u`` in (0, 1] from a hash of the group, the version and its id --
+one order of the candidates that any node can recompute -- and waits
+``t_claim_window x max(0, 1 + ln(u) / ln(claim_team))``.  The waits are
+exponentially spread (a truncated exponential distribution, as in scalable
+multicast feedback): in a team of ``V`` the earliest waits about
+``t_claim_window x (1 - ln(V) / ln(claim_team))`` and the next ones follow
+``t_claim_window / ln(claim_team)`` apart on average whatever ``V`` is, so one
+radio delay holds about one candidate from 3 vehicles to ``claim_team``.  The
+price is latency for small teams (the earliest of 3 waits about 0.8 s of a 1 s
+window); a team of ``claim_team`` or more has its first claim at once.  Claims
+that cross anyway are settled as before: the injector acknowledges the first
+it hears and repeats that answer to later claimers.
+"""
 
 from __future__ import annotations
+
+import hashlib
 
 from . import _problem as pb
 from . import _state as st
 from ._assignee import AssigneeRole
-from ._context import VERSION_SHIFT, Context, RemoteProtocolError
+from ._context import VERSION_SHIFT, Context, RemoteProtocolError, ranked_wait
 from ._events import (
     Alert,
     LeadAcknowledged,
@@ -38,10 +64,11 @@ class ClaimRole:
         # never heard the old version's epochs still leads the new one above all of them.
         epoch = max(g.epoch + 1 if g.slots else g.epoch, latest.version << VERSION_SHIFT)
         self.ctx.claims[key] = _Claim(g.id, -1, epoch, st.ClaimKind.OFFER)
-        # Back off a random moment so that usually one vehicle answers (Claim 3 counts one).
-        self.ctx.set_timer(
-            ("claim", g.id, -1), now + self.ctx.rng.uniform(0, self.ctx.config.t_claim_backoff)
+        # Back off by rank so that usually one vehicle answers (Claim 3 counts one).
+        wait = offer_backoff(
+            self.ctx.config.t_claim_window, self.ctx.config.claim_team, g.id, epoch, self.ctx.id
         )
+        self.ctx.set_timer(("claim", g.id, -1), now + wait)
 
     def on_ClaimLead(self, m: ClaimLead, sender: str, now: float) -> None:
         if self.ctx.answer_tombstone(m.group, now):
@@ -214,3 +241,14 @@ class ClaimRole:
                 self.lead.solicit(g, indices, self.lead.replan(g, indices, now), now)
             else:
                 self.lead.solicit(g, (idx,), s.epoch, now)
+
+
+def claim_rank(group: str, epoch: int, node: str) -> float:
+    """The candidate's place in (0, 1] among the candidate leads of an offer (a hash)."""
+    digest = hashlib.blake2b(f"{group}\x00{epoch}\x00{node}".encode(), digest_size=8).digest()
+    return (int.from_bytes(digest, "big") + 1) / 2.0**64
+
+
+def offer_backoff(window: float, team: int, group: str, epoch: int, node: str) -> float:
+    """Seconds ``node`` waits before claiming the offer (module docstring)."""
+    return ranked_wait(window, team, claim_rank(group, epoch, node))

@@ -75,6 +75,21 @@ MAX_VERSION = 2**31 >> VERSION_SHIFT
 """Modifications of one task beyond this would overflow the wire's 31-bit epochs."""
 
 
+def ranked_wait(window: float, team: int, place: float) -> float:
+    """How long a candidate at ``place`` in (0, 1] waits before answering for the team.
+
+    ``window x max(0, 1 + ln(place) / ln(team))``: a truncated exponential spread,
+    so that whatever the team's size up to ``team``, about one candidate answers
+    within a radio delay of the first, and the rest hear it and stay silent
+    (``_claim.py`` explains it for claims; answers to a peer that missed a
+    record, a version or a completion use it too).  One candidate in ``team``
+    answers at once.
+    """
+    if window <= 0:
+        return 0.0
+    return window * max(0.0, 1.0 + math.log(place) / math.log(max(team, 2)))
+
+
 class RemoteProtocolError(ValueError):
     """A peer sent something well-formed on the wire but meaningless; ``reason`` is its counter."""
 
@@ -118,8 +133,16 @@ class NodeConfig:
     """Award transmissions before an unacknowledged award counts as declined."""
     claim_tries: int = 4
     """Claim transmissions waiting for the injector's acknowledgement."""
-    t_claim_backoff: float = 0.3
-    """Upper bound of the random delay before answering an offer with a claim."""
+    t_claim_backoff: float = 1.0
+    """Window of the random delay (after 0.05 s) before answering what a peer missed (its
+    record, a newer version, a completion), spread by ``ranked_wait``: usually one node
+    answers."""
+    t_claim_window: float = 1.0
+    """Longest delay before answering an offer with a claim (``_claim.offer_backoff``:
+    the candidates' ranks spread over this window so that usually one claims)."""
+    claim_team: int = 1000
+    """The largest team ``t_claim_window`` keeps to about one claim per offer; a larger
+    team still claims, a few more times per offer."""
     t_claim: float = 0.8
     """How long a re-offer claim stands unopposed before the claimer leads."""
     t_challenge: float = 1.5
@@ -401,6 +424,11 @@ class Context:
                 first[key] = entry
         self.heap = list(first.values())
         heapq.heapify(self.heap)
+
+    def answer_delay(self) -> float:
+        """A random moment to wait before answering what a peer missed (one node answers)."""
+        c = self.config
+        return 0.05 + ranked_wait(c.t_claim_backoff, c.claim_team, 1.0 - self.rng.random())
 
     def jitter(self, spread: float) -> float:
         return self.rng.uniform(-spread, spread) if spread > 0 else 0.0

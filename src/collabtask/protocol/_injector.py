@@ -62,7 +62,8 @@ class InjectorRole:
             self.ctx.groups.setdefault(group, _Group(group, wreq, lead_heard=now))
         )
         self.ctx.send(TaskOffer(group, wreq))
-        self.ctx.set_timer(("offer", group), now + inj.interval)
+        # The first retransmission waits out the candidates' claim back-off too.
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.config.t_claim_window)
         return group
 
     def retract(self, group: str, now: float) -> None:
@@ -111,7 +112,7 @@ class InjectorRole:
             g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now)
         self.ctx.ports.learn_version(g, wreq, now)
         self.ctx.send(Modify(group, wreq))
-        self.ctx.set_timer(("offer", group), now + inj.interval)
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.config.t_claim_window)
 
     def injector_learns(self, g: _Group) -> None:
         """An injector still offering stops once any record shows its version led.

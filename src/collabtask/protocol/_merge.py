@@ -456,7 +456,7 @@ class Knowledge:
         """
         key = ("answer_version", g.id)
         if key not in self.ctx.timers:
-            delay = self.ctx.rng.uniform(0.05, self.ctx.config.t_claim_backoff + 0.05)
+            delay = self.ctx.answer_delay()
             self.ctx.set_timer(key, now + delay)
 
     def on_timer_answer_version(self, now: float, group: str) -> None:

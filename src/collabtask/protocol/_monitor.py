@@ -335,11 +335,7 @@ class MonitorRole:
         if key in self.ctx.timers:
             return
         s = g.slots[idx]
-        delay = (
-            0.0
-            if s.assignee == self.ctx.id
-            else self.ctx.rng.uniform(0.05, self.ctx.config.t_claim_backoff + 0.05)
-        )
+        delay = 0.0 if s.assignee == self.ctx.id else self.ctx.answer_delay()
         self.ctx.set_timer(key, now + delay)
 
     def on_timer_answer_done(self, now: float, group: str, idx: int) -> None:
@@ -357,11 +353,7 @@ class MonitorRole:
         key = ("answer_record", g.id)
         if key in self.ctx.timers:
             return
-        delay = (
-            0.0
-            if g.lead == self.ctx.id
-            else self.ctx.rng.uniform(0.05, self.ctx.config.t_claim_backoff + 0.05)
-        )
+        delay = 0.0 if g.lead == self.ctx.id else self.ctx.answer_delay()
         self.ctx.set_timer(key, now + delay)
 
     def on_timer_answer_record(self, now: float, group: str) -> None:
