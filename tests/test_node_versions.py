@@ -276,6 +276,11 @@ def test_a_vehicle_cut_off_during_a_modification_does_not_lead_it_again() -> Non
         net.run_until(t0 + 6.0)
         (lead,) = {s.sender for s in net.sent if s.kind == "Solicitation" and s.time > t0}
         holder = assignee(net, f"{gid}/0")
+        (awarded,) = [
+            ev.values["time"]
+            for _, nid, ev in net.events
+            if isinstance(ev, TaskAssigned) and ev.task_id == f"{gid}/0" and nid == holder
+        ][-1:]
         net.kill("op")
         cut.clear()
         newest = net.nodes[lead]._groups[gid].latest()
@@ -288,7 +293,7 @@ def test_a_vehicle_cut_off_during_a_modification_does_not_lead_it_again() -> Non
         net.run_until(net.now + 200)
         kinds = [s.kind for s in net.sent[before:]]
         assert "Solicitation" not in kinds and "Award" not in kinds, (seed, kinds)
-        assert [(who, t) for _, who, t in net.executed] == [(holder, 55.0)], seed
+        assert [(who, t) for _, who, t in net.executed] == [(holder, awarded)], seed
 
 
 def test_a_console_cut_off_after_its_modify_learns_the_task_was_done() -> None:

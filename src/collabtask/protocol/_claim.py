@@ -10,18 +10,20 @@ the earliest all claim, about ``V x delay / window`` of them (6.6 claims per
 task at 100 vehicles with a 0.3 s window, about 40 at 1,000).
 
 So the wait is the candidate's *rank*, not only jitter.  Each candidate draws
-its place ``u`` in (0, 1] from a hash of the group, the version and its id --
+its place ``u`` in (0, 1] from a hash of the group, the epoch and its id --
 one order of the candidates that any node can recompute -- and waits
-``t_claim_window x max(0, 1 + ln(u) / ln(claim_team))``.  The waits are
-exponentially spread (a truncated exponential distribution, as in scalable
-multicast feedback): in a team of ``V`` the earliest waits about
-``t_claim_window x (1 - ln(V) / ln(claim_team))`` and the next ones follow
-``t_claim_window / ln(claim_team)`` apart on average whatever ``V`` is, so one
-radio delay holds about one candidate from 3 vehicles to ``claim_team``.  The
-price is latency for small teams (the earliest of 3 waits about 0.8 s of a 1 s
-window); a team of ``claim_team`` or more has its first claim at once.  Claims
-that cross anyway are settled as before: the injector acknowledges the first
-it hears and repeats that answer to later claimers.
+``W x max(0, 1 + ln(u) / ln(R))``, with ``R = 4 x claim_team`` ranks and
+``W = t_claim_spacing x ln(R)``: a truncated exponential spread (as in
+scalable multicast feedback).  In a team of ``V <= claim_team`` the earliest
+waits about ``t_claim_spacing x ln(R / V)`` and the next ones follow
+``t_claim_spacing`` apart on average whatever ``V`` is, so a spacing of at
+least one radio delay holds about one candidate in it, from 3 vehicles to
+``claim_team``; and with four ranks per vehicle rarely two wait zero.  The
+price is the first claim's latency when ``claim_team`` overstates the team
+(0.3 s when it is the team, about 0.9 s for 5 vehicles under the default of
+100), which is why a node that knows its team says so.  Claims that cross
+anyway are settled as before: the injector acknowledges the first it hears and
+repeats that answer to later claimers.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ class ClaimRole:
         self.ctx.claims[key] = _Claim(g.id, -1, epoch, st.ClaimKind.OFFER)
         # Back off by rank so that usually one vehicle answers (Claim 3 counts one).
         wait = offer_backoff(
-            self.ctx.config.t_claim_window, self.ctx.config.claim_team, g.id, epoch, self.ctx.id
+            self.ctx.claim_window(), self.ctx.claim_ranks(), g.id, epoch, self.ctx.id
         )
         self.ctx.set_timer(("claim", g.id, -1), now + wait)
 

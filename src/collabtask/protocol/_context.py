@@ -61,6 +61,9 @@ UNSIGNED_MAX_AGE = 30.0
 As the authenticator's freshness window: a team shares one mission clock and no
 radio delays a datagram this long, so an unsigned one this old (or early) is a
 stale capture sent again."""
+CLAIM_HEADROOM = 4
+"""The claim back-off spreads ranks over this many times ``claim_team`` candidates, so
+that rarely two of a team wait zero (``ranked_wait``: one in that many does)."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
@@ -133,16 +136,17 @@ class NodeConfig:
     """Award transmissions before an unacknowledged award counts as declined."""
     claim_tries: int = 4
     """Claim transmissions waiting for the injector's acknowledgement."""
-    t_claim_backoff: float = 1.0
-    """Window of the random delay (after 0.05 s) before answering what a peer missed (its
-    record, a newer version, a completion), spread by ``ranked_wait``: usually one node
-    answers."""
-    t_claim_window: float = 1.0
-    """Longest delay before answering an offer with a claim (``_claim.offer_backoff``:
-    the candidates' ranks spread over this window so that usually one claims)."""
-    claim_team: int = 1000
-    """The largest team ``t_claim_window`` keeps to about one claim per offer; a larger
-    team still claims, a few more times per offer."""
+    t_claim_spacing: float = 0.2
+    """Mean gap (s) between consecutive candidates' claims of an offer, at least a radio
+    delay: the candidates spread over ``t_claim_spacing x ln(claim_team)`` by rank
+    (``_claim.py``), so that usually one claims.  Answers to what a peer missed (its
+    record, a newer version, a completion) wait 0.05 s plus the same spread."""
+    claim_team: int = 100
+    """Vehicles that may answer one offer: the team's size, or an upper bound of it.
+    Up to this many, about one claims each offer (1.2-1.4 on average); beyond, a few
+    more.  It sets how long the first claim waits, ``t_claim_spacing x ln(4 x
+    claim_team / V)`` in a team of V (0.3 s when it is the team's size), so a node
+    that knows its team should say so: the simulator gives its scenario's size."""
     t_claim: float = 0.8
     """How long a re-offer claim stands unopposed before the claimer leads."""
     t_challenge: float = 1.5
@@ -425,10 +429,18 @@ class Context:
         self.heap = list(first.values())
         heapq.heapify(self.heap)
 
+    def claim_ranks(self) -> int:
+        """How many ranks the candidates of an offer spread over (``ranked_wait``'s team)."""
+        return CLAIM_HEADROOM * max(self.config.claim_team, 1)
+
+    def claim_window(self) -> float:
+        """The longest wait of a candidate answering for the team (``ranked_wait``)."""
+        return self.config.t_claim_spacing * math.log(self.claim_ranks())
+
     def answer_delay(self) -> float:
         """A random moment to wait before answering what a peer missed (one node answers)."""
-        c = self.config
-        return 0.05 + ranked_wait(c.t_claim_backoff, c.claim_team, 1.0 - self.rng.random())
+        u = 1.0 - self.rng.random()
+        return 0.05 + ranked_wait(self.claim_window(), self.claim_ranks(), u)
 
     def jitter(self, spread: float) -> float:
         return self.rng.uniform(-spread, spread) if spread > 0 else 0.0

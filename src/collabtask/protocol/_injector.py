@@ -63,7 +63,7 @@ class InjectorRole:
         )
         self.ctx.send(TaskOffer(group, wreq))
         # The first retransmission waits out the candidates' claim back-off too.
-        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.config.t_claim_window)
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.claim_window())
         return group
 
     def retract(self, group: str, now: float) -> None:
@@ -112,7 +112,7 @@ class InjectorRole:
             g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now)
         self.ctx.ports.learn_version(g, wreq, now)
         self.ctx.send(Modify(group, wreq))
-        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.config.t_claim_window)
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.claim_window())
 
     def injector_learns(self, g: _Group) -> None:
         """An injector still offering stops once any record shows its version led.

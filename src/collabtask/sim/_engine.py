@@ -236,6 +236,11 @@ class Simulation:
             library=self.library,
             auth_overhead=SIGNATURE_BYTES if scenario.security.auth else 0,
         )
+        if "claim_team" not in scenario.config:
+            # The simulator knows its team: the claim back-off spreads over it (an
+            # upper bound: late joiners and restarts included).
+            team = max(len(scenario.vehicles), 2)
+            self.config = dataclasses.replace(self.config, claim_team=team)
         self._node_factory: NodeFactory = node_factory or self._shared_decoding
         self._datagrams = DatagramMemo()
         """Every node decodes through it: a broadcast is decoded once for all receivers."""
