@@ -563,6 +563,9 @@ def test_bench_net_json_gives_latency_and_throughput(capsys: pytest.CaptureFixtu
         for part in ("mission", "status"):
             r = result["throughput"][auth][part]
             assert r["datagrams"] > 0 and r["per_second"] > 0
+        status = result["throughput"][auth]["status"]
+        assert status["target_per_second"] == {"none": 20_000, "ed25519": 8_000}[auth]
+        assert status["meets"] == (status["per_second"] >= status["target_per_second"])
 
 
 def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -103,6 +103,8 @@ STATUS_BURST = 300
 """Status reports generated per assignee for the throughput replay."""
 REPLAY_SECONDS = 0.3
 """CPU seconds each throughput figure is measured over (at least)."""
+STATUS_TARGET = {"none": 20_000, "ed25519": 8_000}
+"""Status reports per CPU second one node should take (issue 14), by authentication."""
 
 
 async def _bench(runs: int, transports: list[str], t_bid: float) -> dict[str, Any]:
@@ -200,7 +202,7 @@ async def _mission(
             ex = StaticExecutor(Vehicle(id=name, kind="ucav", at=pose), host)
             node = Node(
                 name,
-                NodeConfig(t_bid=t_bid),
+                NodeConfig(t_bid=t_bid, claim_team=len(_IDS)),  # the team is known
                 bidder=ex.bidder,
                 rng=random.Random(name),
                 authenticator=authn,
@@ -263,14 +265,16 @@ def _replay(mission: Traffic, statuses: Traffic, *, auth: bool) -> dict[str, dic
     clock_now = [0.0]
 
     def feed(node: Node, traffic: Traffic) -> float:
-        t = time.perf_counter()
+        # CPU seconds of this process: what the node costs, not what else the
+        # machine is doing meanwhile.
+        t = time.process_time()
         for now, data in traffic:
             clock_now[0] = now
             node.receive(data, now)
             node.messages_to_send()
             while node.next_event() is not None:
                 pass
-        return time.perf_counter() - t
+        return time.process_time() - t
 
     def fresh() -> Node:
         bidder = default_bidder(Vehicle(id="v1", kind="ucav", at=pose), lambda: clock_now[0])
@@ -292,9 +296,13 @@ def _replay(mission: Traffic, statuses: Traffic, *, auth: bool) -> dict[str, dic
     out = {}
     for part, traffic in (("mission", mission), ("status", statuses)):
         n = len(traffic) * repeats[part]
+        rate = n / spent[part] if spent[part] else 0.0
         out[part] = {
             "datagrams": float(len(traffic)),
-            "per_second": n / spent[part] if spent[part] else 0.0,
+            "per_second": rate,
             "us_each": 1e6 * spent[part] / n if n else 0.0,
         }
+        if part == "status":
+            target = STATUS_TARGET["ed25519" if auth else "none"]
+            out[part] |= {"target_per_second": float(target), "meets": rate >= target}
     return out
