@@ -61,6 +61,7 @@ from collabtask.execution import (
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Alert,
+    Authenticator,
     DatagramMemo,
     LinkRestored,
     Node,
@@ -241,7 +242,7 @@ class Simulation:
             # upper bound: late joiners and restarts included).
             team = max(len(scenario.vehicles), 2)
             self.config = dataclasses.replace(self.config, claim_team=team)
-        self._node_factory: NodeFactory = node_factory or self._shared_decoding
+        self._node_factory: NodeFactory = node_factory or self._default_node
         self._datagrams = DatagramMemo()
         """Every node decodes through it: a broadcast is decoded once for all receivers."""
         self._executors = dict(EXECUTORS if executors is None else executors)
@@ -316,7 +317,7 @@ class Simulation:
                 return o.start
         return 0.0  # pragma: no cover - every slot comes from the scenario
 
-    def _shared_decoding(
+    def _default_node(
         self,
         node_id: str,
         config: NodeConfig,
@@ -324,9 +325,18 @@ class Simulation:
         bidder: Bidder | None,
         library: TaskLibrary | None,
         rng: random.Random,
+        authenticator: Authenticator | None = None,
     ) -> NodeLike:
         """The default node factory: a :class:`Node` decoding through the shared memo."""
-        return Node(node_id, config, bidder=bidder, library=library, rng=rng, memo=self._datagrams)
+        return Node(
+            node_id,
+            config,
+            bidder=bidder,
+            library=library,
+            rng=rng,
+            authenticator=authenticator,
+            memo=self._datagrams,
+        )
 
     # ------------------------------------------------------------------ lifecycle
 

@@ -161,7 +161,7 @@ class HostileSimulation(Simulation):
         self._roster = Roster.of(scenario.name, self._identities.values())
         self._signatures = SignatureMemo()
         """Signature checks shared by every node: a broadcast is checked once, not per copy."""
-        self._inner_factory: NodeFactory = node_factory or Node
+        self._inner_factory: NodeFactory | None = node_factory
         if self.auth:
             self._node_factory = self._authenticated_node
         self._captured: list[tuple[float, bytes]] = []
@@ -189,15 +189,9 @@ class HostileSimulation(Simulation):
             window=self.scenario.security.window,
             memo=self._signatures,
         )
-        if self._inner_factory is Node:
-            return Node(
-                node_id,
-                config,
-                bidder=bidder,
-                library=library,
-                rng=rng,
-                authenticator=auth,
-                memo=self._datagrams,
+        if self._inner_factory is None:
+            return self._default_node(
+                node_id, config, bidder=bidder, library=library, rng=rng, authenticator=auth
             )
         return self._inner_factory(node_id, config, bidder=bidder, library=library, rng=rng)
 
