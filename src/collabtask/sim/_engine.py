@@ -44,6 +44,7 @@ import dataclasses
 import random
 import time
 from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any, Protocol, TypeVar
 
 import msgspec
@@ -61,7 +62,6 @@ from collabtask.execution import (
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Alert,
-    Authenticator,
     DatagramMemo,
     LinkRestored,
     Node,
@@ -242,9 +242,11 @@ class Simulation:
             # upper bound: late joiners and restarts included).
             team = max(len(scenario.vehicles), 2)
             self.config = dataclasses.replace(self.config, claim_team=team)
-        self._node_factory: NodeFactory = node_factory or self._default_node
         self._datagrams = DatagramMemo()
         """Every node decodes through it: a broadcast is decoded once for all receivers."""
+        self._default_node: Callable[..., NodeLike] = partial(Node, memo=self._datagrams)
+        """The default node factory (it takes an ``authenticator`` too)."""
+        self._node_factory: NodeFactory = node_factory or self._default_node
         self._executors = dict(EXECUTORS if executors is None else executors)
         self._log_events = log_events
         self._tap = tap
@@ -316,27 +318,6 @@ class Simulation:
             if o.id == slot.id:
                 return o.start
         return 0.0  # pragma: no cover - every slot comes from the scenario
-
-    def _default_node(
-        self,
-        node_id: str,
-        config: NodeConfig,
-        *,
-        bidder: Bidder | None,
-        library: TaskLibrary | None,
-        rng: random.Random,
-        authenticator: Authenticator | None = None,
-    ) -> NodeLike:
-        """The default node factory: a :class:`Node` decoding through the shared memo."""
-        return Node(
-            node_id,
-            config,
-            bidder=bidder,
-            library=library,
-            rng=rng,
-            authenticator=authenticator,
-            memo=self._datagrams,
-        )
 
     # ------------------------------------------------------------------ lifecycle
 
