@@ -20,6 +20,7 @@ from ._events import (
     VehicleFix,
     VehicleSeen,
 )
+from ._memo import DatagramMemo
 from ._node import (
     BID_FALLBACK,
     BROADCAST,
@@ -38,6 +39,7 @@ from ._security import (
     KeyFileError,
     Roster,
     RosterError,
+    SignatureMemo,
     decode_key,
     encode_key,
     load_identity,
@@ -92,6 +94,7 @@ __all__ = [
     "Challenge",
     "ClaimLead",
     "Complete",
+    "DatagramMemo",
     "Ed25519Authenticator",
     "Envelope",
     "Event",
@@ -115,6 +118,7 @@ __all__ = [
     "Retract",
     "Roster",
     "RosterError",
+    "SignatureMemo",
     "Solicitation",
     "Status",
     "TaskAssigned",

@@ -65,6 +65,9 @@ UNSIGNED_MAX_AGE = 30.0
 As the authenticator's freshness window: a team shares one mission clock and no
 radio delays a datagram this long, so an unsigned one this old (or early) is a
 stale capture sent again."""
+CLAIM_HEADROOM = 4
+"""The claim back-off spreads ranks over this many times ``claim_team`` candidates, so
+that rarely two of a team wait zero (``ranked_wait``: one in that many does)."""
 _TIMER_SLACK = 16
 """Stale timer entries tolerated beyond as many as there are live timers."""
 SEQ_BLOCK = 4096
@@ -77,6 +80,21 @@ VERSION_SHIFT = 16
 """Version v of a request is led at group epochs >= v << VERSION_SHIFT."""
 MAX_VERSION = 2**31 >> VERSION_SHIFT
 """Modifications of one task beyond this would overflow the wire's 31-bit epochs."""
+
+
+def ranked_wait(window: float, team: int, place: float) -> float:
+    """How long a candidate at ``place`` in (0, 1] waits before answering for the team.
+
+    ``window x max(0, 1 + ln(place) / ln(team))``: a truncated exponential spread,
+    so that whatever the team's size up to ``team``, about one candidate answers
+    within a radio delay of the first, and the rest hear it and stay silent
+    (``_claim.py`` explains it for claims; answers to a peer that missed a
+    record, a version or a completion use it too).  One candidate in ``team``
+    answers at once.
+    """
+    if window <= 0:
+        return 0.0
+    return window * max(0.0, 1.0 + math.log(place) / math.log(max(team, 2)))
 
 
 class RemoteProtocolError(ValueError):
@@ -130,8 +148,17 @@ class NodeConfig:
     """Award transmissions before an unacknowledged award counts as declined."""
     claim_tries: int = 4
     """Claim transmissions waiting for the injector's acknowledgement."""
-    t_claim_backoff: float = 0.3
-    """Upper bound of the random delay before answering an offer with a claim."""
+    t_claim_spacing: float = 0.2
+    """Mean gap (s) between consecutive candidates' claims of an offer, at least a radio
+    delay: the candidates spread over ``t_claim_spacing x ln(claim_team)`` by rank
+    (``_claim.py``), so that usually one claims.  Answers to what a peer missed (its
+    record, a newer version, a completion) wait 0.05 s plus the same spread."""
+    claim_team: int = 100
+    """Vehicles that may answer one offer: the team's size, or an upper bound of it.
+    Up to this many, about one claims each offer (1.2-1.4 on average); beyond, a few
+    more.  It sets how long the first claim waits, ``t_claim_spacing x ln(4 x
+    claim_team / V)`` in a team of V (0.3 s when it is the team's size), so a node
+    that knows its team should say so: the simulator gives its scenario's size."""
     t_claim: float = 0.8
     """How long a re-offer claim stands unopposed before the claimer leads."""
     t_challenge: float = 1.5
@@ -446,6 +473,19 @@ class Context:
                 first[key] = entry
         self.heap = list(first.values())
         heapq.heapify(self.heap)
+
+    def claim_ranks(self) -> int:
+        """How many ranks the candidates of an offer spread over (``ranked_wait``'s team)."""
+        return CLAIM_HEADROOM * max(self.config.claim_team, 1)
+
+    def claim_window(self) -> float:
+        """The longest wait of a candidate answering for the team (``ranked_wait``)."""
+        return self.config.t_claim_spacing * math.log(self.claim_ranks())
+
+    def answer_delay(self) -> float:
+        """A random moment to wait before answering what a peer missed (one node answers)."""
+        u = 1.0 - self.rng.random()
+        return 0.05 + ranked_wait(self.claim_window(), self.claim_ranks(), u)
 
     def jitter(self, spread: float) -> float:
         return self.rng.uniform(-spread, spread) if spread > 0 else 0.0

@@ -64,7 +64,8 @@ class InjectorRole:
             )
         )
         self.ctx.send(TaskOffer(group, wreq))
-        self.ctx.set_timer(("offer", group), now + inj.interval)
+        # The first retransmission waits out the candidates' claim back-off too.
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.claim_window())
         return group
 
     def retract(self, group: str, now: float) -> None:
@@ -114,7 +115,7 @@ class InjectorRole:
             g = self.ctx.groups[group] = _Group(group, wreq, lead_heard=now, places=self.ctx.places)
         self.ctx.ports.learn_version(g, wreq, now)
         self.ctx.send(Modify(group, wreq))
-        self.ctx.set_timer(("offer", group), now + inj.interval)
+        self.ctx.set_timer(("offer", group), now + inj.interval + self.ctx.claim_window())
 
     def injector_learns(self, g: _Group) -> None:
         """An injector still offering stops once any record shows its version led.

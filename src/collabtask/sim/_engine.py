@@ -39,10 +39,12 @@ relaxed), never to decide whether the coupling held.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import random
 import time
 from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any, Protocol, TypeVar
 
 import msgspec
@@ -60,6 +62,7 @@ from collabtask.execution import (
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Alert,
+    DatagramMemo,
     LinkRestored,
     Node,
     NodeConfig,
@@ -235,7 +238,16 @@ class Simulation:
             auth_overhead=SIGNATURE_BYTES if scenario.security.auth else 0,
             origin=scenario.origin,
         )
-        self._node_factory: NodeFactory = node_factory or Node
+        if "claim_team" not in scenario.config:
+            # The simulator knows its team: the claim back-off spreads over it (an
+            # upper bound: late joiners and restarts included).
+            team = max(len(scenario.vehicles), 2)
+            self.config = dataclasses.replace(self.config, claim_team=team)
+        self._datagrams = DatagramMemo()
+        """Every node decodes through it: a broadcast is decoded once for all receivers."""
+        self._default_node: Callable[..., NodeLike] = partial(Node, memo=self._datagrams)
+        """The default node factory (it takes an ``authenticator`` too)."""
+        self._node_factory: NodeFactory = node_factory or self._default_node
         self._executors = dict(EXECUTORS if executors is None else executors)
         self._log_events = log_events
         self._tap = tap
@@ -328,8 +340,7 @@ class Simulation:
         slot.node = self._node_factory(
             slot.id, self.config, bidder=bidder, library=self.library, rng=rng
         )
-        self._running.append(slot)
-        self._running.sort(key=lambda s: self._order[s.id])
+        bisect.insort(self._running, slot, key=lambda s: self._order[s.id])
         self._log(slot.id, "start", detail=f"incarnation {slot.incarnation}")
         self._pump(slot)
 
@@ -501,14 +512,19 @@ class Simulation:
                 call_at(now, deliver, dest, data)
                 return
             receivers = [dest]
+        times: list[float] = []
+        targets: list[_Slot] = []
         for r in receivers:
             fate = transit(src, r.id, now)
             if type(fate) is float:
-                call_at(now + fate, deliver, r, data)
+                times.append(now + fate)
+                targets.append(r)
             elif fate == DROP_LOSS:
                 copies.loss += 1
             else:
                 copies.partition += 1
+        # One batch for all the copies: delivered in the order one call_at each would give.
+        self.clock.call_each(times, deliver, targets, data)
 
     def _deliver(self, slot: _Slot, data: bytes) -> None:
         node = slot.node
