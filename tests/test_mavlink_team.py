@@ -24,13 +24,13 @@ import pytest
 pytest.importorskip("jsbsim")
 pytest.importorskip("pymavlink")
 
+from _mavteam import MavTeam
+
 pytestmark = pytest.mark.skipif(
     os.environ.get("COLLABTASK_REALTIME") != "1",
     reason="real-time JSBSim team tests: COLLABTASK_REALTIME=1 runs them (not yet reliable "
     "under load)",
 )
-
-from _mavteam import MavTeam
 
 TIME_OK = 1.5
 HEADING_OK = 15.0
