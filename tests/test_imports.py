@@ -338,3 +338,14 @@ def test_a_private_module_named_by_a_string_elsewhere_is_a_crossing(tmp_path: Pa
     )
     found = {(e.importer, e.imported) for e in crossings(named_private_modules(root))}
     assert found == {("pkg.cli", "pkg.a._own")}
+
+
+def test_no_module_of_the_package_is_over_800_lines() -> None:
+    """Issue 15's ceiling: a module longer than this is two modules."""
+    root = Path(collabtask.__file__).parent
+    long = {
+        str(p.relative_to(root)): n
+        for p in root.rglob("*.py")
+        if (n := len(p.read_text(encoding="utf-8").splitlines())) > 800
+    }
+    assert long == {}, long

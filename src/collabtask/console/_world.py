@@ -66,7 +66,6 @@ from collabtask.protocol import (
     TaskOffer,
     TaskReleased,
     Telemetry,
-    WireConstraint,
     WireError,
     WireGeo,
     WireSlot,
@@ -78,6 +77,7 @@ from collabtask.protocol import (
 from ._alerts import AlertBook
 from ._binding import Traffic
 from ._motion import VehicleView
+from ._words import mission_label, relaxation_words, role_name, values_words, where_words
 
 __all__ = ["MESSAGE_TYPES", "TASK_STATES", "World"]
 
@@ -146,45 +146,6 @@ def _merge_slots(old: tuple[WireSlot, ...], new: tuple[WireSlot, ...]) -> tuple[
 
 def _with_done(s: WireSlot) -> WireSlot:
     return msgspec.structs.replace(s, done=True)
-
-
-def _relaxation(rec: GroupRecord, index: int, constraint: int, by: float) -> str:
-    """A relaxed constraint of an award, in the operator's words (roles, seconds, degrees)."""
-
-    def role(i: int) -> str:
-        return _role(rec, i)
-
-    c: WireConstraint | None = (
-        rec.constraints[constraint] if constraint < len(rec.constraints) else None
-    )
-    if c is None:
-        return f"{role(index)} breaks constraint {constraint} by {by:g}"
-    names = [role(t) for t in c.tasks]
-    if c.kind == 0:
-        return f"{names[1]} {by:g} s outside {c.lo:g}..{c.hi:g} s after {names[0]}"
-    if c.kind == 1:
-        return f"{names[0]} and {names[1]} {by:g} deg closer than {c.lo:g} deg"
-    if c.kind == 2:
-        return f"one vehicle flies two of {', '.join(names)}"
-    return f"{names[0]} {by:g} s outside its window {c.lo:g}..{c.hi:g} s"
-
-
-def _role(rec: GroupRecord | None, index: int) -> str:
-    """A part of a mission in the operator's words: its role name, else ``part N`` (1-based)."""
-    if index < 0:
-        return ""
-    if rec is not None and index < len(rec.tasks) and rec.tasks[index].name:
-        return rec.tasks[index].name
-    return f"part {index + 1}"
-
-
-def mission_label(group: str, template: str) -> str:
-    """A mission as the operator names it: ``three-phase #3 (console)`` for ``console#1a2b.3``."""
-    issuer, _, rest = group.partition("#")
-    number = rest.rpartition(".")[2]
-    if issuer and number.isdigit():
-        return f"{template} #{number} ({issuer})"
-    return f"{template} {group}"
 
 
 def _finite(v: float) -> float | None:
@@ -297,7 +258,8 @@ class World:
                     s.index,
                     now,
                     t.record.planner or t.record.lead,
-                    "awarded although " + _relaxation(t.record, s.index, r.constraint, float(r.by)),
+                    "awarded although "
+                    + relaxation_words(t.record, s.index, r.constraint, float(r.by)),
                     key=(s.epoch, s.assignee, r.constraint),
                 )
             reason = _failed(s)
@@ -344,7 +306,7 @@ class World:
     def _describe(self, body: Any, sender: str, now: float) -> tuple[str, list[int], str]:
         if isinstance(body, TaskOffer):
             r = body.request
-            return body.group, [], f"offers {r.template} at {_where(r.x, r.y)}"
+            return body.group, [], f"offers {r.template} at {where_words(r.x, r.y)}"
         if isinstance(body, ClaimLead):
             # Routine: a lead claim is a timeline row.  A lost lead is an alert where
             # the vehicle is seen lost (snapshot), and a re-offer where it happens.
@@ -396,7 +358,9 @@ class World:
                     "cost": _finite(item.cost),
                 }
                 t.failed.pop(item.index, None)
-                parts.append(f"{self._name(t, item.index)}→{item.vehicle} {_values(item.values)}")
+                parts.append(
+                    f"{self._name(t, item.index)}→{item.vehicle} {values_words(item.values)}"
+                )
             return body.record.group, [i.index for i in body.items], "awards " + "; ".join(parts)
         if isinstance(body, AwardAck):
             word = "accepts" if body.accept else "declines"
@@ -451,7 +415,7 @@ class World:
             return (
                 body.group,
                 [],
-                f"modifies: {r.template} at {_where(r.x, r.y)}, version {r.version}",
+                f"modifies: {r.template} at {where_words(r.x, r.y)}, version {r.version}",
             )
         return "", [], type(body).__name__  # pragma: no cover - every message is listed
 
@@ -566,7 +530,7 @@ class World:
             now,
             node=node,
             mission=mission_label(group, template) if group else "",
-            role=_role(rec, index),
+            role=role_name(rec, index),
             detail=detail,
             key=key,
             subject=subject,
@@ -578,11 +542,11 @@ class World:
 
     @staticmethod
     def _name(t: _Task, index: int) -> str:
-        return _role(t.record, index)
+        return role_name(t.record, index)
 
     def _name_of(self, group: str, index: int) -> str:
         t = self._tasks.get(group)
-        return _role(t.record if t is not None else None, index)
+        return role_name(t.record if t is not None else None, index)
 
     def _names(self, t: _Task, indices: Iterable[int]) -> str:
         return ", ".join(self._name(t, i) for i in indices)
@@ -643,7 +607,7 @@ class World:
                         "failed": failed,
                         "given_up": bool(given_up),
                         "relaxed": [
-                            _relaxation(r, i, x.constraint, float(x.by))
+                            relaxation_words(r, i, x.constraint, float(x.by))
                             for x in (s.relaxed if s is not None else ())
                         ],
                     }
@@ -709,7 +673,7 @@ class World:
                 label = mission_label(t.record.group, t.record.request.template)
                 for s in t.record.slots:
                     if s.assignee == vid and self._unfinished(t, s.index):
-                        held.append(f"{_role(t.record, s.index)} of {label}")
+                        held.append(f"{role_name(t.record, s.index)} of {label}")
                 if t.record.lead == vid and self._unfinished(t, -1):
                     held.append(f"the lead of {label}")
                     self._alert(
@@ -788,22 +752,3 @@ def _vehicle(v: VehicleView) -> dict[str, Any]:
         "refused": v.refused,
         "refusal": v.refusal,
     }
-
-
-def _values(values: Mapping[str, float]) -> str:
-    parts = []
-    for k, v in values.items():
-        if k == "time":
-            parts.append(f"t={v:.1f}s")
-        elif k == "heading":
-            parts.append(f"{v:.0f}°")
-        else:
-            parts.append(f"{k}={v:g}")
-    return " ".join(parts)
-
-
-def _where(x: float | WireGeo, y: float) -> str:
-    """A wire position for the timeline: metres, or WGS84 (docs/geography.md)."""
-    if isinstance(x, WireGeo):
-        return f"geo:{x.lat:.6f},{x.lon:.6f}"
-    return f"({x:.0f}, {y:.0f}) m"

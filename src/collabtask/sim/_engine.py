@@ -77,6 +77,7 @@ from ._clock import VirtualClock
 from ._config import node_config
 from ._coupling import judge_composite
 from ._network import DROP_LOSS, NetworkModel
+from ._records import award_record, given_up_parts
 from ._report import (
     Arrival,
     CompositeRecord,
@@ -539,7 +540,7 @@ class Simulation:
 
     def _on_event(self, slot: _Slot, ev: object) -> None:
         if isinstance(ev, TaskAssigned):
-            lead, relaxed = _award_record(slot.node, ev.task_id, ev.epoch)
+            lead, relaxed = award_record(slot.node, ev.task_id, ev.epoch)
             slot.assigned[ev.task_id] = _Award(ev.values, self.clock.now, ev.epoch, lead, relaxed)
             self._note_part(ev.task_id)
             self._log(slot.id, "assigned", ev.task_id, _values(ev.values))
@@ -744,7 +745,7 @@ class Simulation:
         runs: dict[str, int] = {}
         for e in self.executions:
             runs[e.task] = runs.get(e.task, 0) + 1
-        given_up = self._given_up()
+        given_up = given_up_parts(slot.node for slot in self._running)
         for record in self._composites.values():
             retracted = record.retracted_at is not None
             for part in record.parts:
@@ -762,36 +763,6 @@ class Simulation:
                     else:
                         counts.lost += 1
         return counts
-
-    def _given_up(self) -> set[str]:
-        """Parts a running node's record says the team gave up (``WireSlot.failed``)."""
-        out: set[str] = set()
-        for slot in self._running:
-            known = getattr(slot.node, "known_groups", None)
-            if known is None:
-                continue
-            for rec in known():
-                out.update(f"{rec.group}/{s.index}" for s in rec.slots if s.done and s.failed)
-        return out
-
-
-def _award_record(node: object, task_id: str, epoch: int) -> tuple[str, tuple[Relaxation, ...]]:
-    """The lead and declared relaxations of ``node``'s record of the award it just took."""
-    known = getattr(node, "known_groups", None)
-    if known is None:
-        return "", ()
-    group, _, tail = task_id.rpartition("/")
-    for rec in known():
-        if rec.group != group:
-            continue
-        for s in rec.slots:
-            if str(s.index) == tail and s.epoch == epoch:
-                relaxed = tuple(
-                    Relaxation(constraint=r.constraint, by=float(r.by)) for r in s.relaxed
-                )
-                return s.lead or rec.lead, relaxed
-        return rec.lead, ()
-    return "", ()
 
 
 def _values(values: Mapping[str, float]) -> str:
