@@ -620,3 +620,32 @@ def test_an_infeasible_round_is_explained_with_roles_not_the_solvers_indices() -
     assert why, "no infeasible alert"
     assert all("task " not in d and "tasks=" not in d for d in why), why
     assert any("distinct vehicles" in d for d in why), why
+
+
+def test_a_record_whose_coupling_names_an_axis_its_task_lacks_is_dropped() -> None:
+    """A mutated record (soak seed 274, insecure, hostile 1x): task 0's heading axis
+    renamed, its heading separation kept.  Merged, every later round of the group
+    failed inside the assigner; it is refused where it arrives (``drop.bad_record``)."""
+    net = paper_team()
+    gid = net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(5.0)
+    [record] = [r for r in net.nodes["op"].known_groups() if r.group == gid]
+    vid = next(v for v in PAPER if v != record.lead)  # hears the lead
+    node = net.nodes[vid]
+    task = record.tasks[0]
+    axes = tuple(
+        msgspec.structs.replace(a, name="headyng") if a.name == "heading" else a for a in task.axes
+    )
+    bad = msgspec.structs.replace(
+        record,
+        epoch=record.epoch + 1,
+        tasks=(msgspec.structs.replace(task, axes=axes), *record.tasks[1:]),
+    )
+    before = node.stats["drop.bad_record"]
+    data = encode(
+        Envelope(PROTOCOL_VERSION, record.lead, 10**6, net.now, Challenge(bad, 0, claim=False))
+    )
+    net.call(vid, lambda n, now: n.receive(data, now))
+    assert node.stats["drop.bad_record"] == before + 1
+    assert [r.epoch for r in node.known_groups() if r.group == gid] == [record.epoch]
+    assert node.stats["error.internal"] == 0

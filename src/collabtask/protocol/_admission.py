@@ -47,9 +47,17 @@ from __future__ import annotations
 
 import re
 from collections import Counter, OrderedDict
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
+
+from collabtask.tasks import (
+    Constraint,
+    ExecutableTask,
+    HeadingSeparation,
+    TimeOffset,
+    TimeWindow,
+)
 
 from ._wire import Message, Num, Place, Solicitation, Status, WireGeo, WireRequest, WireTask
 
@@ -330,4 +338,29 @@ def role_problem(body: Message, sender: str) -> str | None:
         leads = {s.index: s.lead for s in body.record.slots}
         if not body.indices or any(leads.get(i) != sender for i in body.indices):
             return "solicitation not from the lead its record names"
+    return None
+
+
+def coupling_problem(
+    tasks: Sequence[ExecutableTask], constraints: Sequence[Constraint]
+) -> tuple[str, str] | None:
+    """(reason, detail) if a constraint needs an axis its tasks do not have, else None.
+
+    A lead's decomposition never makes one; a mutated record can (a heading
+    separation over a task whose heading axis was renamed), and the assigner
+    would refuse the round it reaches, at every award, for ever.
+    """
+    for ci, c in enumerate(constraints):
+        parts: tuple[int, ...]
+        if isinstance(c, HeadingSeparation):
+            need, parts = "heading", (c.first, c.second)
+        elif isinstance(c, TimeOffset):
+            need, parts = "time", (c.first, c.second)
+        elif isinstance(c, TimeWindow):
+            need, parts = "time", (c.task,)
+        else:
+            continue
+        for t in parts:
+            if 0 <= t < len(tasks) and all(a.name != need for a in tasks[t].axes):
+                return "bad_record", f"constraint {ci} needs a {need!r} axis on task {t}"
     return None

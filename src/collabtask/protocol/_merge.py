@@ -114,7 +114,10 @@ class Knowledge:
         # equals what we already hold was checked when it first arrived.
         same = known is not None and known.record_tasks() == rec.tasks
         if not (same and known is not None and known.wire_constraints() == rec.constraints):
-            self.incoming(rec).constraints()
+            inc = self.incoming(rec)
+            problem = adm.coupling_problem(inc.all_tasks(), inc.constraints())
+            if problem is not None:
+                raise RemoteProtocolError(*problem)
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:
