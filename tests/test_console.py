@@ -495,20 +495,6 @@ def test_a_part_the_team_gave_up_is_shown_failed_with_its_reason() -> None:
     assert alert["severity"] == "critical"
 
 
-def test_mission_files_need_the_missions_package_and_say_so() -> None:
-    import importlib.util
-
-    if importlib.util.find_spec("collabtask.missions") is not None:
-        pytest.skip("collabtask.missions is installed: the import/export tests cover it")
-    with client(binding()) as c:
-        assert c.get("/api/config").json()["missions"] is False
-        r = c.post("/api/import", json={"filename": "fires.csv", "text": "lat,lon\n"})
-        assert r.status_code == 501 and "collabtask.missions" in r.json()["error"]
-        r = c.get("/api/export", params={"format": "plan"})
-        assert r.status_code == 501 and "collabtask.missions" in r.json()["error"]
-        assert c.get("/api/export", params={"format": "kml"}).status_code == 400
-
-
 def test_cli_map_options_are_checked(tmp_path: Any, capsys: Any) -> None:
     scenario = tmp_path / "s.toml"
     scenario.write_text('duration = 10\n[[vehicle]]\nid = "a"\nkind = "ucav"\nat = [0, 0, 0]\n')
@@ -525,52 +511,27 @@ def test_cli_map_options_are_checked(tmp_path: Any, capsys: Any) -> None:
     assert "--overlay missing.geojson" in capsys.readouterr().err
 
 
-def _stub_missions() -> Any:
-    """A stand-in for ``collabtask.missions`` with its documented names."""
-    import dataclasses
-    import types
-
-    from collabtask.geo import GeoPoint
-
-    @dataclasses.dataclass(frozen=True)
-    class Mission:
-        location: GeoPoint
-        template: str = ""
-
-    @dataclasses.dataclass(frozen=True)
-    class PlannedLeg:
-        vehicle: str
-        lat: float
-        lon: float
-        time: float
-        bearing: float | None = None
-        role: str = ""
-
-    def parse_missions(text: str, *, filename: str) -> list[Mission]:
-        if not filename.endswith(".csv"):
-            raise ValueError("expected a FIRMS CSV")
-        rows = [line.split(",") for line in text.strip().splitlines()[1:]]
-        return [Mission(GeoPoint(float(a), float(b))) for a, b in rows]
-
-    mod = types.ModuleType("collabtask.missions")
-    mod.parse_missions = parse_missions  # type: ignore[attr-defined]
-    mod.PlannedLeg = PlannedLeg  # type: ignore[attr-defined]
-    mod.plan_to_qgc = lambda legs: {"fileType": "Plan", "legs": [vars(leg) for leg in legs]}  # type: ignore[attr-defined]
-    mod.plan_to_geojson = lambda legs: {"type": "FeatureCollection", "n": len(legs)}  # type: ignore[attr-defined]
-    return mod
+FIRMS_HEADER = (
+    "latitude,longitude,brightness,scan,track,acq_date,acq_time,satellite,confidence,"
+    "version,bright_t31,frp,daynight"
+)
 
 
-def test_dropped_files_make_missions_and_the_plan_exports_through_collabtask_missions(
-    monkeypatch: Any,
-) -> None:
-    import sys
+def firms_csv(*points: tuple[float, float]) -> str:
+    """A NASA FIRMS (MODIS) file with one high-confidence row per point."""
+    rows = [
+        f"{lat},{lon},330.1,1.0,1.0,2026-12-15,0930,Terra,85,6.1NRT,290.0,12.5,D"
+        for lat, lon in points
+    ]
+    return "\n".join([FIRMS_HEADER, *rows]) + "\n"
 
-    monkeypatch.setitem(sys.modules, "collabtask.missions", _stub_missions())
+
+def test_dropped_files_make_missions_and_the_plan_exports_through_collabtask_missions() -> None:
     b = binding()
     with client(b) as c:
         assert c.get("/api/config").json()["missions"] is True
         lat, lon = c.app.state.console.map.latlon([TARGET])[0]  # type: ignore[attr-defined]
-        text = f"latitude,longitude\n{lat},{lon}\n10.0,10.0\n"
+        text = firms_csv((lat, lon), (10.0, 10.0))
         r = c.post(
             "/api/import", json={"filename": "fires.csv", "text": text, "template": "three-phase"}
         )
@@ -578,16 +539,32 @@ def test_dropped_files_make_missions_and_the_plan_exports_through_collabtask_mis
         got = r.json()
         assert len(got["groups"]) == 1 and got["refused"][0]["item"] == 2
         assert "outside" in got["refused"][0]["error"]
+        assert got["refused"][0]["source"] == "fires.csv:3"
         r = c.post("/api/import", json={"filename": "fires.kml", "text": "x"})
         assert r.status_code == 400 and "fires.kml" in r.json()["error"]
         c.post("/api/control", json={"step": 3.0})
+        vehicles = c.get("/api/export", params={"format": "plan-vehicles"}).json()["vehicles"]
+        assert len(vehicles) == 3
         r = c.get("/api/export", params={"format": "plan"})
-        assert r.status_code == 200 and "collabtask.plan" in r.headers["content-disposition"]
-        legs = r.json()["legs"]
-        assert len(legs) == 3 and {leg["role"] for leg in legs} == {"verify", "act", "assess"}
-        assert all(abs(leg["lat"] - lat) < 1e-6 and leg["bearing"] is not None for leg in legs)
-        assert [leg["time"] for leg in legs] == sorted(leg["time"] for leg in legs)
-        assert c.get("/api/export", params={"format": "geojson"}).json()["n"] == 3
+        assert r.status_code == 400 and all(v in r.json()["error"] for v in vehicles)
+        for v in vehicles:
+            r = c.get("/api/export", params={"format": "plan", "vehicle": v})
+            assert (
+                r.status_code == 200 and f"collabtask-{v}.plan" in r.headers["content-disposition"]
+            )
+            plan = r.json()
+            assert plan["fileType"] == "Plan"
+            items = plan["mission"]["items"]
+            # The target is a waypoint of the vehicle's mission, at the dropped position.
+            assert any(
+                it.get("command") == 16
+                and abs(it["params"][4] - lat) < 1e-6
+                and abs(it["params"][5] - lon) < 1e-6
+                for it in items
+            ), items
+        geo = c.get("/api/export", params={"format": "geojson"}).json()
+        targets = [f for f in geo["features"] if f["properties"]["element"] == "target"]
+        assert {f["properties"]["role"] for f in targets} == {"verify", "act", "assess"}
 
 
 def test_the_operators_own_modification_and_a_late_vehicle_raise_no_alert() -> None:

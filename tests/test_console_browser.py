@@ -547,25 +547,20 @@ def test_axe_finds_no_serious_or_critical_violations_on_the_main_views(
     assert violations == [], json.dumps(violations)  # alerts listed
 
 
-def test_a_file_dropped_on_the_map_creates_missions(
-    browser: Any, serve: Any, monkeypatch: Any
-) -> None:
-    import sys
+def test_a_file_dropped_on_the_map_creates_missions(browser: Any, serve: Any) -> None:
+    from test_console import firms_csv, team
 
-    from test_console import _stub_missions, team
-
-    monkeypatch.setitem(sys.modules, "collabtask.missions", _stub_missions())
     server = serve(team())
     page = open_console(browser, server)
     page.wait_for_selector("#export-plan:not(.hidden)")
     page.select_option("#template-select", "three-phase")
     lat, lon = server.latlon(3000.0, 2800.0)
     page.evaluate(
-        """([lat, lon]) => { const dt = new DataTransfer();
-           dt.items.add(new File([`latitude,longitude\\n${lat},${lon}\\n`], "fires.csv"));
+        """([text]) => { const dt = new DataTransfer();
+           dt.items.add(new File([text], "fires.csv"));
            document.querySelector("#map-pane").dispatchEvent(
              new DragEvent("drop", {dataTransfer: dt, bubbles: true, cancelable: true})); }""",
-        [lat, lon],
+        [firms_csv((lat, lon))],
     )
     page.wait_for_selector(".task-card")
     page.wait_for_function(

@@ -344,8 +344,10 @@ def create_app(
 
     async def export(request: Request) -> Response:
         fmt = request.query_params.get("format", "")
+        if fmt == "plan-vehicles":
+            return JSONResponse({"vehicles": console.missions.vehicles()})
         try:
-            name, media, text = console.missions.export(fmt)
+            name, media, text = console.missions.export(fmt, request.query_params.get("vehicle"))
         except BadRequest as exc:
             return _error(400, str(exc))
         except MissingPackage as exc:

@@ -1,25 +1,26 @@
 """Missions from files and the awarded plan to files, through :mod:`collabtask.missions`.
 
 ``POST /api/import`` takes ``{"filename", "text", "template"?}`` -- a file the
-operator dropped on the map (a GeoJSON of hotspots or targets, a FIRMS CSV)
--- and injects one mission per item that
-``collabtask.missions.parse_missions(text, filename=...)`` finds, each
-checked like a click (operating area, template, parameters); it answers
-``{"groups": [...], "refused": [{"item", "error"}]}``.
+operator dropped on the map (a GeoJSON of hotspots or targets, a NASA FIRMS
+CSV) -- and injects one mission per item that
+:func:`collabtask.missions.parse_missions` finds, each checked like a click
+(operating area, template, parameters); it answers ``{"groups": [...],
+"refused": [{"item", "error"}], "skipped": [...], "filtered": N}`` (rows the
+file itself got wrong, by line; FIRMS rows below the confidence floor).
 
-``GET /api/export?format=plan|geojson`` writes the awarded plan -- every
-assigned or performed part as a leg: vehicle, mission, role, position, time
-over target and true bearing -- with ``collabtask.missions.plan_to_qgc``
-(a QGroundControl ``.plan``) or ``plan_to_geojson``.
+``GET /api/export?format=plan|geojson`` writes the awarded plan of every
+mission not retracted, from the team's records
+(:func:`collabtask.missions.legs_from_records`: the target, the approach and
+exit points on the awarded bearing, the time over target), with
+:func:`~collabtask.missions.plan_to_qgc` (a QGroundControl ``.plan``) or
+:func:`~collabtask.missions.plan_to_geojson`.
 
-Both need :mod:`collabtask.missions`; without it they answer 501 saying so,
-and ``/api/config``'s ``missions`` is false (the page then hides the drop
-hint and the export buttons).
+``MissingPackage`` stays for builds that leave :mod:`collabtask.missions`
+out: the web layer answers 501 and ``/api/config``'s ``missions`` is false.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import json
 from collections.abc import Mapping
@@ -28,14 +29,15 @@ from typing import Any, Protocol
 
 from ._binding import BadRequest, ConsoleError
 from ._map import MapFrame
+from ._words import mission_label
 
 
 class Console(Protocol):
-    """What mission files need of the console: its map, a snapshot, an inject."""
+    """What mission files need of the console: its map, binding and world, an inject."""
 
     map: MapFrame
-
-    def snapshot(self, since_timeline: int = 0) -> dict[str, Any]: ...
+    binding: Any
+    world: Any
 
     def inject(self, body: Mapping[str, Any]) -> str: ...
 
@@ -50,24 +52,11 @@ class MissingPackage(ConsoleError):
 _MAX_TEXT = 20_000_000
 """Largest file the page may send (characters)."""
 
-_LEG_ALIASES = {
-    "vehicle": ("vehicle", "vehicle_id"),
-    "lat": ("lat", "latitude"),
-    "lon": ("lon", "lng", "longitude"),
-    "alt": ("alt", "altitude"),
-    "time": ("time", "eta", "time_over_target"),
-    "bearing": ("bearing", "true_bearing", "heading"),
-    "role": ("role", "name"),
-    "mission": ("mission", "group"),
-    "task_id": ("task_id", "task", "id"),
-    "utc": ("utc", "unix_time"),
-}
-
 
 def _module() -> ModuleType | None:
     try:
         return importlib.import_module("collabtask.missions")
-    except ImportError:
+    except ImportError:  # pragma: no cover - a build without the missions package
         return None
 
 
@@ -82,7 +71,7 @@ class MissionFiles:
 
     def _need(self) -> ModuleType:
         mod = _module()
-        if mod is None:
+        if mod is None:  # pragma: no cover - a build without the missions package
             raise MissingPackage(
                 "mission files need collabtask.missions, which this build does not have"
             )
@@ -99,87 +88,68 @@ class MissionFiles:
             raise BadRequest("template: expected a template name")
         mod = self._need()
         try:
-            missions = list(mod.parse_missions(text, filename=filename))
-        except ValueError as exc:
-            raise BadRequest(f"{filename}: {exc}") from None
+            batch = mod.parse_missions(
+                text,
+                filename=filename,
+                template=template or None,
+                library=getattr(self.console.binding, "library", None),
+            )
+        except ValueError as exc:  # MissionFileError: the file as a whole
+            raise BadRequest(str(exc)) from None
         groups: list[str] = []
         refused: list[dict[str, Any]] = []
-        for i, m in enumerate(missions, 1):
+        for i, m in enumerate(batch.missions, 1):
+            req: dict[str, Any] = {"template": m.template, "lat": m.at.lat, "lon": m.at.lon}
+            if m.params:
+                req["params"] = dict(m.params)
             try:
-                groups.append(self.console.inject(self._request(m, template)))
+                groups.append(self.console.inject(req))
             except (ValueError, LookupError, ConsoleError) as exc:
-                refused.append({"item": i, "error": str(exc)})
-        return {"groups": groups, "refused": refused}
-
-    @staticmethod
-    def _request(m: Any, template: str | None) -> dict[str, Any]:
-        where = getattr(m, "location", None) or getattr(m, "point", None) or m
-        lat, lon = getattr(where, "lat", None), getattr(where, "lon", None)
-        req: dict[str, Any] = {
-            "template": template or getattr(m, "template", None) or "",
-            "lat": lat,
-            "lon": lon,
+                refused.append({"item": i, "source": m.source, "error": str(exc)})
+        return {
+            "groups": groups,
+            "refused": refused,
+            "skipped": [str(e) for e in batch.skipped],
+            "filtered": len(batch.filtered),
         }
-        params = getattr(m, "params", None)
-        if params:
-            req["params"] = dict(params)
-        return req
 
-    def legs(self) -> list[dict[str, Any]]:
-        """Every awarded part of every live mission, in time order."""
+    def vehicles(self) -> list[str]:
+        """The vehicles with a leg in the awarded plan (one ``.plan`` each)."""
+        return sorted({leg.vehicle for leg in self._legs()})
+
+    def _legs(self) -> list[Any]:
+        mod = self._need()
         c = self.console
-        frame = c.snapshot()
-        epoch = frame["clock"].get("epoch")
-        out = []
-        for g in frame["tasks"]:
-            if g["state"] == "retracted":
-                continue
-            for p in g["tasks"]:
-                if not p["assignee"] or p["time"] is None:
-                    continue
-                out.append(
-                    {
-                        "vehicle": p["assignee"],
-                        "mission": g["mission"],
-                        "group": g["group"],
-                        "role": p["name"],
-                        "task_id": p["id"],
-                        "lat": p["lat"],
-                        "lon": p["lon"],
-                        "alt": c.map.origin.alt,
-                        "time": p["time"],
-                        "bearing": p["bearing"],
-                        "utc": None if epoch is None else epoch + p["time"],
-                        "state": p["state"],
-                    }
-                )
-        return sorted(out, key=lambda leg: (leg["time"], leg["vehicle"]))
+        records = list(c.binding.groups())
+        legs: list[Any] = mod.legs_from_records(
+            records,
+            c.map.frame,
+            names={r.group: mission_label(r.group, r.request.template) for r in records},
+            exclude={r.group for r in records if c.world.retracted(r.group)},
+        )
+        return legs
 
-    def export(self, fmt: str) -> tuple[str, str, str]:
-        """``(file name, media type, text)`` of the awarded plan as ``fmt``."""
+    def export(self, fmt: str, vehicle: str | None = None) -> tuple[str, str, str]:
+        """``(file name, media type, text)`` of the awarded plan as ``fmt``.
+
+        A QGroundControl ``.plan`` is one vehicle's mission: ``vehicle`` names it
+        (needed when the plan has several; :meth:`vehicles` lists them).
+        """
         if fmt not in ("plan", "geojson"):
             raise BadRequest("format: expected plan (QGroundControl) or geojson")
         mod = self._need()
-        legs = [_planned_leg(mod, leg) for leg in self.legs()]
+        legs = self._legs()
         if fmt == "plan":
-            out = mod.plan_to_qgc(legs)
-            name, media = "collabtask.plan", "application/json"
+            names = sorted({leg.vehicle for leg in legs})
+            if vehicle is None and len(names) == 1:
+                vehicle = names[0]
+            if vehicle not in names:
+                raise BadRequest(
+                    f"vehicle: a .plan is one vehicle's; choose one of {', '.join(names) or 'none'}"
+                )
+            out = mod.plan_to_qgc([leg for leg in legs if leg.vehicle == vehicle])
+            name, media = f"collabtask-{vehicle}.plan", "application/json"
         else:
-            out = mod.plan_to_geojson(legs)
+            out = mod.plan_to_geojson(legs, epoch=getattr(self.console.binding, "epoch", None))
             name, media = "collabtask-plan.geojson", "application/geo+json"
-        return name, media, out if isinstance(out, str) else json.dumps(out, indent=1)
-
-
-def _planned_leg(mod: ModuleType, leg: dict[str, Any]) -> Any:
-    """A ``collabtask.missions.PlannedLeg`` from one leg, field by field (by name)."""
-    cls: Any = mod.PlannedLeg
-    if not isinstance(cls, type) or not dataclasses.is_dataclass(cls):
-        return cls(**leg)
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        for key, names in _LEG_ALIASES.items():
-            if f.name in names and leg.get(key) is not None:
-                kwargs[f.name] = leg[key]
-                break
-    make: Any = cls
-    return make(**kwargs)
+        return name, media, json.dumps(out, indent=1)

@@ -464,15 +464,25 @@ async function importFile(file) {
     setText($("#map-hint"), `${file.name}: ${r.groups.length} mission(s) injected${r.refused.length ? `, ${r.refused.length} refused (${r.refused[0].error})` : ""}`);
   } catch (err) { showError(`${file.name}: ${err.message}`); }
 }
-async function exportPlan(fmt) {
-  const r = await fetch(`/api/export?format=${fmt}`);
+async function download(url, name) {
+  const r = await fetch(url);
   if (!r.ok) { const d = await r.json().catch(() => ({})); showError(d.error || `HTTP ${r.status}`); return; }
   const blob = await r.blob();
   const a = document.createElement("a");
   a.href = URL.createObjectURL(blob);
-  a.download = fmt === "plan" ? "collabtask.plan" : "collabtask-plan.geojson";
+  a.download = name;
   a.click();
   setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+}
+async function exportPlan(fmt) {
+  if (fmt !== "plan") { await download(`/api/export?format=${fmt}`, "collabtask-plan.geojson"); return; }
+  // A QGroundControl .plan is one vehicle's mission: one file per vehicle in the plan.
+  const r = await fetch("/api/export?format=plan-vehicles");
+  const { vehicles = [] } = r.ok ? await r.json() : {};
+  if (!vehicles.length) { showError("no awarded plan to export yet"); return; }
+  for (const v of vehicles) {
+    await download(`/api/export?format=plan&vehicle=${encodeURIComponent(v)}`, `collabtask-${v}.plan`);
+  }
 }
 
 // ------------------------------------------------------------------ frames
