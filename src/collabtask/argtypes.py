@@ -68,6 +68,11 @@ def geo_point(text: str) -> GeoPoint:
     try:
         point = parse_geo(body)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc).replace("geo:LAT", "LAT")) from None
+        msg = str(exc)
+        if msg.startswith(("latitude", "longitude", "altitude")):
+            raise argparse.ArgumentTypeError(f"{msg} in {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected LAT,LON[,ALT] (degrees, degrees, metres), got {text!r}"
+        ) from None
     assert point is not None  # the prefix is there
     return point

@@ -43,7 +43,6 @@ __all__ = [
     "DEFAULT_ORIGIN",
     "MapFrame",
     "area_from_text",
-    "origin_from_text",
     "origin_of",
 ]
 
@@ -52,21 +51,6 @@ DEFAULT_ORIGIN = GeoPoint(37.0, -120.0, 0.0)
 point, so that two consoles of one origin-less team draw the same map."""
 
 Point = tuple[float, float]
-
-
-def origin_from_text(text: str) -> GeoPoint:
-    """``LAT,LON[,ALT]`` (degrees, metres) as a :class:`GeoPoint`; ``ValueError`` says why not."""
-    parts = [p.strip() for p in text.split(",")]
-    if len(parts) not in (2, 3):
-        raise ValueError(f"--origin: expected LAT,LON[,ALT], got {text!r}")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ValueError(f"--origin: expected numbers LAT,LON[,ALT], got {text!r}") from None
-    try:
-        return GeoPoint(*values)
-    except ValueError as exc:
-        raise ValueError(f"--origin: {exc}") from None
 
 
 def area_from_text(text: str, source: str, frame: Frame) -> list[Point]:

@@ -19,7 +19,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING, Any
 
-from collabtask.argtypes import seed
+from collabtask.argtypes import geo_point, seed
 
 if TYPE_CHECKING:
     from collabtask.protocol import Authenticator
@@ -75,15 +75,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     _configure_live(parser)
 
 
-def _origin(text: str) -> Any:
-    from ._map import origin_from_text
-
-    try:
-        return origin_from_text(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def _tiles(text: str) -> str:
     if not all(k in text for k in ("{z}", "{x}", "{y}")):
         raise argparse.ArgumentTypeError(
@@ -98,7 +89,7 @@ def _configure_map(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("map")
     g.add_argument(
         "--origin",
-        type=_origin,
+        type=geo_point,
         metavar="LAT,LON[,ALT]",
         help="a live team's declared origin (as its nodes' --origin: the team then sends "
         "WGS84 targets); with --scenario, where to draw local (0, 0) when the scenario "

@@ -24,7 +24,8 @@ import random
 import sys
 from collections.abc import Sequence
 
-from collabtask.geo import GEO_PREFIX, Frame, GeoPoint, parse_geo
+from collabtask.argtypes import geo_point
+from collabtask.geo import Frame, GeoPoint, parse_geo
 from collabtask.protocol import (
     SIGNATURE_BYTES,
     Authenticator,
@@ -107,15 +108,10 @@ def parse_origin(text: str | None) -> GeoPoint | None:
     """``--origin``'s value (``LAT,LON[,ALT]``, a ``geo:`` prefix allowed), or None if not given."""
     if text is None:
         return None
-    body = text.strip()
-    if body[: len(GEO_PREFIX)].lower() != GEO_PREFIX:
-        body = GEO_PREFIX + body
     try:
-        point = parse_geo(body)
-    except ValueError as exc:
-        raise UsageError(f"--origin: {_geo_message(exc, text, 'LAT,LON[,ALT]')}") from None
-    assert point is not None  # the prefix is there
-    return point
+        return geo_point(text)
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(f"--origin: {exc}") from None
 
 
 def _geo_message(exc: ValueError, text: str, form: str) -> str:
