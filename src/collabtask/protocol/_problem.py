@@ -283,20 +283,16 @@ def in_words(reason: str | None, names: Mapping[int, str]) -> str | None:
     if reason is None:
         return None
 
-    def role(m: re.Match[str]) -> str:
-        return names.get(int(m.group(1)), f"part {int(m.group(1)) + 1}")
+    def role(i: str) -> str:
+        return names.get(int(i), f"part {int(i) + 1}")
 
     text = re.sub(
         r"constraint (\w+)\(.*?\) cannot be met",
         lambda m: f"{_CONSTRAINT_WORDS.get(m.group(1), m.group(1))} cannot be met",
         reason,
     )
-    text = re.sub(
-        r"\btasks (\d+) and (\d+)",
-        lambda m: f"{role(m)} and {names.get(int(m.group(2)), 'part ' + str(int(m.group(2)) + 1))}",
-        text,
-    )
-    return re.sub(r"\btask (\d+)\b", role, text)
+    text = re.sub(r"\btasks (\d+) and (\d+)", lambda m: f"{role(m[1])} and {role(m[2])}", text)
+    return re.sub(r"\btask (\d+)\b", lambda m: role(m[1]), text)
 
 
 def coupled(g: _Group, idx: int) -> tuple[list[int], list[int]]:

@@ -623,17 +623,7 @@ def _print_summary(
     table = Table(title=f"soak: {args.seeds} seeds of {args.kind}, loss <= {args.loss}")
     table.add_column("measure")
     table.add_column("count", justify="right")
-    for key in (
-        "runs",
-        "injected",
-        "completed",
-        "retracted",
-        "withdrawn",
-        "lost",
-        "given_up",
-        "duplicated",
-        "duplicated_unavoidable",
-    ):
+    for key in ("runs", *_SUMMED[: _SUMMED.index("duplicated_unavoidable") + 1]):
         table.add_row(key.replace("_", " "), str(summary[key]))
     table.add_row(
         "avoidable duplicates", str(summary["duplicated"] - summary["duplicated_unavoidable"])
