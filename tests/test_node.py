@@ -20,6 +20,7 @@ from collabtask.protocol import (
     TaskRequest,
     encode,
 )
+from collabtask.protocol._admission import PERFORMED_AHEAD
 from collabtask.tasks import HeadingSeparation, TaskLibrary, TimeOffset
 from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 
@@ -546,6 +547,9 @@ def test_a_part_learnt_as_performed_from_a_record_keeps_what_was_flown() -> None
     flier, flown = got[f"{gid}/0"]
     other = got[f"{gid}/2"][0]  # assess's vehicle: it monitors verify
     node = net.nodes[other]
+    # Just before verify's crossing: a report of it performed is plausible from here on
+    # (one much earlier is a forgery: test_node_versions.py).
+    net.run_until(flown["time"] - PERFORMED_AHEAD / 2)
     [record] = [r for r in node.known_groups() if r.group == gid]
     lead = record.lead
     slots = list(record.slots)

@@ -24,6 +24,7 @@ from collabtask.protocol import (
     TaskRequest,
     encode,
 )
+from collabtask.protocol._admission import PERFORMED_AHEAD
 from collabtask.protocol._node import VERSION_SHIFT
 from collabtask.protocol._wire import Complete, Modify, Solicitation, Status
 from collabtask.vehicles import PAPER_TARGET, paper_vehicles
@@ -377,3 +378,59 @@ def test_one_peer_asks_for_a_missing_completion_the_others_hear_it() -> None:
     net.run_until(when + 12.0)
     asks = [s for s in net.sent if s.kind == "Challenge" and not s.body.claim and s.time > when]
     assert 1 <= len(asks) <= 3, [(s.sender, round(s.time, 2)) for s in asks]
+
+
+def _forge(net: Net, to: str, sender: str, body: Any) -> None:
+    """Deliver ``body`` to node ``to`` as an unsigned datagram from ``sender``, now."""
+    net.nodes[to].receive(encode(Envelope(PROTOCOL_VERSION, sender, 10**6, net.now, body)), net.now)
+    net._pump(to)
+
+
+def _awarded(net: Net, gid: str) -> tuple[str, Any]:
+    """The holder of task 0 and its record (the award far ahead of now)."""
+    holder = assignee(net, f"{gid}/0")
+    (rec,) = net.nodes[holder].known_groups()
+    assert rec.slots[0].assignee == holder and rec.slots[0].values["time"] > net.now + PERFORMED_AHEAD + 5
+    return holder, rec
+
+
+def test_a_completion_reported_long_before_its_awarded_time_is_a_forgery() -> None:
+    # Soak seed 3993 (open team): a spoofer replayed a captured award as a completion
+    # report 44 s before its time (more than PERFORMED_AHEAD); the team believed it and the part was never flown.
+    net = team()
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(3)
+    holder, rec = _awarded(net, gid)
+    s = rec.slots[0]
+    peer = next(v for v in PAPER if v != holder)
+    forged = Complete(gid, rec.epoch, 0, s.epoch, holder, s.values["time"], s.values["heading"])
+    _forge(net, peer, holder, forged)
+    assert net.nodes[peer].stats["drop.implausible"] == 1
+    done = Status(
+        msgspec.structs.replace(rec, slots=(msgspec.structs.replace(s, done=True),)), -1, 0
+    )
+    _forge(net, peer, "someone", done)
+    assert net.nodes[peer].stats["drop.implausible"] == 2
+    (known,) = net.nodes[peer].known_groups()
+    assert not known.slots[0].done
+    net.run_until(200)
+    assert net.executions() == {f"{gid}/0": 1}
+    assert net.executed[0][1] == holder
+
+
+def test_an_assignee_does_not_believe_a_report_that_it_performed_a_part_it_has_not_begun() -> None:
+    # The same forgery at a plausible time can still fool the others; the assignee
+    # knows better, keeps the part and flies it.
+    net = team()
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(3)
+    holder, rec = _awarded(net, gid)
+    s = rec.slots[0]
+    _forge(net, holder, "someone", Complete(gid, rec.epoch, 0, s.epoch, holder, net.now))
+    done = msgspec.structs.replace(s, done=True, values={**s.values, "time": net.now})
+    _forge(net, holder, "someone", Status(msgspec.structs.replace(rec, slots=(done,)), -1, 0))
+    assert net.nodes[holder].stats["drop.implausible"] == 2
+    assert [c.task_id for c in net.nodes[holder].assigned()] == [f"{gid}/0"]
+    net.run_until(200)
+    assert net.executions() == {f"{gid}/0": 1}
+    assert net.executed[0][1] == holder

@@ -386,3 +386,12 @@ def test_a_team_too_small_for_its_template_is_refused_in_one_line_that_says_why(
     assert code == 2
     assert err.count("\n") == 1, err
     assert "three-phase" in err and "at least 3" in err and "got 2" in err
+
+
+def test_soak_seed_3993_a_part_reported_performed_before_its_time_is_not_believed() -> None:
+    # Open team, hostile 1x: a spoofer replayed a captured award as the completion
+    # report of act, 44 s before its time and just before act's vehicle was lost; the
+    # team took act as flown and it never was (a lost part).
+    report = run(load_scenario(DATA / "soak-3993.toml"), 3993, log_events=False)
+    assert report.node_stats.get("drop.implausible", 0) > 0
+    _kept_or_declared("soak-3993", 3993)

@@ -38,7 +38,9 @@ node, keyed or not, applies four rules, each refusal counted by reason in
    operating area (``drop.out_of_area``), task durations and ``t_peer`` and
    time axes within sane limits (``drop.implausible``), awarded values inside
    the axes that were solicited and no further ahead than the grid reaches
-   (``drop.bad_award``).
+   (``drop.bad_award``), and no part performed at a time still ahead
+   (:func:`performed_problem`, ``drop.implausible``: a captured award replayed
+   as a completion report).
 
 Everything here is pure: time comes in as ``now``, nothing is read or drawn.
 """
@@ -67,6 +69,7 @@ __all__ = [
     "SenderLimiter",
     "award_problem",
     "issuer_matches",
+    "performed_problem",
     "request_problem",
     "role_problem",
     "slot_problem",
@@ -272,11 +275,36 @@ def task_problem(
     return None
 
 
-def slot_problem(values: Mapping[str, float], latest: float) -> tuple[str, str] | None:
-    """(reason, detail) if constraint values in a record are implausible, else None."""
+PERFORMED_AHEAD = 10.0
+"""How far ahead of the receiver's clock a performed part's time may be (s).  Its
+performer reports it as the crossing begins, within its executor's timing error (a
+second or two) of the awarded time, and a team shares one mission clock: a report
+of a part performed at a time still well ahead is a forgery (a captured award
+replayed as done), and believing it would leave the part unflown."""
+
+
+def performed_problem(time: float, now: float) -> tuple[str, str] | None:
+    """(reason, detail) if a part reported performed at ``time`` cannot be, at ``now``."""
+    if not time <= now + PERFORMED_AHEAD:
+        return "implausible", f"performed at {time:g}, {time - now:.1f} s from now"
+    return None
+
+
+def slot_problem(
+    values: Mapping[str, float], latest: float, *, performed_by: float | None = None
+) -> tuple[str, str] | None:
+    """(reason, detail) if constraint values in a record are implausible, else None.
+
+    ``performed_by``: the slot says its part was performed, so its time cannot be
+    later than :data:`PERFORMED_AHEAD` after this (the receiver's clock).
+    """
     t = values.get("time")
     if t is not None and not t <= latest:
         return "implausible", f"time {t:g} beyond {latest:g}"
+    if t is not None and performed_by is not None:
+        problem = performed_problem(t, performed_by)
+        if problem is not None:
+            return problem
     h = values.get("heading")
     if h is not None and not 0.0 <= h < 360.0:
         return "implausible", f"heading {h:g} off the circle"

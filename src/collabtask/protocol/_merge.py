@@ -11,7 +11,7 @@ from . import _admission as adm
 from . import _state as st
 from ._assignee import AssigneeRole
 from ._claim import ClaimRole
-from ._context import MAX_GROUP_TASKS, MAX_PLAN_JUMP, Context, RemoteProtocolError
+from ._context import MAX_GROUP_TASKS, MAX_PLAN_JUMP, VERSION_SHIFT, Context, RemoteProtocolError
 from ._events import (
     Alert,
     TaskCompleted,
@@ -118,15 +118,24 @@ class Knowledge:
             problem = adm.coupling_problem(inc.all_tasks(), inc.constraints())
             if problem is not None:
                 raise RemoteProtocolError(*problem)
+        mine = None
+        if known is not None and known.epoch >> VERSION_SHIFT == rec.epoch >> VERSION_SHIFT:
+            mine = {i for i, sl in enumerate(known.slots) if sl.mine is st.Assignee.ASSIGNED}
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:
                 raise RemoteProtocolError("bad_record", f"slot index {s.index}")
             if not all(math.isfinite(v) for v in s.values.values()):
                 raise RemoteProtocolError("bad_record", "non-finite constraint value")
-            problem = adm.slot_problem(s.values, latest)
+            done = s.done and not s.failed
+            problem = adm.slot_problem(
+                s.values, latest, performed_by=self.ctx.now if done else None
+            )
             if problem is not None:
                 raise RemoteProtocolError(*problem)
+            if done and s.assignee == self.ctx.id and mine is not None and s.index in mine:
+                # It says we performed a part we hold and have not begun: a forgery.
+                raise RemoteProtocolError("implausible", "our own part reported performed")
             seen.add(s.index)
         if not same:
             for i, t in enumerate(rec.tasks):

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 
+from . import _admission as adm
 from . import _state as st
 from ._assignee import AssigneeRole
 from ._claim import ClaimRole
-from ._context import COMPLETION_ASKS, VERSION_SHIFT, Context
+from ._context import COMPLETION_ASKS, VERSION_SHIFT, Context, RemoteProtocolError
 from ._events import (
     Alert,
     TaskCompleted,
@@ -292,6 +293,9 @@ class MonitorRole:
         self.schedule_monitor(g)
 
     def on_Complete(self, m: Complete, sender: str, now: float) -> None:
+        problem = adm.performed_problem(m.time, now)
+        if problem is not None:
+            raise RemoteProtocolError(*problem)
         if self.ctx.answer_tombstone(m.group, now):
             return
         g = self.ctx.groups.get(m.group)
@@ -303,6 +307,9 @@ class MonitorRole:
             self.ctx.stats["stale.other_version"] += 1
             return
         s = g.slots[m.index]
+        if m.vehicle == self.ctx.id and s.mine is st.Assignee.ASSIGNED:
+            # It says we performed the part, and we have not begun it: a forgery.
+            raise RemoteProtocolError("implausible", "our own part reported performed")
         self.ctx.cancel_timer(("answer_done", g.id, m.index))
         s.heard_from = now
         if s.failed:
