@@ -88,3 +88,66 @@ def test_output_into_a_closed_pipe_ends_quietly(argv: list[str]) -> None:
     # 141 as a shell reports SIGPIPE (ours), 1 from rich's own broken-pipe exit (tables).
     assert proc.wait(timeout=120) in (1, 141)
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["soak", "--seeds", "x"],
+        ["bench", "nope"],
+        ["keys", "gen"],
+        ["node", "--id", "v1", "--at=0,0,0", "--insecure", "--port", "70000"],
+        ["console", "--port", "-1"],
+    ],
+)
+def test_a_usage_mistake_is_one_line_naming_it(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as stop:
+        cli.main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "usage:" not in err, err
+    assert err.startswith("collabtask ") and ": error: " in err
+
+
+def test_every_port_option_says_the_same_thing() -> None:
+    said = set()
+    for argv in (
+        ["node", "--id", "v1", "--at=0,0,0", "--insecure", "--port", "70000"],
+        ["inject", "three-phase", "--at=0,0", "--insecure", "--port", "70000"],
+        ["console", "--transport", "udp", "--insecure", "--udp-port", "70000"],
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "collabtask", *argv], capture_output=True, text=True, timeout=60
+        )
+        assert done.returncode == 2, done.stderr
+        said.add(done.stderr.split(": error: ", 1)[1].replace("--udp-port", "--port"))
+    assert said == {
+        "argument --port: expected a port number in 1..65535, got '70000' (--help lists the options)\n"
+    }
+
+
+def test_a_console_whose_port_is_taken_says_so_in_one_line_before_serving() -> None:
+    import socket
+
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        done = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "collabtask",
+                "console",
+                "--scenario",
+                str(EXAMPLES / "three-phase.toml"),
+                "--port",
+                str(port),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert done.returncode == 1
+    assert done.stderr.startswith(f"collabtask console: error: cannot listen on 127.0.0.1:{port}: ")
+    assert done.stderr.count("\n") == 1 and " on http://" not in done.stderr, done.stderr

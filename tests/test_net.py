@@ -438,7 +438,10 @@ def test_the_finest_grids_that_fit_are_accepted() -> None:
         (["node", "--id", "a", "--at", "1,2"], "--at: expected 3 numbers X,Y,HEADING, got 2"),
         (["node", "--id", "a", "--at", "1,2,x"], "--at: expected X,Y,HEADING (numbers)"),
         (["node", "--id", "a", "--at", "1,2,3", "--kind", "blimp"], "--kind: unknown vehicle kind"),
-        (["node", "--id", "a", "--at", "1,2,3", "--port", "0"], "--port: expected 1..65535"),
+        (
+            ["node", "--id", "a", "--at", "1,2,3", "--port", "0"],
+            "--port: expected a port number in 1..65535, got '0'",
+        ),
         (["node", "--id", "a", "--at", "1,2,3", "--group", "10.0.0.1"], "not a multicast address"),
         (
             ["node", "--id", "a", "--at", "1,2,3", "--time-step", "-1"],
@@ -469,7 +472,11 @@ def test_the_finest_grids_that_fit_are_accepted() -> None:
 def test_bad_values_give_one_error_line_and_exit_2(
     argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as stop:  # refused by the option's type, while parsing
+        code = int(stop.code or 0)
+    assert code == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert message in err

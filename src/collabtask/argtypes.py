@@ -36,6 +36,29 @@ def positive_int(text: str) -> int:
     return n
 
 
+def _port(text: str, lowest: int) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        port = -1
+    if not lowest <= port <= 65535:
+        any_port = " (0: any free port)" if lowest == 0 else ""
+        raise argparse.ArgumentTypeError(
+            f"expected a port number in {lowest}..65535{any_port}, got {text!r}"
+        )
+    return port
+
+
+def port(text: str) -> int:
+    """A UDP or TCP port number, 1..65535."""
+    return _port(text, 1)
+
+
+def port_or_any(text: str) -> int:
+    """A port number to listen on, or 0: any free port."""
+    return _port(text, 0)
+
+
 def positive(text: str) -> float:
     """A finite number > 0."""
     try:

@@ -19,6 +19,7 @@ import os
 import sys
 from collections.abc import Sequence
 from types import ModuleType
+from typing import NoReturn
 
 __all__ = ["main"]
 
@@ -84,8 +85,16 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class _Parser(argparse.ArgumentParser):
+    """A usage mistake is one line that names it and where to look (exit 2), not the
+    usage block (``--help`` shows that)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
+
+
 def _add_group(
-    sub: argparse._SubParsersAction[argparse.ArgumentParser],
+    sub: argparse._SubParsersAction[_Parser],
     table: dict[str, tuple[str, str]],
 ) -> None:
     for name, (module, help_text) in table.items():
@@ -98,7 +107,7 @@ def _add_group(
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="collabtask",
         description="Collaborative tasking of tightly constrained multi-robot missions.",
         formatter_class=_Formatter,

@@ -19,6 +19,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING, Any
 
+from collabtask import argtypes
 from collabtask.argtypes import geo_point, seed
 
 if TYPE_CHECKING:
@@ -27,16 +28,6 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_PORT", "configure", "run"]
 
 DEFAULT_PORT = 8765
-
-
-def _port(text: str) -> int:
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {port}")
-    return port
 
 
 def _speed(text: str) -> float:
@@ -61,7 +52,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="address to listen on (default 127.0.0.1; anything else exposes task injection)",
     )
     parser.add_argument(
-        "--port", type=_port, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0: any)"
+        "--port",
+        type=argtypes.port_or_any,
+        default=DEFAULT_PORT,
+        help=f"port (default {DEFAULT_PORT}; 0: any)",
     )
     parser.add_argument(
         "--id", help="the console's node id (default: the --identity file's, else console)"
@@ -160,7 +154,9 @@ def _configure_live(parser: argparse.ArgumentParser) -> None:
 
     g = parser.add_argument_group("live team (with --transport)")
     g.add_argument("--group", default=DEFAULT_GROUP, help=f"udp multicast group ({DEFAULT_GROUP})")
-    g.add_argument("--udp-port", default=str(UDP_PORT), help=f"udp port (default {UDP_PORT})")
+    g.add_argument(
+        "--udp-port", type=argtypes.port, default=UDP_PORT, help=f"udp port (default {UDP_PORT})"
+    )
     g.add_argument(
         "--interface", default="127.0.0.1", help="udp: IPv4 address of the interface (127.0.0.1)"
     )
@@ -248,13 +244,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
 
+    import socket
+
     import uvicorn
 
-    app = create_app(binding, options=options)
-    print(f"{prog}: {binding.title} on http://{args.host}:{args.port}/", file=sys.stderr)
+    # Bind before saying where it serves: a port already taken is one line, exit 1,
+    # not a "serving on" line followed by uvicorn's error (and --port 0 prints the
+    # port it got).
     try:
-        uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+        sock = socket.create_server((args.host, args.port))
     except OSError as exc:
-        print(f"{prog}: error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
-        return 2
+        why = exc.strerror or str(exc)
+        print(f"{prog}: error: cannot listen on {args.host}:{args.port}: {why}", file=sys.stderr)
+        return 1
+    app = create_app(binding, options=options)
+    port = sock.getsockname()[1]
+    print(f"{prog}: {binding.title} on http://{args.host}:{port}/", file=sys.stderr)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
+    server.run(sockets=[sock])
     return 0

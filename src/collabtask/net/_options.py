@@ -24,6 +24,7 @@ import random
 import sys
 from collections.abc import Sequence
 
+from collabtask import argtypes
 from collabtask.argtypes import geo_point
 from collabtask.geo import Frame, GeoPoint, parse_geo
 from collabtask.protocol import (
@@ -186,7 +187,12 @@ def add_transport_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--group", default=DEFAULT_GROUP, help=f"udp multicast group (default {DEFAULT_GROUP})"
     )
-    g.add_argument("--port", default=str(DEFAULT_PORT), help=f"udp port (default {DEFAULT_PORT})")
+    g.add_argument(
+        "--port",
+        type=argtypes.port,
+        default=DEFAULT_PORT,
+        help=f"udp port (default {DEFAULT_PORT})",
+    )
     g.add_argument(
         "--interface",
         default="127.0.0.1",
@@ -247,7 +253,7 @@ def transport_from_args(args: argparse.Namespace, node_id: str) -> Transport:
             return UdpMulticast(
                 UdpConfig(
                     group=args.group,
-                    port=_int(args.port, "--port", 1, 65535),
+                    port=args.port,
                     interface=args.interface,
                     ttl=_int(args.ttl, "--ttl", 0, 255),
                 )
