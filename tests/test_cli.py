@@ -151,3 +151,20 @@ def test_a_console_whose_port_is_taken_says_so_in_one_line_before_serving() -> N
     assert done.returncode == 1
     assert done.stderr.startswith(f"collabtask console: error: cannot listen on 127.0.0.1:{port}: ")
     assert done.stderr.count("\n") == 1 and " on http://" not in done.stderr, done.stderr
+
+
+def test_a_key_of_another_id_names_the_id_it_is_for(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    keys = tmp_path / "keys"
+    assert cli.main(["keys", "gen", "--id", "op", "--out", str(keys)]) == 0
+    roster = tmp_path / "roster.toml"
+    assert (
+        cli.main(["keys", "roster", "--team", "t", str(keys / "op.pub"), "--out", str(roster)]) == 0
+    )
+    capsys.readouterr()
+    argv = ["node", "--id", "bob", "--at=0,0,0", "--identity", str(keys / "op.key")]
+    assert cli.main([*argv, "--roster", str(roster)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert f"{keys / 'op.key'} is the key of 'op', not of 'bob' (pass --id op," in err

@@ -352,7 +352,10 @@ def authenticate(
     except (KeyFileError, RosterError, OSError) as exc:
         raise UsageError(str(exc)) from None
     if ident.node_id != node_id:
-        raise UsageError(f"--identity: {identity} is {ident.node_id!r}'s key, not {node_id!r}'s")
+        raise UsageError(
+            f"--identity: {identity} is the key of {ident.node_id!r}, not of {node_id!r} "
+            f"(pass --id {ident.node_id}, or the key file made for {node_id!r})"
+        )
     if members.members.get(node_id) != ident.public_key:
         raise UsageError(f"--roster: {roster} does not list {node_id!r} with this identity's key")
     return Ed25519Authenticator(ident, members)
