@@ -924,3 +924,22 @@ def test_a_team_split_across_two_routed_networks_completes_the_mission(
     assert all("assigned" in logs[i] or "completed by" in logs[i] for i in range(5))
     codes = team.stop()
     assert all(c == 0 for c in codes.values()), codes
+
+
+def test_a_team_whose_vehicles_fail_to_start_leaves_no_temporary_directory(tmp_path: Path) -> None:
+    pytest.importorskip("zenoh")
+    # Issue 16: `team` left /tmp/collabtask-team-* behind, even when its vehicles failed.
+    with socket.create_server(("127.0.0.1", 0)) as taken:  # the vehicle's Zenoh port
+        port = taken.getsockname()[1]
+        done = subprocess.run(
+            [sys.executable, "-m", "collabtask", "team", "--size", "1", "--insecure"]
+            + ["--transport", "zenoh", "--zenoh-port-base", str(port)],
+            env={**os.environ, "TMPDIR": str(tmp_path)},
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+    assert done.returncode == 1, done.stderr
+    assert "vehicles v0 exited with errors" in done.stderr
+    assert f"journals in {tmp_path}/collabtask-team-" in done.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -81,6 +81,18 @@ def probability(text: str) -> float:
     return p
 
 
+def vehicle_kind(text: str) -> str:
+    """The name of a known vehicle kind (``collabtask.execution.known_kinds``)."""
+    from collabtask.execution import known_kinds
+
+    kinds = known_kinds()
+    if text not in kinds:
+        raise argparse.ArgumentTypeError(
+            f"unknown vehicle kind {text!r} (known: {', '.join(sorted(kinds))})"
+        )
+    return text
+
+
 def geo_point(text: str) -> GeoPoint:
     """A WGS84 position ``LAT,LON[,ALT]`` (degrees, metres above the ellipsoid); ``geo:`` allowed."""
     from collabtask.geo import GEO_PREFIX, parse_geo  # pymap3d: only when a position is given

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import math
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -33,6 +34,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from collabtask import argtypes
 from collabtask.geo import Frame, GeoPoint, format_geo
 
 __all__ = ["OPERATORS", "configure", "make_keys", "positions", "run", "zenoh_endpoints"]
@@ -48,7 +50,9 @@ def configure(p: argparse.ArgumentParser) -> None:
     from ._options import add_node_config_args, add_transport_args
 
     p.add_argument("--size", default="5", help="number of vehicles (default 5)")
-    p.add_argument("--kind", default="ucav", help="vehicle kind (default ucav)")
+    p.add_argument(
+        "--kind", type=argtypes.vehicle_kind, default="ucav", help="vehicle kind (default ucav)"
+    )
     p.add_argument(
         "--center",
         default="0,0",
@@ -151,9 +155,7 @@ def _transport_argv(args: argparse.Namespace) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     from ._options import (
-        INSECURE_WARNING,
         UsageError,
-        config_argv,
         fail,
         node_config,
         parse_floats,
@@ -176,13 +178,32 @@ def run(args: argparse.Namespace) -> int:
         transport_from_args(args, "v0")
     except UsageError as exc:
         return fail(PROG, exc)
+    if args.journal_dir:
+        jdir = Path(args.journal_dir)
+        jdir.mkdir(parents=True, exist_ok=True)
+        return _fly(args, jdir, size, origin, center, radius, base)
+    # A directory of our own making: nobody can restart from it once the team is
+    # gone, so it goes with the team, however the team ends.
+    jdir = Path(tempfile.mkdtemp(prefix="collabtask-team-"))
+    try:
+        return _fly(args, jdir, size, origin, center, radius, base)
+    finally:
+        shutil.rmtree(jdir, ignore_errors=True)
+
+
+def _fly(
+    args: argparse.Namespace,
+    jdir: Path,
+    size: int,
+    origin: GeoPoint | None,
+    center: tuple[float, float] | GeoPoint,
+    radius: float,
+    base: int,
+) -> int:
+    """Start the vehicles, print how to reach them, wait until stopped or all exited."""
+    from ._options import INSECURE_WARNING, config_argv, fail
+
     epoch = repr(time.time()) if args.epoch is None else args.epoch
-    jdir = (
-        Path(args.journal_dir)
-        if args.journal_dir
-        else Path(tempfile.mkdtemp(prefix="collabtask-team-"))
-    )
-    jdir.mkdir(parents=True, exist_ok=True)
     endpoints = zenoh_endpoints(size, base)
     common = [*_transport_argv(args), "--epoch", epoch]
     vehicles = [f"v{i}" for i in range(size)]
