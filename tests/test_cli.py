@@ -168,3 +168,16 @@ def test_a_key_of_another_id_names_the_id_it_is_for(
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert f"{keys / 'op.key'} is the key of 'op', not of 'bob' (pass --id op," in err
+
+
+def test_a_table_into_a_pipe_keeps_whole_cells() -> None:
+    # Issue 16: rich assumed 80 columns when piped and cut cells short ("0.182/0…").
+    done = subprocess.run(
+        [sys.executable, "-m", "collabtask", "bench", "costs", "--draws", "4"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "…" not in done.stdout
+    assert "enc/dec µs" in done.stdout and "pwl16 B med/max" in done.stdout

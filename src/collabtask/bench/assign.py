@@ -26,6 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from collabtask._output import table_console
+
 if TYPE_CHECKING:
     from collabtask.assign import Problem
 
@@ -460,7 +462,6 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([r.as_json() for r in rows], indent=1))
         return 0
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title="bench assign (median ms per solve; cost = mean total cost)")
@@ -495,7 +496,7 @@ def run(args: argparse.Namespace) -> int:
             _fmt_cost(r.cost),
         )  # fmt: skip
     # Wide enough for every column when printing to a pipe or file.
-    console = Console(width=None if sys.stdout.isatty() else 150)
+    console = table_console()
     console.print(table)
     for line in _summary(rows, bool(args.quick)):
         console.print(line)

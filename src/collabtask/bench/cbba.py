@@ -45,6 +45,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import msgspec
 
+from collabtask._output import table_console
 from collabtask.protocol import NodeConfig as NodeConfigDefaults
 
 if TYPE_CHECKING:
@@ -507,7 +508,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _table(rows: list[dict[str, Any]]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title="collabtask on CBBA's instances (through the protocol, simulated)")
@@ -536,7 +536,7 @@ def _table(rows: list[dict[str, Any]]) -> None:
             "-" if r["allocation_ratio"] is None else f"{r['allocation_ratio']:.2f}",
             "yes" if r["meets_cbba"] else "no",
         )
-    out = Console()
+    out = table_console()
     out.width = max(out.width, 120)
     out.print(table)
 

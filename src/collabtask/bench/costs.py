@@ -23,6 +23,7 @@ import statistics
 import time
 from typing import Any
 
+from collabtask._output import table_console
 from collabtask.argtypes import positive_int
 
 __all__ = ["configure", "run"]
@@ -168,10 +169,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    out = Console()
+    out = table_console()
     t = Table(title="Cost-function computation (VehicleBidder.cost, one call)")
     for col in ("kind", "grid", "runs", "median µs", "p90 µs", "2 pending med µs"):
-        t.add_column(col, justify="left" if col in ("kind", "grid") else "right")
+        t.add_column(col, justify="left" if col in ("kind", "grid") else "right", overflow="fold")
     for r in result["compute"]:
         t.add_row(
             r["kind"],
@@ -193,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
         "bound",
         "enc/dec µs",
     ):
-        e.add_column(col, justify="left" if col == "grid" else "right")
+        e.add_column(col, justify="left" if col == "grid" else "right", overflow="fold")
     for r in result["encoding"]:
         e.add_row(
             r["grid"],

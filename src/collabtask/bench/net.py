@@ -27,6 +27,8 @@ import statistics
 import time
 from typing import TYPE_CHECKING, Any
 
+from collabtask._output import table_console
+
 if TYPE_CHECKING:
     from collabtask.protocol import Identity, Roster
 
@@ -69,7 +71,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _table(result: dict[str, Any]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     t = Table(
@@ -91,7 +92,7 @@ def _table(result: dict[str, Any]) -> None:
                 f"{r['per_second']:,.0f}",
                 f"{r['us_each']:.1f}",
             )
-    c = Console()
+    c = table_console()
     c.print(t)
     c.print(u)
 

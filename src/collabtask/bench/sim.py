@@ -23,6 +23,7 @@ import random
 import time
 from typing import Any
 
+from collabtask._output import table_console
 from collabtask.argtypes import positive
 
 __all__ = ["bench_scenario", "configure", "run"]
@@ -194,7 +195,6 @@ def _per_task(count: int, tasks: int) -> float | None:
 
 
 def _table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"Simulator speed ({args.kind}, a task every {args.interval:g} s)")
@@ -231,6 +231,6 @@ def _table(rows: list[dict[str, Any]], args: argparse.Namespace) -> None:
             num(r["claims_per_task"], ".2f"),
             num(r["loss_free"]["claims_per_task"], ".2f"),
         )
-    out = Console()
+    out = table_console()
     out.width = max(out.width, 140)  # keep headers whole when piped
     out.print(table)

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from collabtask._output import table_console
 from collabtask.argtypes import geo_point, seed
 from collabtask.geo import GeoPoint, format_bearing, format_geo
 
@@ -101,10 +102,9 @@ def _finite(value: Any) -> Any:  # pragma: no cover - msgspec builtins are JSON-
 
 
 def _print_tables(summary: dict[str, Any], *, events: bool) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = table_console()
     console.width = max(console.width, 100)  # keep headers whole when piped
     tasks = summary["tasks"]
     speedup = summary["speedup"]

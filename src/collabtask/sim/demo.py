@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from collabtask._output import table_console
 from collabtask.argtypes import seed
 from collabtask.geo import format_bearing, true_bearing
 
@@ -268,10 +269,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print(result: DemoResult, figures: list[str]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = table_console()
     console.width = max(console.width, 100)
     report = result.report
     console.print(

@@ -48,6 +48,7 @@ from typing import Any, NamedTuple
 
 import msgspec
 
+from collabtask._output import table_console
 from collabtask.argtypes import positive_int, probability
 
 from ._coupling import separated
@@ -617,7 +618,6 @@ def run(args: argparse.Namespace) -> int:
 def _print_summary(
     summary: dict[str, Any], failures: Sequence[SeedResult], args: argparse.Namespace
 ) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"soak: {args.seeds} seeds of {args.kind}, loss <= {args.loss}")
@@ -642,7 +642,7 @@ def _print_summary(
             f"{h['share']:.1%}",
         )
         table.add_row("hostile copies believed", str(h["got_through"]))
-    console = Console()
+    console = table_console()
     console.print(table)
     for r in failures[:50]:
         why = r.error or (
