@@ -298,3 +298,20 @@ def test_unnamed_injections_are_labelled_by_index() -> None:
     s = _built()
     assert s.label(0) == "inject[0]"
     validate_scenario(_built(retractions=(Retraction(time=2.0, operator="op", task="inject[0]"),)))
+
+
+def test_the_complete_example_of_docs_scenarios_md_runs(tmp_path: Path) -> None:
+    # Issue 16: the example named vehicles it never defined ("unknown node 'doug3'").
+    from collabtask.sim import run
+
+    doc = (Path(__file__).parent.parent / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    start = doc.index("```toml", doc.index("## A complete example")) + len("```toml")
+    path = tmp_path / "complete.toml"
+    path.write_text(doc[start : doc.index("```", start)], encoding="utf-8")
+    scenario = load_scenario(path)
+    assert {v.id for v in scenario.vehicles} >= {"doug2", "doug3", "doug4"}
+    assert (
+        scenario.partitions and scenario.faults and scenario.retractions and scenario.modifications
+    )
+    report = run(scenario, scenario.seed, log_events=False)
+    assert report.tasks.lost == 0 and report.tasks.duplicated == 0
