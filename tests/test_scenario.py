@@ -310,8 +310,7 @@ def test_the_complete_example_of_docs_scenarios_md_runs(tmp_path: Path) -> None:
     path.write_text(doc[start : doc.index("```", start)], encoding="utf-8")
     scenario = load_scenario(path)
     assert {v.id for v in scenario.vehicles} >= {"doug2", "doug3", "doug4"}
-    assert (
-        scenario.partitions and scenario.faults and scenario.retractions and scenario.modifications
-    )
+    assert scenario.network.partitions and scenario.faults
+    assert scenario.retractions and scenario.modifications
     report = run(scenario, scenario.seed, log_events=False)
     assert report.tasks.lost == 0 and report.tasks.duplicated == 0
