@@ -50,6 +50,25 @@ def test_demo_decodes_solicitation_bids_and_award_from_traffic(demo) -> None:  #
     ]
 
 
+def test_the_table_beside_the_paper_in_docs_demo_md_is_what_the_demo_flies(demo) -> None:  # type: ignore[no-untyped-def]
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "demo.md").read_text("utf-8")
+    rows = [
+        [c.strip() for c in line.strip("|").split("|")]
+        for line in doc[doc.index("## Beside the paper") :].splitlines()
+        if line.startswith("| ") and not line.startswith("| part")
+    ]
+    assert [r[0].split()[0] for r in rows] == ["verify", "act", "assess"]
+    by_kind = {r["kind"]: r for r in demo.assignment}
+    crossed = {a["task"]: a for a in demo.arrivals}
+    for row in rows:
+        award = by_kind[row[0].split()[0]]
+        vehicle, time, approach, when = row[5:9]
+        assert vehicle == award["vehicle"] and time == f"{award['time']:g} s"
+        assert approach == f"{award['bearing']:03.0f}°T ({award['heading']:g})"
+        arrival = crossed[award["task"]]
+        assert when == "on time" and abs(arrival["actual_time"] - arrival["assigned_time"]) < 0.5
+
+
 def test_demo_cli_json_and_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "figs"
     assert main(["demo", "--json", "--out", str(out)]) == 0
