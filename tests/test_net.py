@@ -575,6 +575,27 @@ def test_bench_net_json_gives_latency_and_throughput(capsys: pytest.CaptureFixtu
         assert status["meets"] == (status["per_second"] >= status["target_per_second"])
 
 
+def test_bench_net_without_zenoh_measures_udp_and_says_zenoh_was_skipped(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    # Issue 16: after an install without the zenoh extra, `bench net` died with a
+    # 35-line TransportError and threw away the UDP results.
+    monkeypatch.setitem(sys.modules, "zenoh", None)  # import zenoh -> ImportError
+    assert main(["bench", "net", "--json", "--runs", "1", "--t-bid", "0.2"]) == 0
+    out = capsys.readouterr()
+    result = json.loads(out.out)
+    assert list(result["latency"]) == ["udp"] and "zenoh" in result["skipped"]
+    assert out.err.strip() == (
+        "collabtask bench net: zenoh skipped: eclipse-zenoh is not installed "
+        "(pip install 'collabtask[zenoh]')"
+    )
+    assert main(["bench", "net", "--transports", "zenoh"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--transports: zenoh: eclipse-zenoh is not installed" in err
+
+
 def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "net", "--transports", "carrier-pigeon"]) == 2
     assert "--transports: expected udp and/or zenoh" in capsys.readouterr().err

@@ -24,6 +24,7 @@ import asyncio
 import json
 import random
 import statistics
+import sys
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -35,15 +36,28 @@ if TYPE_CHECKING:
 __all__ = ["configure", "run"]
 
 
+DEFAULT_TRANSPORTS = "udp,zenoh"
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--runs", default="5", help="missions per transport (default 5)")
     parser.add_argument(
-        "--transports", default="udp,zenoh", help="comma-separated: udp, zenoh (default both)"
+        "--transports",
+        default=DEFAULT_TRANSPORTS,
+        help="comma-separated: udp, zenoh (default both; zenoh is skipped if not installed)",
     )
     parser.add_argument(
         "--t-bid", default="1.0", help="the lead's bid collection window (s, default 1.0)"
     )
+
+
+def _zenoh_installed() -> bool:
+    try:
+        import zenoh  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,9 +74,18 @@ def run(args: argparse.Namespace) -> int:
         bad = [t for t in transports if t not in ("udp", "zenoh")]
         if bad or not transports:
             raise UsageError(f"--transports: expected udp and/or zenoh, got {args.transports!r}")
+        skipped = {}
+        if "zenoh" in transports and not _zenoh_installed():
+            why = "eclipse-zenoh is not installed (pip install 'collabtask[zenoh]')"
+            if args.transports != DEFAULT_TRANSPORTS:
+                raise UsageError(f"--transports: zenoh: {why}")
+            transports.remove("zenoh")  # the default asks for both: measure what is there
+            skipped["zenoh"] = why
+            print(f"collabtask bench net: zenoh skipped: {why}", file=sys.stderr)
     except UsageError as exc:
         return fail("collabtask bench net", exc)
     result = asyncio.run(_bench(runs, transports, t_bid))
+    result["skipped"] = skipped
     if args.json:
         print(json.dumps(result, indent=2))
     else:
