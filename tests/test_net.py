@@ -596,6 +596,25 @@ def test_bench_net_without_zenoh_measures_udp_and_says_zenoh_was_skipped(
     assert err.count("\n") == 1 and "--transports: zenoh: eclipse-zenoh is not installed" in err
 
 
+def test_a_zenoh_connect_to_nothing_says_nothing_listens_there_in_one_line() -> None:
+    pytest.importorskip("zenoh")
+    with socket.create_server(("127.0.0.1", 0)) as s:
+        port = s.getsockname()[1]  # free once closed: nothing listens there
+    done = subprocess.run(
+        [sys.executable, "-m", "collabtask", "inject", "three-phase", "--at=0,0", "--insecure"]
+        + ["--transport", "zenoh", "--zenoh-mode", "client", "--connect", f"tcp/127.0.0.1:{port}"]
+        + ["--timeout", "3"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode != 0
+    last = done.stderr.strip().splitlines()[-1]
+    assert last.startswith("collabtask inject: error: zenoh: cannot open session: ")
+    assert f"tcp/127.0.0.1:{port}" in last and "nothing listening there" in last
+    assert ".rs:" not in done.stderr and "Traceback" not in done.stderr
+
+
 def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "net", "--transports", "carrier-pigeon"]) == 2
     assert "--transports: expected udp and/or zenoh" in capsys.readouterr().err

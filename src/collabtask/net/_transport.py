@@ -282,6 +282,15 @@ class ZenohConfig:
         )
 
 
+def zenoh_reason(exc: BaseException) -> str:
+    """Zenoh's error without the Rust source locations it appends (`` at /.../x.rs:61.``)."""
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(exc)).strip().rstrip(".")
+    text = re.sub(r"Single\(([^)]*)\)", r"\1", text)
+    if text.startswith("Unable to connect"):
+        text += " (nothing listening there: start the router or peer first, or check --connect)"
+    return text or type(exc).__name__
+
+
 def zenoh_config(
     mode: str, listen: Sequence[str], connect: Sequence[str], scout: str | None
 ) -> Any:
@@ -348,7 +357,7 @@ class ZenohTransport:
             # open() blocks (it may try its connect endpoints for a while): off the loop.
             self._session = await loop.run_in_executor(None, zenoh.open, conf)
         except zenoh.ZError as exc:
-            raise TransportError(f"zenoh: cannot open session: {exc}") from None
+            raise TransportError(f"zenoh: cannot open session: {zenoh_reason(exc)}") from None
         self._open = True
 
         def on_sample(sample: Any) -> None:

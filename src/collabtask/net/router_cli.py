@@ -52,7 +52,7 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ._options import fail
-    from ._transport import TransportError, endpoints, zenoh_config
+    from ._transport import TransportError, endpoints, zenoh_config, zenoh_reason
 
     try:
         listen, connect = endpoints(args.listen), endpoints(args.connect)
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             session: Any = zenoh.open(conf)
         except zenoh.ZError as exc:
-            raise TransportError(f"zenoh: cannot open the router: {exc}") from None
+            raise TransportError(f"zenoh: cannot open the router: {zenoh_reason(exc)}") from None
     except TransportError as exc:
         return fail(PROG, exc)
     stop = threading.Event()
