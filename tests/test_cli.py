@@ -181,3 +181,40 @@ def test_a_table_into_a_pipe_keeps_whole_cells() -> None:
     assert done.returncode == 0, done.stderr
     assert "…" not in done.stdout
     assert "enc/dec µs" in done.stdout and "pwl16 B med/max" in done.stdout
+
+
+def _commands() -> list[list[str]]:
+    """Every runnable command path: ["demo"], ["bench", "sim"], ["keys", "gen"], ..."""
+
+    def walk(parser: argparse.ArgumentParser, path: list[str]) -> list[list[str]]:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs:
+            return [path]
+        return [p for name, sub in subs[0].choices.items() for p in walk(sub, [*path, name])]
+
+    return walk(cli.build_parser(), [])
+
+
+def test_the_smoke_covers_every_command() -> None:
+    paths = {" ".join(p) for p in _commands()}
+    assert {"demo", "sim", "soak", "node", "inject", "team", "console", "bench sim"} <= paths
+    assert len(paths) >= 15
+
+
+@pytest.mark.parametrize("path", _commands(), ids=" ".join)
+def test_smoke_every_command_helps_and_refuses_a_bad_option_in_one_line(
+    path: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as stop:
+        cli.main([*path, "--help"])
+    assert stop.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: collabtask {' '.join(path)}"), out[:200]
+    with pytest.raises(SystemExit) as stop:
+        cli.main([*path, "--no-such-option"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    # The unknown option, or first what the command cannot do without.
+    assert err.startswith(f"collabtask {' '.join(path)}: error: "), err
+    assert "--no-such-option" in err or "required" in err, err
