@@ -60,10 +60,18 @@ class LiveTeam:
     """Vehicle processes plus one console process, all stopped by :meth:`stop`."""
 
     def __init__(
-        self, tmp: Path, transport: str, *, telemetry: bool = True, auth: bool = False
+        self,
+        tmp: Path,
+        transport: str,
+        *,
+        telemetry: bool = True,
+        auth: bool = False,
+        geo: tuple[list[str], str] | None = None,
     ) -> None:
         self.tmp = tmp
         self.telemetry = telemetry
+        self.geo = geo
+        """Per vehicle its ``--at=geo:..`` position and ``--origin``, and the console's."""
         self.auth: dict[str, list[str]] = {}
         """Per member: ``--identity``/``--roster`` options (empty: ``--insecure``)."""
         if auth:
@@ -104,7 +112,12 @@ class LiveTeam:
         poses = positions(VEHICLES, (0.0, 0.0), 1000.0)
         for i, (x, y, h) in enumerate(poses):
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
-            argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--epoch", self.epoch]
+            if self.geo is None:
+                argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--epoch", self.epoch]
+            else:
+                at, origin = self.geo[0][i].split(" ")
+                argv += ["--kind", "ucav", f"--at={at}", "--bearing", "0", f"--origin={origin}"]
+                argv += ["--epoch", self.epoch]
             argv += [*self.vehicle_net, *FAST, "--seed", str(i)]
             argv += self.auth.get(f"v{i}", ["--insecure"])
             if not self.telemetry:
@@ -116,6 +129,8 @@ class LiveTeam:
         argv = [sys.executable, "-m", "collabtask", "console", *self.console_net]
         argv += ["--port", str(self.web_port), "--epoch", self.epoch, "--id", "console"]
         argv += self.auth.get("console", ["--insecure"])
+        if self.geo is not None:
+            argv += [f"--origin={self.geo[1]}"]
         if self.endpoints:
             argv += ["--listen", self.endpoints[VEHICLES]]
             argv += ["--connect", ",".join(self.endpoints[:VEHICLES])]
@@ -187,8 +202,13 @@ class LiveTeam:
 def live_team(tmp_path: Path) -> Iterator[Callable[..., LiveTeam]]:
     teams: list[LiveTeam] = []
 
-    def make(transport: str, telemetry: bool = True, auth: bool = False) -> LiveTeam:
-        team = LiveTeam(tmp_path, transport, telemetry=telemetry, auth=auth)
+    def make(
+        transport: str,
+        telemetry: bool = True,
+        auth: bool = False,
+        geo: tuple[list[str], str] | None = None,
+    ) -> LiveTeam:
+        team = LiveTeam(tmp_path, transport, telemetry=telemetry, auth=auth, geo=geo)
         teams.append(team)
         return team
 
@@ -386,4 +406,66 @@ def test_console_over_udp_shows_the_reoffer_when_an_assignee_is_killed(
     page.wait_for_selector(f".alert[data-kind='reoffer'][data-group='{group}']")
     if any(p["relaxed"] for p in task["tasks"]):
         page.wait_for_selector(f".alert[data-kind='relaxed'][data-group='{group}']")
+    page.close()
+
+
+@pytest.mark.slow
+def test_a_geographic_team_with_an_origin_each_flies_a_target_given_in_latitude_and_longitude(
+    live_team: Callable[..., LiveTeam],
+    browser: Any,  # noqa: F811  (the fixture imported above)
+) -> None:
+    """Four vehicles placed in WGS84, each declaring another origin, and a console with
+    a fifth: the console injects a target by latitude/longitude, every part is flown
+    there, and the console draws each vehicle and the target where they are on the
+    Earth (docs/geography.md: the wire carries WGS84 for a geographic team)."""
+    from collabtask.geo import GeoPoint
+
+    target = GeoPoint(46.0100, 7.0100, 0.0)
+    starts = [(46.0190, 7.0100), (46.0100, 7.0230), (46.0010, 7.0100), (46.0100, 6.9970)]
+    origins = ["46,7", "46.02,7.02", "45.99,7.0", "46.01,6.99"]
+    geo = (
+        [f"geo:{lat},{lon} {o}" for (lat, lon), o in zip(starts, origins, strict=True)],
+        "46.005,7.005",
+    )
+    team = live_team("udp", geo=geo)
+    team.start()
+    inject = {"template": "three-phase", "lat": target.lat, "lon": target.lon}
+    status, body = team.post("/api/inject", inject)
+    opening = time.monotonic() + 30.0
+    while status == 409 and time.monotonic() < opening:
+        time.sleep(0.2)
+        status, body = team.post("/api/inject", inject)
+    assert status == 200, body
+    group = body["group"]
+    final: dict[str, Any] = {}
+
+    def done() -> bool:
+        nonlocal final
+        frame = team.get("/api/state")
+        task = next((t for t in frame["tasks"] if t["group"] == group), None)
+        if task is None or task["state"] != "done":
+            return False
+        final = frame
+        return True
+
+    team.wait(done, MISSION_TIMEOUT, f"task {group} done in the console")
+    origin = team.get("/api/config")["origin"]
+    assert origin["declared"] is True and (origin["lat"], origin["lon"]) == (46.005, 7.005)
+    task = next(t for t in final["tasks"] if t["group"] == group)
+    assert abs(task["lat"] - target.lat) < 1e-6 and abs(task["lon"] - target.lon) < 1e-6
+    assert len({p["assignee"] for p in task["tasks"]}) == 3
+    # Each vehicle is drawn where it said it is, though each counts metres from its own
+    # origin and the console from a fifth: telemetry travels as WGS84.
+    drawn = {v["id"]: v for v in final["vehicles"]}
+    for i, (lat, lon) in enumerate(starts):
+        v = drawn[f"v{i}"]
+        assert abs(v["lat"] - lat) < 1e-6 and abs(v["lon"] - lon) < 1e-6, v
+    # Every part was performed, at the target: the console's parts sit on it.
+    for p in task["tasks"]:
+        assert f"performed {group}/" in team.log(p["assignee"])
+        assert abs(p["lat"] - target.lat) < 1e-6 and abs(p["lon"] - target.lon) < 1e-6
+    page = browser.new_page(viewport={"width": 1280, "height": 720})
+    page.goto(team.url("/"))
+    page.wait_for_selector("#conn.up")
+    page.wait_for_selector(f"[data-group='{group}']")
     page.close()
