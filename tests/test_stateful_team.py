@@ -422,7 +422,9 @@ def test_replay_a_modify_during_a_round_is_performed_only_at_the_new_location() 
     )
 
 
-def test_replay_a_task_whose_every_witness_could_be_lost_is_performed_once() -> None:
+def test_replay_a_task_whose_every_witness_is_lost_is_performed_again_only_when_no_witness_is_left() -> (
+    None
+):
     # Found in CI: v4 assessed op#..2 at t=45 while a partition kept the news from op;
     # v1, v2 and v4 (all who knew) were lost at t=82, the fresh team re-offered the
     # task from op's record and v4 performed it again at t=150 -- the unavoidable
