@@ -32,6 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "team": ("collabtask.net.team_cli", "start a local team of vehicle processes"),
     "router": ("collabtask.net.router_cli", "route a Zenoh team across networks"),
     "console": ("collabtask.console.cli", "serve the web operator console"),
+    "ros2": ("collabtask.ros2.cli", "bridge a live team to a ROS 2 graph and Open-RMF"),
     "keys": ("collabtask.net.keys_cli", "generate identity keys and rosters"),
 }
 

@@ -15,6 +15,7 @@ from ._binding import (
     Traffic,
 )
 from ._live import TRANSPORTS, LiveBinding, open_live_binding
+from ._map import area_from_text
 from ._motion import DisplayTrack, VehicleView
 from ._serve import BackgroundServer
 from ._world import MESSAGE_TYPES, TASK_STATES, World
@@ -37,6 +38,7 @@ __all__ = [
     "Traffic",
     "VehicleView",
     "World",
+    "area_from_text",
     "create_app",
     "open_live_binding",
     "static_dir",

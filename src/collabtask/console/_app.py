@@ -161,6 +161,11 @@ class Console:
 
     # ---- commands
 
+    def request(self, body: Mapping[str, Any]) -> TaskRequest:
+        """The request an inject body describes, checked as :meth:`inject` checks it; nothing
+        is sent (``collabtask ros2`` prices an RMF bid notice with it)."""
+        return self._request(body)
+
     def _request(self, body: Mapping[str, Any], base: TaskRequest | None = None) -> TaskRequest:
         template = body.get("template", base.template if base else None)
         if not isinstance(template, str) or not template:
