@@ -32,18 +32,44 @@ def main() -> int:
     def on_fix(vid: str):
         def cb(m: NavSatFix) -> None:
             seen.add((vid, "fix"))
-            print(json.dumps({"topic": "fix", "vehicle": vid, "frame_id": m.header.frame_id,
-                              "stamp": m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
-                              "lat": m.latitude, "lon": m.longitude, "status": m.status.status,
-                              "service": m.status.service}), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "topic": "fix",
+                        "vehicle": vid,
+                        "frame_id": m.header.frame_id,
+                        "stamp": m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                        "lat": m.latitude,
+                        "lon": m.longitude,
+                        "status": m.status.status,
+                        "service": m.status.service,
+                    }
+                ),
+                flush=True,
+            )
+
         return cb
 
     def on_pose(vid: str):
         def cb(m: PoseStamped) -> None:
             seen.add((vid, "pose"))
             p, q = m.pose.position, m.pose.orientation
-            print(json.dumps({"topic": "pose", "vehicle": vid, "frame_id": m.header.frame_id,
-                              "x": p.x, "y": p.y, "z": p.z, "qz": q.z, "qw": q.w}), flush=True)
+            print(
+                json.dumps(
+                    {
+                        "topic": "pose",
+                        "vehicle": vid,
+                        "frame_id": m.header.frame_id,
+                        "x": p.x,
+                        "y": p.y,
+                        "z": p.z,
+                        "qz": q.z,
+                        "qw": q.w,
+                    }
+                ),
+                flush=True,
+            )
+
         return cb
 
     for vid in vehicles:

@@ -79,7 +79,13 @@ class Ros2Team:
         return p
 
     def start(self) -> None:
-        common = ["--epoch", self.epoch, *self.net, *FAST, f"--origin={ORIGIN.lat},{ORIGIN.lon},{ORIGIN.alt}"]
+        common = [
+            "--epoch",
+            self.epoch,
+            *self.net,
+            *FAST,
+            f"--origin={ORIGIN.lat},{ORIGIN.lon},{ORIGIN.alt}",
+        ]
         for i, (x, y, h) in enumerate(self.poses):
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
             argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--telemetry", "1"]
@@ -107,7 +113,11 @@ class Ros2Team:
             time.sleep(0.1)
 
     def tail(self) -> str:
-        return "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-2500:]}" for p in self.logs if p.exists())
+        return "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-2500:]}"
+            for p in self.logs
+            if p.exists()
+        )
 
     def stop(self) -> None:
         for p in self.procs:

@@ -21,9 +21,8 @@ import pytest
 
 pytest.importorskip("cyclonedds", reason="the ros2 extra (cyclonedds) is not installed")
 
-from _ros2team import DOMAIN, ORIGIN, ROOT, GraphClient, Ros2Team, ros_env  # noqa: E402
-
-from collabtask.geo import Frame  # noqa: E402
+from _ros2team import DOMAIN, ORIGIN, ROOT, GraphClient, Ros2Team, ros_env
+from collabtask.geo import Frame
 
 PROBE = Path(__file__).with_name("_ros2_probe.py")
 
@@ -65,7 +64,7 @@ def test_rclpy_node_sees_fixes_and_poses_and_its_json_injection_is_performed(
     why = _rclpy_available()
     if why:
         pytest.skip(f"rclpy from the PyPI wheels cannot run here: {why}")
-    from collabtask.ros2._types import CommandResult
+    from collabtask.ros2._types import CommandResult, TaskCommand
 
     frame = Frame(ORIGIN)
     target = frame.from_plane(50.0, -40.0)
@@ -94,6 +93,30 @@ def test_rclpy_node_sees_fixes_and_poses_and_its_json_injection_is_performed(
         )
         probe.wait(timeout=30)
         lines = [json.loads(x) for x in team.log("probe").splitlines() if x.startswith("{")]
+
+        # The shipped collabtask_msgs/TaskCommand: an injection, and one with a bad parameter.
+        commands = client.writer("collabtask/command", TaskCommand)
+        team.wait(lambda: client.matched("collabtask/command"), 10.0, "the command subscription")
+        where = {"has_position": True, "latitude": target.lat, "longitude": target.lon}
+        commands.write(
+            TaskCommand(
+                action=TaskCommand.INJECT, request_id="typed", template="survey",
+                param_names=["deadline"], param_values=[30.0], **where,
+            )
+        )  # fmt: skip
+        commands.write(
+            TaskCommand(
+                action=TaskCommand.INJECT, request_id="typed-bad", template="survey",
+                param_names=["speed"], param_values=[3.0], **where,
+            )
+        )  # fmt: skip
+        typed = _state(
+            client,
+            lambda s: len(s.missions) == 2 and s.refused == 4,
+            20.0,
+            team,
+            "the typed command",
+        )
     finally:
         team.stop()
 
@@ -136,6 +159,13 @@ def test_rclpy_node_sees_fixes_and_poses_and_its_json_injection_is_performed(
     assert any("outside the team's operating area" in e for e in errors), errors
     log = team.log("ros2")
     assert log.count("refused collabtask/command_json") == 3, log
+    # The typed command: one more mission (with its deadline), one more refusal.
+    assert sorted(m.template for m in typed.missions) == ["survey", "survey"]
+    assert dict(zip(typed.refusal_reasons, typed.refusal_counts, strict=True))["params"] == 1
+    assert any(r.request_id == "typed" and r.success for r in answers), answers
+    assert "refused collabtask/command (params): params.speed: unknown parameter" in team.log(
+        "ros2"
+    )
 
 
 def test_bridge_refuses_bad_options_in_one_line(tmp_path: Path) -> None:

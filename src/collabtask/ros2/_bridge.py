@@ -271,7 +271,8 @@ class Bridge:
             group=g["group"],
             mission=g["mission"],
             template=g["template"],
-            state=g["state"],
+            # Retracted before any lead decomposed it, a mission has no parts to say so.
+            state="retracted" if g.get("retracted_at") is not None else g["state"],
             lead=g["lead"] or "",
             issuer=g["issuer"] or "",
             version=int(g["version"]),

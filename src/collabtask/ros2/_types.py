@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import array, float64, int8, int32, uint8, uint32, uint64
+from cyclonedds.idl.types import array, float64, int8, int32, uint8, uint16, uint32, uint64
 
 if TYPE_CHECKING:  # a ROS T[] is a Python list (the DDS type's own annotation says no more)
     from builtins import list as sequence
@@ -131,7 +131,7 @@ class NavSatStatus(IdlStruct, typename="sensor_msgs::msg::dds_::NavSatStatus_"):
     SERVICE_GPS = 1
 
     status: int8 = -1
-    service: uint8 = 0
+    service: uint16 = 0
 
 
 @dataclass
