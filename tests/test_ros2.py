@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip("cyclonedds", reason="the ros2 extra (cyclonedds) is not installed")
 
-from _ros2team import DOMAIN, ORIGIN, ROOT, GraphClient, Ros2Team, ros_env
+from _ros2team import DOMAIN, ORIGIN, GraphClient, Ros2Team, ros_env
 from collabtask.geo import Frame
 
 PROBE = Path(__file__).with_name("_ros2_probe.py")
@@ -168,17 +168,20 @@ def test_rclpy_node_sees_fixes_and_poses_and_its_json_injection_is_performed(
     )
 
 
-def test_bridge_refuses_bad_options_in_one_line(tmp_path: Path) -> None:
-    run = [sys.executable, "-m", "collabtask", "ros2", "--insecure"]
+def test_bridge_refuses_bad_options_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from collabtask.cli import main
+
     for extra, words in (
         (["--ros-domain-id", "999"], "--ros-domain-id: expected 0..232"),
         (["--rmf-category", "patrol=nothing"], "unknown template 'nothing'"),
         (["--area", "45,7,46,8"], "--area: needs the team's --origin"),
-        (["--rmf-category", "patrol"], "expected CATEGORY=TEMPLATE"),
+        (["--rmf-places", "/nonexistent/places.json"], "--rmf-places /nonexistent/places.json"),
+        (["--origin=95,7"], "--origin:"),
     ):
-        r = subprocess.run(
-            [*run, *extra], capture_output=True, text=True, env=ros_env(), timeout=60, cwd=ROOT
-        )
-        assert r.returncode == 2, (extra, r.stderr)
-        assert words in r.stderr and "Traceback" not in r.stderr, (extra, r.stderr)
+        assert main(["ros2", "--insecure", *extra]) == 2, extra
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err, (extra, err)
+    with pytest.raises(SystemExit):
+        main(["ros2", "--rmf-category", "patrol"])
+    assert "expected CATEGORY=TEMPLATE" in capsys.readouterr().err
     assert DOMAIN == 73

@@ -163,3 +163,86 @@ def test_task_commands_are_read_or_refused_by_reason() -> None:
         with pytest.raises(Refusal) as exc:
             from_task_command(bad)
         assert exc.value.reason == reason, bad
+
+
+def test_rmf_requests_map_to_templates_and_places_or_are_refused() -> None:
+    from collabtask.geo import GeoPoint
+    from collabtask.ros2._rmf import DEFAULT_CATEGORIES, mission_from_request
+    from collabtask.tasks import TaskLibrary
+
+    lib = TaskLibrary.default()
+    places = {"dock": GeoPoint(45.5, 7.3)}
+
+    def read(req: dict[str, Any], now: float = 1000.0) -> dict[str, Any]:
+        return mission_from_request(
+            req, library=lib, categories=DEFAULT_CATEGORIES, places=places, now_unix=now
+        )
+
+    body = read({"category": "patrol", "description": {"places": ["dock"], "rounds": 1}})
+    assert body == {"template": "survey", "lat": 45.5, "lon": 7.3, "params": {}}
+    body = read(
+        {
+            "category": "three-phase",
+            "description": {"place": "geo:45.6,7.1", "params": {"deadline": 90}},
+            "unix_millis_earliest_start_time": 1_030_000,
+        }
+    )
+    assert body == {
+        "template": "three-phase",
+        "lat": 45.6,
+        "lon": 7.1,
+        "params": {"deadline": 90, "not_before": 30.0},
+    }
+    for req, reason in (
+        ({"category": "clean", "description": {"zone": "z"}}, "template"),
+        ({"category": "patrol", "description": {"places": ["a", "b"]}}, "rmf"),
+        ({"category": "patrol", "description": {"place": "geo:95,7"}}, "rmf"),
+        ({"category": "patrol", "description": {"place": {"lat": "x", "lon": 1}}}, "rmf"),
+        ({"description": {}}, "rmf"),
+    ):
+        with pytest.raises(Refusal) as exc:
+            read(req)
+        assert exc.value.reason == reason, req
+
+
+def test_dry_run_prices_with_the_vehicles_own_cost_functions() -> None:
+    from collabtask.assign import Bid, Problem, solve
+    from collabtask.ros2._rmf import Seen, dry_run
+    from collabtask.tasks import GridSpec, TaskLibrary
+    from collabtask.vehicles import VehicleBidder, VehicleState, vehicle_kind
+
+    lib, grid = TaskLibrary.default(), GridSpec(time_horizon=60.0, time_step=1.0)
+    near = Seen("near", "ucav", 100.0, 0.0, 180.0, None, 0.0)
+    far = Seen("far", "ucav", 900.0, 0.0, 180.0, None, 0.0)
+    got = dry_run(
+        library=lib,
+        template="survey",
+        location=(0.0, 0.0),
+        params={},
+        now=0.0,
+        grid=grid,
+        vehicles=[far, near],
+    )
+    assert got.vehicles == ("near",)
+    # The same as pricing by hand: the kind's bidder, the team's assigner.
+    dec = lib.decompose("survey", (0.0, 0.0), now=0.0, grid=grid)
+    bids = []
+    for v in (far, near):
+        kind = vehicle_kind(v.kind)
+        state = VehicleState.full(kind, v.x, v.y, v.heading)
+        cf = VehicleBidder(kind, lambda s=state: s).cost(dec.tasks[0], now=0.0, commitments=())
+        assert cf is not None
+        bids.append(Bid(v.id, 0, cf))
+    sol = solve(Problem(1, tuple(bids), dec.constraints))
+    assert got.cost == pytest.approx(sol.total_cost)
+    assert got.finish == pytest.approx(sol.assignments[0].values["time"] + dec.tasks[0].duration)
+    with pytest.raises(Refusal, match="no vehicle has reported telemetry"):
+        dry_run(
+            library=lib, template="survey", location=(0.0, 0.0), params={}, now=0.0,
+            grid=grid, vehicles=[],
+        )  # fmt: skip
+    with pytest.raises(Refusal, match="the team cannot do it"):  # a ucav carries no retardant
+        dry_run(
+            library=lib, template="wildfire-hotspot", location=(0.0, 0.0), params={}, now=0.0,
+            grid=grid, vehicles=[near, far],
+        )  # fmt: skip

@@ -359,7 +359,7 @@ class Bridge:
                 params={k: float(v) for k, v in body["params"].items()},
                 now=now,
                 grid=self.binding.node.config.grid,
-                vehicles=list(self._seen.values()),
+                vehicles=self._pricable(),
                 solver=self.binding.node.config.solver,
             )
         except Refusal as exc:
@@ -380,6 +380,11 @@ class Bridge:
         )
         log.info("ros2: bid on RMF task %s: cost %.3g", msg.task_id, priced.cost)
         self._bid_w.write(BidResponse(task_id=msg.task_id, has_proposal=True, proposal=proposal))
+
+    def _pricable(self) -> list[Seen]:
+        """Vehicles whose telemetry is current (not lost, not stale): those a dry run asks."""
+        alive = {v.id for v in self.binding.vehicles() if v.alive and not v.modelled}
+        return [s for vid, s in sorted(self._seen.items()) if vid in alive]
 
     def on_dispatch(self, msg: DispatchCommand) -> None:
         """AWARD injects the mission bid on; REMOVE retracts it; either is acknowledged."""
