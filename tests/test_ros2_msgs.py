@@ -207,13 +207,14 @@ def test_rmf_requests_map_to_templates_and_places_or_are_refused() -> None:
 
 def test_dry_run_prices_with_the_vehicles_own_cost_functions() -> None:
     from collabtask.assign import Bid, Problem, solve
-    from collabtask.ros2._rmf import Seen, dry_run
+    from collabtask.protocol import VehicleSeen
+    from collabtask.ros2._rmf import dry_run
     from collabtask.tasks import GridSpec, TaskLibrary
     from collabtask.vehicles import VehicleBidder, VehicleState, vehicle_kind
 
     lib, grid = TaskLibrary.default(), GridSpec(time_horizon=60.0, time_step=1.0)
-    near = Seen("near", "ucav", 100.0, 0.0, 180.0, None, 0.0)
-    far = Seen("far", "ucav", 900.0, 0.0, 180.0, None, 0.0)
+    near = VehicleSeen("near", "ucav", 100.0, 0.0, 180.0, 0.0, None, None, 0, 0.0)
+    far = VehicleSeen("far", "ucav", 900.0, 0.0, 180.0, 0.0, None, None, 0, 0.0)
     got = dry_run(
         library=lib,
         template="survey",
@@ -232,7 +233,7 @@ def test_dry_run_prices_with_the_vehicles_own_cost_functions() -> None:
         state = VehicleState.full(kind, v.x, v.y, v.heading)
         cf = VehicleBidder(kind, lambda s=state: s).cost(dec.tasks[0], now=0.0, commitments=())
         assert cf is not None
-        bids.append(Bid(v.id, 0, cf))
+        bids.append(Bid(v.vehicle, 0, cf))
     sol = solve(Problem(1, tuple(bids), dec.constraints))
     assert got.cost == pytest.approx(sol.total_cost)
     assert got.finish == pytest.approx(sol.assignments[0].values["time"] + dec.tasks[0].duration)

@@ -49,7 +49,7 @@ from collabtask.protocol import Event, LocalProtocolError, VehicleSeen
 
 from ._commands import Command, Refusal, from_json, from_task_command, reason_of
 from ._dds import STATE_QOS, Graph, stamp
-from ._rmf import Seen, dry_run, mission_from_request
+from ._rmf import dry_run, mission_from_request
 from ._types import (
     Alert,
     BidNotice,
@@ -143,7 +143,7 @@ class Bridge:
         self._notice_r = graph.reader(TOPICS["bid_notice"], BidNotice)
         self._dispatch_r = graph.reader(TOPICS["dispatch_request"], DispatchCommand)
         self._vehicle_w: dict[str, tuple[Any, Any]] = {}
-        self._seen: dict[str, Seen] = {}
+        self._seen: dict[str, VehicleSeen] = {}
         self._rmf_bodies: dict[str, dict[str, Any]] = {}
         """RMF task id -> the mission its bid notice asked for (awardable)."""
         self._rmf_groups: dict[str, str] = {}
@@ -164,7 +164,7 @@ class Bridge:
 
     def publish_fix(self, ev: VehicleSeen) -> None:
         """The vehicle's ``NavSatFix`` (geographic teams) and ``PoseStamped``."""
-        self._seen[ev.vehicle] = Seen(ev.vehicle, ev.kind, ev.x, ev.y, ev.heading, ev.fuel, ev.time)
+        self._seen[ev.vehicle] = ev
         writers = self._vehicle_w.get(ev.vehicle)
         if writers is None:
             token = topic_name(ev.vehicle)
@@ -381,7 +381,7 @@ class Bridge:
         log.info("ros2: bid on RMF task %s: cost %.3g", msg.task_id, priced.cost)
         self._bid_w.write(BidResponse(task_id=msg.task_id, has_proposal=True, proposal=proposal))
 
-    def _pricable(self) -> list[Seen]:
+    def _pricable(self) -> list[VehicleSeen]:
         """Vehicles whose telemetry is current (not lost, not stale): those a dry run asks."""
         alive = {v.id for v in self.binding.vehicles() if v.alive and not v.modelled}
         return [s for vid, s in sorted(self._seen.items()) if vid in alive]

@@ -42,6 +42,7 @@ from typing import Any
 
 from collabtask.assign import Bid, Problem, solve
 from collabtask.geo import GeoPoint, parse_geo
+from collabtask.protocol import VehicleSeen
 from collabtask.tasks import GridSpec, TaskLanguageError, TaskLibrary
 from collabtask.vehicles import VehicleBidder, VehicleState, vehicle_kind
 
@@ -50,26 +51,12 @@ from ._commands import Refusal
 __all__ = [
     "DEFAULT_CATEGORIES",
     "Proposal",
-    "Seen",
     "dry_run",
     "mission_from_request",
 ]
 
 DEFAULT_CATEGORIES: Mapping[str, str] = {"patrol": "survey"}
 """RMF task categories that map to a collabtask template by default."""
-
-
-@dataclass(frozen=True, slots=True)
-class Seen:
-    """A vehicle as its latest telemetry places it (plane metres, mission seconds)."""
-
-    id: str
-    kind: str
-    x: float
-    y: float
-    heading: float
-    fuel: float | None
-    time: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -184,7 +171,7 @@ def dry_run(
     params: Mapping[str, float],
     now: float,
     grid: GridSpec,
-    vehicles: Sequence[Seen],
+    vehicles: Sequence[VehicleSeen],
     solver: str = "exact",
 ) -> Proposal:
     """Price a mission by the team's own cost functions and assigner (module docstring)."""
@@ -210,7 +197,7 @@ def dry_run(
         for i, task in enumerate(dec.tasks):
             cf = bidder.cost(task, now=now, commitments=())
             if cf is not None:
-                bids.append(Bid(v.id, i, cf))
+                bids.append(Bid(v.vehicle, i, cf))
     sol = solve(Problem(len(dec.tasks), tuple(bids), dec.constraints), solver=solver)
     if not sol.feasible:
         raise Refusal("rmf", f"the team cannot do it: {sol.reason or 'no feasible assignment'}")

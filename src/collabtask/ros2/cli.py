@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from collabtask.argtypes import positive
+
 __all__ = ["configure", "run"]
 
 
@@ -24,16 +26,6 @@ def _category(text: str) -> tuple[str, str]:
     if not sep or not name or not template:
         raise argparse.ArgumentTypeError(f"expected CATEGORY=TEMPLATE, got {text!r}")
     return name, template
-
-
-def _period(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
-    if not 0.05 <= v <= 3600:
-        raise argparse.ArgumentTypeError(f"expected 0.05..3600 seconds, got {text}")
-    return v
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +55,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--frame", default="collabtask_enu", help="name of the ENU frame about the team origin"
     )
     g.add_argument(
-        "--state-period", type=_period, default=1.0, help="seconds between team states (default 1)"
+        "--state-period", type=positive, default=1.0, help="seconds between team states (default 1)"
     )
     g.add_argument(
         "--area",
