@@ -38,8 +38,6 @@ FAST = [
 ]  # fmt: skip
 """Short grid and timers (the net tests'); shared by the bridge so its dry runs price alike."""
 
-FASTDDS_PROFILE = ROOT / "ros2" / "fastdds_interop.xml"
-
 
 def ros_env() -> dict[str, str]:
     """The environment of a ROS 2 process of the tests: fixed domain, localhost only."""
@@ -47,11 +45,15 @@ def ros_env() -> dict[str, str]:
     env.update(
         ROS_DOMAIN_ID=str(DOMAIN),
         ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-        FASTDDS_DEFAULT_PROFILES_FILE=str(FASTDDS_PROFILE),
         PYTHONPATH=str(ROOT / "src") + os.pathsep + env.get("PYTHONPATH", ""),
     )
-    env.pop("CYCLONEDDS_URI", None)
-    env.pop("ROS_STATIC_PEERS", None)
+    for name in (
+        "CYCLONEDDS_URI",
+        "ROS_STATIC_PEERS",
+        "RMW_IMPLEMENTATION",
+        "FASTDDS_DEFAULT_PROFILES_FILE",
+    ):
+        env.pop(name, None)  # stock settings: nothing from the developer's shell
     return env
 
 

@@ -6,9 +6,10 @@ ROS 2 maps a topic ``name`` to the DDS topic ``rt/name`` and a message type
 (``ROS_DOMAIN_ID``) and the automatic discovery range
 (``ROS_AUTOMATIC_DISCOVERY_RANGE``): ``localhost`` keeps discovery and data on
 127.0.0.1 with unicast to the well-known ports (what ROS 2 does for
-``LOCALHOST``), ``subnet`` uses DDS's default multicast discovery.  A
-``CYCLONEDDS_URI`` in the environment, when set, is applied after ours and so
-can override any of it.
+``LOCALHOST``), ``subnet`` uses DDS's default multicast discovery.  Fast DDS peers are
+matched by type name (:data:`_COMPATIBILITY_XML`).  A ``CYCLONEDDS_URI`` in
+the environment, when set, is applied after ours and so can override any of
+it.
 """
 
 from __future__ import annotations
@@ -51,6 +52,15 @@ STATE_QOS = Qos(
     Policy.History.KeepLast(1),
 )
 """Reliable, transient local, keep last 1: a late subscriber gets the latest team state."""
+
+_FAST_DDS = "1.15"
+"""eProsima Fast DDS's DDSI vendor id (ROS 2's default middleware, rmw_fastrtps_cpp)."""
+
+_COMPATIBILITY_XML = f"""<CycloneDDS><Domain id="any"><Compatibility>
+<IgnoreTypeInformation>{_FAST_DDS}</IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>"""
+"""Match Fast DDS endpoints by type name, as ROS 2 does, not by their XTypes type objects:
+Fast DDS 3 describes fixed-size arrays (``NavSatFix.position_covariance``) in type objects
+that Cyclone DDS refuses, and a topic whose remote type cannot be resolved never matches."""
 
 _LOCALHOST_XML = """<CycloneDDS><Domain id="any"><General>
 <Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
@@ -104,11 +114,12 @@ class Graph:
 
     def __init__(self, config: GraphConfig) -> None:
         self.config = config
-        xml = _LOCALHOST_XML if config.discovery == "localhost" else ""
+        xml = [_COMPATIBILITY_XML]
+        if config.discovery == "localhost":
+            xml.append(_LOCALHOST_XML)
         user = os.environ.get("CYCLONEDDS_URI", "")
         # Several configurations are merged in order; the user's comes last, so it wins.
-        merged = ",".join(x for x in (xml, user) if x)
-        self._domain = Domain(config.domain_id, merged) if merged else None
+        self._domain = Domain(config.domain_id, ",".join([*xml, user] if user else xml))
         self.participant = DomainParticipant(config.domain_id)
         self._topics: dict[str, Topic[Any]] = {}
 
