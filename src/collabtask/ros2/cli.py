@@ -4,8 +4,8 @@
 joins the team over UDP multicast (``--transport zenoh`` for Zenoh) like the
 console's live mode, and the ROS 2 graph of ``--ros-domain-id`` (default
 ``ROS_DOMAIN_ID``, else 0) through Cyclone DDS; no ROS installation is
-needed (``pip install collabtask[ros2]``).  Topics, types, frames, QoS and the
-RMF mapping: docs/ros2.md.
+needed (``pip install collabtask[ros2]``).  SIGINT and SIGTERM stop it
+cleanly.  Topics, types, frames, QoS and the RMF mapping: docs/ros2.md.
 """
 
 from __future__ import annotations
@@ -104,10 +104,11 @@ def _places(path: str | None) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     import asyncio
+    import contextlib
     import random
+    import signal
 
     from collabtask.net import (
-        INSECURE_WARNING,
         MissionClock,
         UsageError,
         authenticator_from_args,
@@ -164,8 +165,6 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    if args.insecure:
-        print(f"{prog}: {INSECURE_WARNING}", file=sys.stderr)
     setup_logging(node_id, args.verbose)
     rng: random.Random = node_rng(args)
     node = Node(node_id, config, library=library, rng=rng, authenticator=authenticator)
@@ -191,10 +190,17 @@ def run(args: argparse.Namespace) -> int:
     )
     from collabtask.console import ConsoleError
 
+    async def serve() -> None:
+        # SIGINT and SIGTERM stop it cleanly: the team's socket closed, the DDS entities gone.
+        task = asyncio.ensure_future(bridge.run())
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, task.cancel)
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
     try:
-        asyncio.run(bridge.run())
-    except KeyboardInterrupt:
-        return 0
+        asyncio.run(serve())
     except ConsoleError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 1
