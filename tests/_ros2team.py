@@ -60,9 +60,20 @@ def ros_env() -> dict[str, str]:
 class Ros2Team:
     """Vehicle processes and one bridge, all stopped by :meth:`stop`."""
 
-    def __init__(self, tmp: Path, *, extra: list[str] | None = None) -> None:
+    def __init__(self, tmp: Path, *, extra: list[str] | None = None, auth: bool = False) -> None:
         self.tmp = tmp
         self.extra = extra or []
+        self.auth: dict[str, list[str]] = {}
+        """Per member: ``--identity``/``--roster`` options (empty: ``--insecure``)."""
+        if auth:
+            from collabtask.net.team_cli import make_keys
+
+            members = [*(f"v{i}" for i in range(VEHICLES)), "ros2"]
+            roster = make_keys(tmp / "keys", members, "ros2test")
+            self.auth = {
+                m: ["--identity", str(tmp / "keys" / f"{m}.key"), "--roster", str(roster)]
+                for m in members
+            }
         self.epoch = repr(time.time())
         group = f"239.255.{random.randint(1, 254)}.17"
         port = str(random.randint(20000, 60000))
@@ -92,9 +103,11 @@ class Ros2Team:
             argv = [sys.executable, "-m", "collabtask", "node", "--id", f"v{i}"]
             argv += ["--kind", "ucav", f"--at={x},{y},{h}", "--telemetry", "1"]
             argv += ["--executor", "static"]
-            argv += [*common, "--seed", str(i), "--insecure"]
+            argv += [*common, "--seed", str(i), *self.auth.get(f"v{i}", ["--insecure"])]
             self.spawn(f"v{i}", argv)
-        argv = [sys.executable, "-m", "collabtask", "ros2", "--id", "ros2", *common, "--insecure"]
+        # With keys, the bridge's id is its identity file's (no --id).
+        who = self.auth.get("ros2", ["--id", "ros2", "--insecure"])
+        argv = [sys.executable, "-m", "collabtask", "ros2", *common, *who]
         argv += ["--ros-domain-id", str(DOMAIN), "--ros-discovery", "localhost"]
         argv += ["--state-period", "0.5", *self.extra]
         self.spawn("ros2", argv)

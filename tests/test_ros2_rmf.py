@@ -42,7 +42,8 @@ def test_rmf_bid_notice_award_and_remove(tmp_path: Path) -> None:
     far = frame.from_plane(0.0, 3_000_000.0)
     places = tmp_path / "places.json"
     places.write_text(json.dumps({"dock": f"geo:{later.lat},{later.lon}"}))
-    team = Ros2Team(tmp_path, extra=["--rmf-places", str(places), "--fleet", "wing"])
+    # Authenticated, as a team is by default: the bridge signs with its own identity.
+    team = Ros2Team(tmp_path, extra=["--rmf-places", str(places), "--fleet", "wing"], auth=True)
     client = GraphClient()
     notices = client.writer("rmf_task/bid_notice", BidNotice)
     dispatch = client.writer("rmf_task/dispatch_request", DispatchCommand)
@@ -173,3 +174,4 @@ def test_rmf_bid_notice_award_and_remove(tmp_path: Path) -> None:
     counts = dict(zip(final.refusal_reasons, final.refusal_counts, strict=True))
     assert counts == {"json": 1, "template": 1, "rmf": 4, "area": 1}, counts
     assert team.log("ros2").count("ros2: refused rmf_task/") == 7
+    assert "insecure" not in team.log("ros2") and "authenticated" in team.log("v0"), team.log("v0")
