@@ -247,3 +247,20 @@ def test_dry_run_prices_with_the_vehicles_own_cost_functions() -> None:
             library=lib, template="wildfire-hotspot", location=(0.0, 0.0), params={}, now=0.0,
             grid=grid, vehicles=[near, far],
         )  # fmt: skip
+
+
+@pytest.mark.parametrize("path", sorted(MSG_DIR.glob("*.msg")), ids=lambda p: p.stem)
+def test_ros2s_own_parser_reads_the_shipped_msg_as_this_test_does(path: Path) -> None:
+    # rosidl_adapter comes with the rclpy wheels of the test extra: ROS 2's own .msg parser
+    # (what colcon runs), which also enforces ROS's naming rules.
+    parser = pytest.importorskip("rosidl_adapter.parser", reason="rosidl_adapter not installed")
+    spec = parser.parse_message_file("collabtask_msgs", str(path))
+
+    def unqualified(t: str) -> str:  # "collabtask_msgs/Part[]" and "Part[]" are one type here
+        return t.rsplit("/", 1)[-1]
+
+    ours, constants = parse_msg(path.read_text())
+    assert [(unqualified(str(f.type)), f.name) for f in spec.fields] == [
+        (unqualified(t), n) for t, n in ours
+    ]
+    assert {c.name: str(c.value) for c in spec.constants} == constants
