@@ -89,7 +89,7 @@ TOPICS: Mapping[str, str] = {
     "dispatch_request": "rmf_task/dispatch_request",
     "dispatch_ack": "rmf_task/dispatch_ack",
 }
-"""ROS 2 topic names (relative: a namespace is not applied)."""
+"""ROS 2 topic names; ROS sees them as absolute (``/collabtask/state``), no namespace applied."""
 
 _POLL = 0.05
 """Seconds between looks at the graph's readers."""
