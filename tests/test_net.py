@@ -600,10 +600,10 @@ def test_a_zenoh_connect_to_nothing_says_nothing_listens_there_in_one_line() -> 
     pytest.importorskip("zenoh")
     with socket.create_server(("127.0.0.1", 0)) as s:
         port = s.getsockname()[1]  # free once closed: nothing listens there
+    argv = ["inject", "three-phase", "--at=0,0", "--insecure", "--transport", "zenoh"]
+    argv += ["--zenoh-mode", "client", "--connect", f"tcp/127.0.0.1:{port}", "--timeout", "3"]
     done = subprocess.run(
-        [sys.executable, "-m", "collabtask", "inject", "three-phase", "--at=0,0", "--insecure"]
-        + ["--transport", "zenoh", "--zenoh-mode", "client", "--connect", f"tcp/127.0.0.1:{port}"]
-        + ["--timeout", "3"],
+        [sys.executable, "-m", "collabtask", *argv],
         capture_output=True,
         text=True,
         timeout=60,
@@ -971,9 +971,9 @@ def test_a_team_whose_vehicles_fail_to_start_leaves_no_temporary_directory(tmp_p
     # Issue 16: `team` left /tmp/collabtask-team-* behind, even when its vehicles failed.
     with socket.create_server(("127.0.0.1", 0)) as taken:  # the vehicle's Zenoh port
         port = taken.getsockname()[1]
+        argv = ["team", "--size", "1", "--insecure", "--transport", "zenoh"]
         done = subprocess.run(
-            [sys.executable, "-m", "collabtask", "team", "--size", "1", "--insecure"]
-            + ["--transport", "zenoh", "--zenoh-port-base", str(port)],
+            [sys.executable, "-m", "collabtask", *argv, "--zenoh-port-base", str(port)],
             env={**os.environ, "TMPDIR": str(tmp_path)},
             capture_output=True,
             text=True,

@@ -390,7 +390,10 @@ def _awarded(net: Net, gid: str) -> tuple[str, Any]:
     """The holder of task 0 and its record (the award far ahead of now)."""
     holder = assignee(net, f"{gid}/0")
     (rec,) = net.nodes[holder].known_groups()
-    assert rec.slots[0].assignee == holder and rec.slots[0].values["time"] > net.now + PERFORMED_AHEAD + 5
+    assert (
+        rec.slots[0].assignee == holder
+        and rec.slots[0].values["time"] > net.now + PERFORMED_AHEAD + 5
+    )
     return holder, rec
 
 
