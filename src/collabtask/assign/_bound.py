@@ -92,14 +92,19 @@ def batched_matching(rows: FloatArray) -> FloatArray:
     else:
         cand = np.broadcast_to(np.arange(n_u)[None, :], (len(todo), n_u))
     cand = np.sort(cand, axis=1)
-    cols = np.take_along_axis(
-        sub, np.broadcast_to(cand[:, None, :], (*sub.shape[:2], cand.shape[1])), axis=2
-    )
     if cand.shape[1] > 1:
+        # Each resource once: repeats go last (as an absent resource, n_u) and
+        # are dropped where every row has them; an absent resource costs inf,
+        # so the programme below skips it without changing any value.
         dup = np.concatenate(
             [np.zeros((len(todo), 1), dtype=np.bool_), cand[:, 1:] == cand[:, :-1]], axis=1
         )
-        cols = np.where(dup[:, None, :], np.inf, cols)  # each resource once
+        cand = np.sort(np.where(dup, n_u, cand), axis=1)
+        cand = cand[:, : int((~dup).sum(axis=1).max())]
+    padded = np.concatenate([sub, np.full((*sub.shape[:2], 1), np.inf)], axis=2)
+    cols = np.take_along_axis(
+        padded, np.broadcast_to(cand[:, None, :], (*sub.shape[:2], cand.shape[1])), axis=2
+    )
     pred = _predecessors(m)
     dp = np.full((len(todo), (1 << m) + 1), np.inf)
     dp[:, 0] = 0.0
@@ -149,9 +154,13 @@ class VehicleTables:
 
 
 def allowed_min(table: FloatArray, allowed: BoolArray) -> FloatArray:
-    """``(B, X)``: per batch row of ``allowed`` ``(B, T)``, the minimum of ``table`` ``(X, T)``."""
-    out: FloatArray = np.where(allowed[:, None, :], table[None, :, :], np.inf).min(axis=2)
-    return out
+    """``(B, X)``: per batch row of ``allowed`` ``(B, T)``, the minimum of ``table`` ``(X, T)``.
+
+    Rows of ``allowed`` are usually intervals (offsets between uniform
+    grids), read from a sparse table of range minima (:func:`_range_min`);
+    a minimum is the same whichever way it is taken.
+    """
+    return _range_min(np.ascontiguousarray(table.T), allowed)
 
 
 MAX_SUBSET_VEHICLES = 10
@@ -172,13 +181,13 @@ def _range_min(values: FloatArray, comp: BoolArray) -> FloatArray:
     hi = n_b - 1 - np.argmax(comp[:, ::-1], axis=1)
     interval = any_ok & (comp.sum(axis=1) == hi - lo + 1)
     if interval.any():
-        levels = [values]
-        while (1 << len(levels)) <= n_b:
-            prev, w = levels[-1], 1 << (len(levels) - 1)
-            levels.append(np.minimum(prev[:-w], prev[w:]))
         rows = np.flatnonzero(interval)
         span = hi[rows] - lo[rows] + 1
         k = np.floor(np.log2(span)).astype(np.intp)
+        levels = [values]
+        while len(levels) <= int(k.max()):  # only the levels the spans need
+            prev, w = levels[-1], 1 << (len(levels) - 1)
+            levels.append(np.minimum(prev[:-w], prev[w:]))
         for lev in np.unique(k):
             sel = rows[k == lev]
             tab = levels[int(lev)]

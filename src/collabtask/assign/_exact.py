@@ -80,7 +80,7 @@ from ._bound import (
 from ._brute import BudgetExceeded
 from ._lagrange import prices
 from ._model import EPS, BoolArray, Group, GroupResult, IntArray
-from ._node_bounds import NodeBounds, Tables
+from ._node_bounds import Domain, NodeBounds, Tables
 from ._reduce import implied_windows, top_bidders
 from ._solver import Solver, register
 
@@ -202,6 +202,7 @@ class _Search(NodeBounds):
         self.best_total = math.inf
         self.best_choice: list[tuple[int, int, int]] | None = None
         self.nodes = 0
+        self._stacks = {}
         # Real costs drive the incumbent.  Prices (see :mod:`._lagrange`: any
         # prices >= 0 give valid bounds) cost a fixed ascent per group, which
         # dominates easy groups, so they are computed only once an unpriced
@@ -237,6 +238,7 @@ class _Search(NodeBounds):
         self.ccost = list(chained.mcost)
         self.cconstant = chained.constant
         self.cpriced = chained.constant > 0.0
+        self._stacks.clear()
         self._build_suffix()
 
     def _build_suffix(self) -> None:
@@ -453,9 +455,18 @@ class _Search(NodeBounds):
         if tables is not None and self._prunes_real(so_far + self._matching_bound(tasks, tables)):
             return
         # (Matchings on priced costs were measured to prune no further node.)
-        pmasked = self._masked(tasks, tmask, hmask, banned, self.mcost) if self.priced else masked
+        # The lookahead on every cost source this node needs, in one pass:
+        # real costs, decoupled prices (the order), chained prices (pruning).
+        names: tuple[str, ...] = ("cost",)
+        if len(rest) > 1:
+            if self.priced:
+                names += ("mcost",)
+            if self.extended and self.cpriced:
+                names += ("ccost",)
+        dom = self._domains(rest, tmask, hmask, banned, self._sources(names))
         vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
-        look = self._lookahead(i, rest, masked, tmask, hmask, t_idx, h_idx, vcand)
+        looks = self._lookahead(i, rest, dom, len(names), t_idx, h_idx, vcand)
+        look = looks[0]
         if len(rest) == 1:
             # One task left: the lookahead on real costs is its exact best
             # completion, so only the best child can improve the incumbent.
@@ -477,15 +488,11 @@ class _Search(NodeBounds):
         mcost = self.mcost[i][:, t_idx][:, :, h_idx]
         mcost = np.where(np.isfinite(cost), mcost, np.inf)
         if self.priced:
-            pbound = (
-                priced
-                + mcost
-                + self._lookahead(i, rest, pmasked, tmask, hmask, t_idx, h_idx, vcand)
-                - self.constant
-            )
+            pbound = priced + mcost + looks[names.index("mcost")] - self.constant
             key = np.maximum(key, pbound)
+        ahead = (looks[-1], len(names) - 1) if "ccost" in names else None
         prune = self._more_bounds(
-            level, i, rest, tmask, hmask, banned, t_idx, h_idx, cost, so_far, tables, choice
+            level, i, rest, tmask, dom, ahead, t_idx, h_idx, cost, so_far, tables, choice
         )
         flat = key.ravel()
         pflat = flat if prune is None else np.maximum(key, prune).ravel()
@@ -516,8 +523,8 @@ class _Search(NodeBounds):
         i: int,
         rest: list[int],
         tmask: list[BoolArray],
-        hmask: list[BoolArray],
-        banned: list[list[int]],
+        dom: dict[int, Domain],
+        ahead: tuple[FloatArray, int] | None,
         t_idx: IntArray,
         h_idx: IntArray,
         cost: FloatArray,
@@ -554,14 +561,13 @@ class _Search(NodeBounds):
             if level > 0 and tables is not None:
                 node = self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used)
                 bound = np.maximum(bound, so_far + cost + node)
-        if self.cpriced:
-            cmasked = self._masked([i, *rest], tmask, hmask, banned, self.ccost)
+        if self.cpriced and ahead is not None:
+            # ``ahead``: the lookahead on chained prices, and their source in ``dom``.
+            look, src = ahead
             ccost = self.ccost[i][:, t_idx][:, :, h_idx]
-            vcand = self.vgrp[i][:, t_idx][:, :, h_idx]
             cprice = sum(float(self.ccost[a][choice[a]]) for a in self.order[:level])
-            ahead = self._lookahead(i, rest, cmasked, tmask, hmask, t_idx, h_idx, vcand)
-            bound = np.maximum(bound, cprice + ccost + ahead - self.cconstant)
-            chained = cprice + self._chain_look(i, rest, cmasked, tmask, t_idx) - self.cconstant
+            bound = np.maximum(bound, cprice + ccost + look - self.cconstant)
+            chained = cprice + self._chain_look(i, rest, dom, src, t_idx) - self.cconstant
             bound = np.maximum(bound, chained[None, :, None] + ccost)
         return bound
 

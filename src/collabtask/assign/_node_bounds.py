@@ -12,6 +12,7 @@ search's prepared tables (declared below) and change none of them.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,7 +27,7 @@ from ._bound import (
 )
 from ._model import BoolArray, Group, IntArray
 
-__all__ = ["NodeBounds", "Tables"]
+__all__ = ["Domain", "NodeBounds", "Tables"]
 
 Tables = tuple[dict[int, FloatArray], dict[int, FloatArray]]
 """Per task: cheapest bid per ``(vehicle, time)``, and per ``(time, heading)`` (or none)."""
@@ -46,6 +47,7 @@ class NodeBounds:
     suffix_clique: set[int]
     suffix_bit: IntArray
     chain_comp: dict[int, BoolArray]
+    _stacks: dict[tuple[str, ...], list[FloatArray]]
 
     def _masked(
         self,
@@ -202,17 +204,60 @@ class NodeBounds:
         out: FloatArray = table[np.arange(len(t_idx))[None, :, None], sets]
         return np.broadcast_to(out, (self.cost[i].shape[0], len(t_idx), len(h_idx)))
 
+    def _sources(self, names: tuple[str, ...]) -> list[FloatArray]:
+        """Per task, the named cost arrays (``cost``, ``mcost``, ``ccost``) stacked ``(S, R, T, H)``.
+
+        Cached until the prices change (:meth:`_price` clears ``_stacks``), so
+        every node gathers its domains from all sources in one indexing step.
+        """
+        got = self._stacks.get(names)
+        if got is None:
+            lists = [getattr(self, n) for n in names]
+            got = [np.stack([src[j] for src in lists]) for j in range(len(self.cost))]
+            self._stacks[names] = got
+        return got
+
+    def _domains(
+        self,
+        rest: list[int],
+        tmask: list[BoolArray],
+        hmask: list[BoolArray],
+        banned: list[list[int]],
+        stacks: list[FloatArray],
+    ) -> dict[int, Domain]:
+        """Per task of ``rest``: its domain's times and headings, and every stacked
+        source's bids there ``(S, R, a, b)`` (``inf`` on a banned vehicle), with
+        their vehicles ``(R, a, b)``; ``None`` for an empty domain.
+        """
+        out: dict[int, Domain] = {}
+        for j in rest:
+            tj = np.flatnonzero(tmask[j])
+            hj = np.flatnonzero(hmask[j])
+            if len(tj) == 0 or len(hj) == 0:
+                out[j] = Domain(tj, hj, None, None)
+                continue
+            ts, hs = _outer(tj, hj)
+            lab = self.vgrp[j][:, ts, hs]
+            sub = stacks[j][:, :, ts, hs]
+            if banned[j]:
+                bad = lab == banned[j][0]
+                for g in banned[j][1:]:
+                    bad |= lab == g
+                sub = np.where(bad[None], np.inf, sub)
+            out[j] = Domain(tj, hj, sub, lab)
+        return out
+
     def _chain_look(
         self,
         i: int,
         rest: list[int],
-        masked: dict[int, FloatArray],
-        tmask: list[BoolArray],
+        dom: dict[int, Domain],
+        src: int,
         t_idx: IntArray,
     ) -> FloatArray:
         """``(len(t_idx),)``: per candidate time of task ``i``, the cheapest time-consistent
-        completion of ``rest`` on ``masked`` (priced) costs, keeping only the
-        time offsets between consecutive tasks of the search order and each
+        completion of ``rest`` on source ``src`` of ``dom`` (priced) costs, keeping only
+        the time offsets between consecutive tasks of the search order and each
         task's times compatible with ``i``'s (a dynamic programme along that
         chain; headings and vehicles relaxed, their prices stand in).
         """
@@ -221,10 +266,13 @@ class NodeBounds:
         g_task = -1
         total = np.zeros(n_b)
         for j in reversed(rest):
-            cols = np.flatnonzero(tmask[j])
+            d = dom[j]
+            cols = d.times
             if len(cols) == 0:
                 return np.full(n_b, np.inf)
-            val = np.broadcast_to(masked[j].min(axis=(0, 2))[cols][None, :], (n_b, len(cols)))
+            # No heading left (no cost block): every time costs inf.
+            best = np.full(len(cols), np.inf) if d.cost is None else d.cost[src].min(axis=(0, 2))
+            val = np.broadcast_to(best[None, :], (n_b, len(cols)))
             tc = self.tcomp.get((i, j))
             if tc is not None:
                 val = np.where(tc[t_idx][:, cols], val, np.inf)
@@ -233,7 +281,7 @@ class NodeBounds:
                 if link is None:
                     total = total + g.min(axis=1)
                 else:
-                    ncols = np.flatnonzero(tmask[g_task])
+                    ncols = dom[g_task].times
                     cont = np.where(link[cols][:, ncols][None], g[:, None, :], np.inf)
                     val = val + cont.min(axis=2)
             g, g_task = val, j
@@ -245,87 +293,202 @@ class NodeBounds:
         self,
         i: int,
         rest: list[int],
-        masked_all: dict[int, FloatArray],
-        tmask: list[BoolArray],
-        hmask: list[BoolArray],
+        dom: dict[int, Domain],
+        n_src: int,
         t_idx: IntArray,
         h_idx: IntArray,
         vcand: IntArray,
     ) -> FloatArray:
-        """``(R, len(t_idx), len(h_idx))``: for each candidate of task ``i``, the sum
-        over ``rest`` of each task's cheapest bid (``masked_all``: costs inside
-        its domain, on a vehicle not banned by the assigned tasks) compatible
-        with the candidate's time and heading and -- when the two must
-        differ -- on a vehicle other than the candidate's vehicle ``vcand``.
+        """``(S, R, len(t_idx), len(h_idx))``: per source of ``dom`` and candidate of
+        task ``i``, the sum over ``rest`` of each task's cheapest bid (inside its
+        domain, on a vehicle not banned by the assigned tasks) compatible with
+        the candidate's time and heading and -- when the two must differ -- on
+        a vehicle other than the candidate's vehicle ``vcand``.
 
         With one task left this is its exact best completion.  Vehicle
         awareness uses the classic "best and best with another label" pair:
         per point the two cheapest bidders (distinct vehicles by
         construction), reduced over compatible headings then times keeping
-        the minimum, its vehicle, and the minimum over other vehicles.
+        the minimum, its vehicle, and the minimum over other vehicles.  All
+        sources go through each step together (one array operation each).
         """
-        total = np.zeros(vcand.shape)
+        total = np.zeros((n_src, *vcand.shape))
         for j in rest:
-            # Only task j's domain matters: every bid outside it is inf.
-            tj = np.flatnonzero(tmask[j])
-            hj = np.flatnonzero(hmask[j])
-            if len(tj) == 0 or len(hj) == 0:
+            d = dom[j]
+            if d.cost is None or d.vehicles is None:
                 total += np.inf
                 continue
-            masked = masked_all[j][:, tj][:, :, hj]  # (R, tj, hj)
-            arg = np.argmin(masked, axis=0)
-            b1 = np.take_along_axis(masked, arg[None], axis=0)[0]
-            lab = np.take_along_axis(self.vgrp[j][:, tj][:, :, hj], arg[None], axis=0)[0]
-            if masked.shape[0] > 1:
-                b2 = np.partition(masked, 1, axis=0)[1]
+            masked = d.cost  # (S, R, a, b): only task j's domain matters
+            arg = np.argmin(masked, axis=1)  # (S, a, b)
+            b1 = np.take_along_axis(masked, arg[:, None], axis=1)[:, 0]
+            n_a, n_b = arg.shape[1:]
+            lab = d.vehicles[arg, np.arange(n_a)[:, None], np.arange(n_b)[None, :]]
+            if masked.shape[1] > 1:
+                b2 = np.partition(masked, 1, axis=1)[:, 1]
             else:
                 b2 = np.full_like(b1, np.inf)
             hc = self.hcomp.get((i, j))
             tc = self.tcomp.get((i, j))
-            m1, l1, m2 = self._reduce(b1, lab, b2, None if hc is None else hc[:, hj], h_idx, axis=1)
-            m1, l1, m2 = self._reduce(m1, l1, m2, None if tc is None else tc[:, tj], t_idx, axis=0)
+            hcomp = None if hc is None else hc[h_idx][:, d.headings]
+            m1, l1, m2 = _reduce_last(b1, lab, b2, hcomp, len(h_idx))  # (S, a, len(h_idx))
+            tcomp = None if tc is None else tc[t_idx][:, d.times]
+            m1, l1, m2 = _reduce_last(
+                m1.transpose(0, 2, 1), l1.transpose(0, 2, 1), m2.transpose(0, 2, 1),
+                tcomp, len(t_idx),
+            )  # fmt: skip
+            m1, l1, m2 = (x.transpose(0, 2, 1) for x in (m1, l1, m2))  # (S, nt, nh)
             if self.differ[i][j]:
-                total += np.where(vcand == l1[None], m2[None], m1[None])
+                total += np.where(vcand[None] == l1[:, None], m2[:, None], m1[:, None])
             else:
-                total += m1[None]
+                total += m1[:, None]
         return total
 
-    @staticmethod
-    def _reduce(
-        b1: FloatArray,
-        lab: IntArray,
-        b2: FloatArray,
-        comp: BoolArray | None,
-        idx: IntArray,
-        axis: int,
-    ) -> tuple[FloatArray, IntArray, FloatArray]:
-        """Reduce ``axis`` of a (best, its vehicle, best other vehicle) triple.
 
-        With ``comp`` (``(n_i, n_j)`` compatibility of task ``i``'s values
-        ``idx`` with task ``j``'s), the result has ``len(idx)`` entries on
-        ``axis``, each reducing over the compatible ones only; without it,
-        one reduction broadcast to ``len(idx)``.
-        """
-        b1 = np.moveaxis(b1, axis, 0)
-        lab = np.moveaxis(lab, axis, 0)
-        b2 = np.moveaxis(b2, axis, 0)  # (n_j, other)
-        if comp is None:
-            a = np.argmin(b1, axis=0)  # (other,)
-            m1 = np.take_along_axis(b1, a[None], axis=0)[0]
-            l1 = np.take_along_axis(lab, a[None], axis=0)[0]
-            m2 = np.where(lab == l1[None], b2, b1).min(axis=0)
-            shape = (len(idx), *m1.shape)
-            m1, l1, m2 = (np.broadcast_to(x[None], shape) for x in (m1, l1, m2))
-        else:
-            ok = comp[idx][:, :, None]  # (n_i, n_j, 1)
-            c1 = np.where(ok, b1[None], np.inf)  # (n_i, n_j, other)
-            a = np.argmin(c1, axis=1)  # (n_i, other)
-            m1 = np.take_along_axis(c1, a[:, None], axis=1)[:, 0]
-            l1 = lab[a, np.arange(lab.shape[1])[None, :]]
-            alt = np.where(lab[None] == l1[:, None], b2[None], b1[None])
-            m2 = np.where(ok, alt, np.inf).min(axis=1)
-        return (
-            np.moveaxis(m1, 0, axis),
-            np.moveaxis(l1, 0, axis),
-            np.moveaxis(m2, 0, axis),
+class Domain(NamedTuple):
+    """One open task's domain at a node (see :meth:`NodeBounds._domains`)."""
+
+    times: IntArray
+    headings: IntArray
+    cost: FloatArray | None
+    """``(S, R, len(times), len(headings))``, or ``None`` when the domain is empty."""
+    vehicles: IntArray | None
+    """``(R, len(times), len(headings))``: group-wide vehicle of each bid."""
+
+
+def _outer(rows: IntArray, cols: IntArray) -> tuple[IntArray | slice, IntArray | slice]:
+    """Indices selecting the block ``rows x cols`` of two adjacent axes.
+
+    A run of consecutive indices becomes a slice (a view, no gather).
+    """
+    r: IntArray | slice = rows
+    c: IntArray | slice = cols
+    if int(rows[-1]) - int(rows[0]) + 1 == len(rows):
+        r = slice(int(rows[0]), int(rows[-1]) + 1)
+    if int(cols[-1]) - int(cols[0]) + 1 == len(cols):
+        c = slice(int(cols[0]), int(cols[-1]) + 1)
+    if not isinstance(r, slice) and not isinstance(c, slice):
+        r = rows[:, None]
+    return r, c
+
+
+def _reduce_last(
+    b1: FloatArray,
+    lab: IntArray,
+    b2: FloatArray,
+    comp: BoolArray | None,
+    n_out: int,
+) -> tuple[FloatArray, IntArray, FloatArray]:
+    """Reduce the last axis of a (best, its vehicle, best other vehicle) triple.
+
+    With ``comp`` (``(n_out, n)`` compatibility of task ``i``'s values with
+    task ``j``'s ``n`` values on that axis), the result's last axis has
+    ``n_out`` entries, each reducing over the compatible ones only; without
+    it, one reduction broadcast to ``n_out``.  Minima do not depend on the
+    order they are taken in, so the values are those of any other order;
+    of equally cheap vehicles any may be kept as the best one (the best
+    other vehicle then costs as much).
+    """
+    if comp is None:
+        a = np.argmin(b1, axis=-1)[..., None]
+        m1 = np.take_along_axis(b1, a, axis=-1)
+        l1 = np.take_along_axis(lab, a, axis=-1)
+        m2 = np.where(lab == l1, b2, b1).min(axis=-1, keepdims=True)
+        shape = (*m1.shape[:-1], n_out)
+        return np.broadcast_to(m1, shape), np.broadcast_to(l1, shape), np.broadcast_to(m2, shape)
+    runs = _runs(comp)
+    if runs is not None:
+        return _reduce_runs((b1, lab, b2), *runs)
+    c1 = np.where(comp, b1[..., None, :], np.inf)  # (..., n_out, n)
+    a = np.argmin(c1, axis=-1)[..., None]
+    m1 = np.take_along_axis(c1, a, axis=-1)[..., 0]
+    lab4 = lab[..., None, :]
+    l1 = np.take_along_axis(lab4, a, axis=-1)
+    alt = np.where(lab4 == l1, b2[..., None, :], b1[..., None, :])
+    m2 = np.where(comp, alt, np.inf).min(axis=-1)
+    return m1, l1[..., 0], m2
+
+
+Triple = tuple[FloatArray, IntArray, FloatArray]
+"""(best, its vehicle, best on another vehicle), elementwise."""
+
+
+def _merge(a: Triple, b: Triple) -> Triple:
+    """The triple of the union of two sets from theirs (exact; overlaps are harmless)."""
+    am1, al1, am2 = a
+    bm1, bl1, bm2 = b
+    take_a = am1 <= bm1
+    m1 = np.where(take_a, am1, bm1)
+    l1 = np.where(take_a, al1, bl1)
+    # Each side's best on a vehicle other than the union's best one.
+    m2 = np.minimum(np.where(al1 == l1, am2, am1), np.where(bl1 == l1, bm2, bm1))
+    return m1, l1, m2
+
+
+def _runs(comp: BoolArray) -> tuple[IntArray, IntArray] | None:
+    """Per row of ``comp`` ``(n_out, n)``: the start and length of its run of allowed
+    values, read circularly (a heading separation allows all but an arc); ``None``
+    when some row is no single run.
+    """
+    n = comp.shape[1]
+    count = comp.sum(axis=1)
+    lo = np.argmax(comp, axis=1)
+    hi = n - 1 - np.argmax(comp[:, ::-1], axis=1)
+    linear = (count > 0) & (hi - lo + 1 == count)
+    if linear.all():
+        return lo, count
+    gap = ~comp
+    glo = np.argmax(gap, axis=1)
+    ghi = n - 1 - np.argmax(gap[:, ::-1], axis=1)
+    circular = (count > 0) & (count < n) & (ghi - glo + 1 == n - count)
+    if not (linear | circular | (count == 0)).all():
+        return None
+    start = np.where(linear, lo, np.where(circular, (ghi + 1) % n, 0))
+    return start.astype(np.intp), count.astype(np.intp)
+
+
+def _reduce_runs(leaf: Triple, start: IntArray, count: IntArray) -> Triple:
+    """:func:`_reduce_last` over runs of the last axis, by a sparse table of merged triples.
+
+    ``log2(run)`` merges of the whole axis and two per output, instead of
+    one masked pass over every (output, value) pair.
+    """
+    n = leaf[0].shape[-1]
+    if bool((start + count > n).any()):  # circular runs: read the axis twice over
+        leaf = (
+            np.concatenate([leaf[0], leaf[0][..., : n - 1]], axis=-1),
+            np.concatenate([leaf[1], leaf[1][..., : n - 1]], axis=-1),
+            np.concatenate([leaf[2], leaf[2][..., : n - 1]], axis=-1),
         )
+    empty = count == 0
+    span = np.maximum(count, 1)
+    k = np.floor(np.log2(span)).astype(np.intp)
+    levels = [leaf]
+    for lev in range(1, int(k.max()) + 1):
+        w = 1 << (lev - 1)
+        prev = levels[-1]
+        levels.append(_merge(tuple(x[..., :-w] for x in prev), tuple(x[..., w:] for x in prev)))  # type: ignore[arg-type]
+    shape = (*leaf[0].shape[:-1], len(start))
+    if len(np.unique(k)) == 1:
+        tab = levels[int(k[0])]
+        first = tab[0][..., start], tab[1][..., start], tab[2][..., start]
+        second_at = start + span - (1 << int(k[0]))
+        second = tab[0][..., second_at], tab[1][..., second_at], tab[2][..., second_at]
+        m1, l1, m2 = _merge(first, second)
+    else:
+        m1 = np.empty(shape)
+        l1 = np.empty(shape, dtype=leaf[1].dtype)
+        m2 = np.empty(shape)
+        for lev in np.unique(k):
+            sel = np.flatnonzero(k == lev)
+            tab = levels[int(lev)]
+            a_at = start[sel]
+            b_at = a_at + span[sel] - (1 << int(lev))
+            r = _merge(
+                (tab[0][..., a_at], tab[1][..., a_at], tab[2][..., a_at]),
+                (tab[0][..., b_at], tab[1][..., b_at], tab[2][..., b_at]),
+            )
+            m1[..., sel], l1[..., sel], m2[..., sel] = r
+    if bool(empty.any()):
+        m1 = np.where(empty, np.inf, m1)
+        m2 = np.where(empty, np.inf, m2)
+    return m1, l1, m2

@@ -33,10 +33,16 @@ def top_bidders(
     if keep == n_v:
         idx = np.argsort(cost, axis=0, kind="stable")
     else:
-        part = np.argpartition(cost, keep - 1, axis=0)[:keep]
-        part.sort(axis=0)  # ties at equal cost: lower vehicle index first
-        sub = np.take_along_axis(cost, part, axis=0)
-        idx = np.take_along_axis(part, np.argsort(sub, axis=0, kind="stable"), axis=0)
+        # Each point's bids made contiguous, (points, V): the selection runs on
+        # the same sequence per point as along axis 0 (the same result), without
+        # gathering each point's bids from V strided rows (most of `prepare`'s
+        # time at V = 1000 on the fine grid).
+        flat = np.ascontiguousarray(cost.reshape(n_v, -1).T)
+        part = np.argpartition(flat, keep - 1, axis=1)[:, :keep]
+        part.sort(axis=1)  # ties at equal cost: lower vehicle index first
+        sub = np.take_along_axis(flat, part, axis=1)
+        idx = np.take_along_axis(part, np.argsort(sub, axis=1, kind="stable"), axis=1)
+        idx = np.ascontiguousarray(idx.T).reshape(keep, *cost.shape[1:])
     idx = idx.astype(np.intp)
     return np.take_along_axis(cost, idx, axis=0), idx, vindex[idx]
 
