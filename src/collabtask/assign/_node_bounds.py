@@ -12,7 +12,7 @@ search's prepared tables (declared below) and change none of them.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -408,6 +408,8 @@ def _reduce_last(
     return m1, l1[..., 0], m2
 
 
+_A = TypeVar("_A", FloatArray, IntArray)
+
 Triple = tuple[FloatArray, IntArray, FloatArray]
 """(best, its vehicle, best on another vehicle), elementwise."""
 
@@ -449,45 +451,51 @@ def _runs(comp: BoolArray) -> tuple[IntArray, IntArray] | None:
 def _reduce_runs(leaf: Triple, start: IntArray, count: IntArray) -> Triple:
     """:func:`_reduce_last` over runs of the last axis, by a sparse table of merged triples.
 
-    ``log2(run)`` merges of the whole axis and two per output, instead of
-    one masked pass over every (output, value) pair.
+    ``log2(run)`` merges of the whole axis and one per output, instead of
+    one masked pass over every (output, value) pair.  The table is built with
+    the run axis first, so each level merges two contiguous blocks (strided
+    views of the last axis made every merge several times slower).
     """
     n = leaf[0].shape[-1]
-    if bool((start + count > n).any()):  # circular runs: read the axis twice over
-        leaf = (
-            np.concatenate([leaf[0], leaf[0][..., : n - 1]], axis=-1),
-            np.concatenate([leaf[1], leaf[1][..., : n - 1]], axis=-1),
-            np.concatenate([leaf[2], leaf[2][..., : n - 1]], axis=-1),
-        )
+    twice = bool((start + count > n).any())  # circular runs: read the axis twice over
+
+    def first(x: _A) -> _A:
+        x = np.moveaxis(x, -1, 0)
+        return np.concatenate([x, x[: n - 1]], axis=0) if twice else np.ascontiguousarray(x)
+
     empty = count == 0
     span = np.maximum(count, 1)
     k = np.floor(np.log2(span)).astype(np.intp)
-    levels = [leaf]
+    levels: list[Triple] = [(first(leaf[0]), first(leaf[1]), first(leaf[2]))]
     for lev in range(1, int(k.max()) + 1):
         w = 1 << (lev - 1)
-        prev = levels[-1]
-        levels.append(_merge(tuple(x[..., :-w] for x in prev), tuple(x[..., w:] for x in prev)))  # type: ignore[arg-type]
-    shape = (*leaf[0].shape[:-1], len(start))
+        m1, l1, m2 = levels[-1]
+        levels.append(_merge((m1[:-w], l1[:-w], m2[:-w]), (m1[w:], l1[w:], m2[w:])))
     if len(np.unique(k)) == 1:
         tab = levels[int(k[0])]
-        first = tab[0][..., start], tab[1][..., start], tab[2][..., start]
-        second_at = start + span - (1 << int(k[0]))
-        second = tab[0][..., second_at], tab[1][..., second_at], tab[2][..., second_at]
-        m1, l1, m2 = _merge(first, second)
+        second = start + span - (1 << int(k[0]))
+        out = _merge(
+            (tab[0][start], tab[1][start], tab[2][start]),
+            (tab[0][second], tab[1][second], tab[2][second]),
+        )
     else:
-        m1 = np.empty(shape)
-        l1 = np.empty(shape, dtype=leaf[1].dtype)
-        m2 = np.empty(shape)
+        shape = (len(start), *levels[0][0].shape[1:])
+        out = (np.empty(shape), np.empty(shape, dtype=np.intp), np.empty(shape))
         for lev in np.unique(k):
             sel = np.flatnonzero(k == lev)
             tab = levels[int(lev)]
             a_at = start[sel]
             b_at = a_at + span[sel] - (1 << int(lev))
-            r = _merge(
-                (tab[0][..., a_at], tab[1][..., a_at], tab[2][..., a_at]),
-                (tab[0][..., b_at], tab[1][..., b_at], tab[2][..., b_at]),
+            part = _merge(
+                (tab[0][a_at], tab[1][a_at], tab[2][a_at]),
+                (tab[0][b_at], tab[1][b_at], tab[2][b_at]),
             )
-            m1[..., sel], l1[..., sel], m2[..., sel] = r
+            out[0][sel], out[1][sel], out[2][sel] = part
+    m1, l1, m2 = (
+        np.moveaxis(out[0], 0, -1),
+        np.moveaxis(out[1], 0, -1),
+        np.moveaxis(out[2], 0, -1),
+    )
     if bool(empty.any()):
         m1 = np.where(empty, np.inf, m1)
         m2 = np.where(empty, np.inf, m2)
