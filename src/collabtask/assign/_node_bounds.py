@@ -330,13 +330,24 @@ class NodeBounds:
             hc = self.hcomp.get((i, j))
             tc = self.tcomp.get((i, j))
             hcomp = None if hc is None else hc[h_idx][:, d.headings]
-            m1, l1, m2 = _reduce_last(b1, lab, b2, hcomp, len(h_idx))  # (S, a, len(h_idx))
             tcomp = None if tc is None else tc[t_idx][:, d.times]
-            m1, l1, m2 = _reduce_last(
-                m1.transpose(0, 2, 1), l1.transpose(0, 2, 1), m2.transpose(0, 2, 1),
-                tcomp, len(t_idx),
-            )  # fmt: skip
-            m1, l1, m2 = (x.transpose(0, 2, 1) for x in (m1, l1, m2))  # (S, nt, nh)
+            # The minimum over compatible (time, heading) pairs is the same in
+            # either order; reduce first the axis whose result is smaller
+            # (fewer rows for the second reduction).
+            if len(t_idx) < len(d.times):
+                m1, l1, m2 = _reduce_last(
+                    b1.transpose(0, 2, 1), lab.transpose(0, 2, 1), b2.transpose(0, 2, 1),
+                    tcomp, len(t_idx),
+                )  # fmt: skip  # (S, b, nt)
+                m1, l1, m2 = (x.transpose(0, 2, 1) for x in (m1, l1, m2))  # (S, nt, b)
+                m1, l1, m2 = _reduce_last(m1, l1, m2, hcomp, len(h_idx))  # (S, nt, nh)
+            else:
+                m1, l1, m2 = _reduce_last(b1, lab, b2, hcomp, len(h_idx))  # (S, a, nh)
+                m1, l1, m2 = _reduce_last(
+                    m1.transpose(0, 2, 1), l1.transpose(0, 2, 1), m2.transpose(0, 2, 1),
+                    tcomp, len(t_idx),
+                )  # fmt: skip
+                m1, l1, m2 = (x.transpose(0, 2, 1) for x in (m1, l1, m2))  # (S, nt, nh)
             if self.differ[i][j]:
                 total += np.where(vcand[None] == l1[:, None], m2[:, None], m1[:, None])
             else:
