@@ -154,13 +154,9 @@ class VehicleTables:
 
 
 def allowed_min(table: FloatArray, allowed: BoolArray) -> FloatArray:
-    """``(B, X)``: per batch row of ``allowed`` ``(B, T)``, the minimum of ``table`` ``(X, T)``.
-
-    Rows of ``allowed`` are usually intervals (offsets between uniform
-    grids), read from a sparse table of range minima (:func:`_range_min`);
-    a minimum is the same whichever way it is taken.
-    """
-    return _range_min(np.ascontiguousarray(table.T), allowed)
+    """``(B, X)``: per batch row of ``allowed`` ``(B, T)``, the minimum of ``table`` ``(X, T)``."""
+    out: FloatArray = np.where(allowed[:, None, :], table[None, :, :], np.inf).min(axis=2)
+    return out
 
 
 MAX_SUBSET_VEHICLES = 10

@@ -193,6 +193,7 @@ class _Search(NodeBounds):
             self.heading_clash = []
         self.order = self._bfs_order()
         self.vtables = VehicleTables(self.vgrp)
+        self.vlast = [np.ascontiguousarray(v.transpose(1, 2, 0)) for v in self.vgrp]
         # The time chain the priced bounds keep: consecutive tasks in search
         # order, joined where an (implied) offset links them.
         self.chain: list[tuple[int, BoolArray | None]] = [
@@ -429,7 +430,10 @@ class _Search(NodeBounds):
         forbidden = [self.vgrp[a][choice[a]] for a in self.order[:level] if self.differ[a][i]]
         if forbidden:
             vg = self.vgrp[i][:, t_idx][:, :, h_idx]
-            cost = np.where(np.isin(vg, forbidden), np.inf, cost)
+            bad = vg == forbidden[0]
+            for g in forbidden[1:]:
+                bad |= vg == g
+            cost = np.where(bad, np.inf, cost)
         if not rest:
             # Last task: the cheapest real completion, no bound needed.
             flat = so_far + cost.ravel()

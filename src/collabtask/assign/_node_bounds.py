@@ -47,6 +47,9 @@ class NodeBounds:
     suffix_clique: set[int]
     suffix_bit: IntArray
     chain_comp: dict[int, BoolArray]
+    n_vehicles: int
+    vlast: list[IntArray]
+    """Per task, ``vgrp`` as ``(T, H, R)``: the bidders of a point contiguous."""
     _stacks: dict[tuple[str, ...], list[FloatArray]]
 
     def _masked(
@@ -61,8 +64,10 @@ class NodeBounds:
         out: dict[int, FloatArray] = {}
         for j in tasks:
             dom = tmask[j][None, :, None] & hmask[j][None, None, :]
-            for g in banned[j]:
-                dom = dom & (self.vgrp[j] != g)
+            if banned[j]:
+                free = np.ones(self.n_vehicles, dtype=np.bool_)
+                free[banned[j]] = False
+                dom = dom & free[self.vgrp[j]]  # one lookup for all banned vehicles
             out[j] = np.where(dom, src[j], np.inf)
         return out
 
@@ -205,15 +210,20 @@ class NodeBounds:
         return np.broadcast_to(out, (self.cost[i].shape[0], len(t_idx), len(h_idx)))
 
     def _sources(self, names: tuple[str, ...]) -> list[FloatArray]:
-        """Per task, the named cost arrays (``cost``, ``mcost``, ``ccost``) stacked ``(S, R, T, H)``.
+        """Per task, the named cost arrays (``cost``, ``mcost``, ``ccost``) stacked ``(S, T, H, R)``.
 
         Cached until the prices change (:meth:`_price` clears ``_stacks``), so
-        every node gathers its domains from all sources in one indexing step.
+        every node gathers its domains from all sources in one indexing step;
+        the bidders of a point are contiguous (the lookahead reduces over them
+        first).
         """
         got = self._stacks.get(names)
         if got is None:
             lists = [getattr(self, n) for n in names]
-            got = [np.stack([src[j] for src in lists]) for j in range(len(self.cost))]
+            got = [
+                np.ascontiguousarray(np.stack([src[j] for src in lists]).transpose(0, 2, 3, 1))
+                for j in range(len(self.cost))
+            ]
             self._stacks[names] = got
         return got
 
@@ -226,8 +236,8 @@ class NodeBounds:
         stacks: list[FloatArray],
     ) -> dict[int, Domain]:
         """Per task of ``rest``: its domain's times and headings, and every stacked
-        source's bids there ``(S, R, a, b)`` (``inf`` on a banned vehicle), with
-        their vehicles ``(R, a, b)``; ``None`` for an empty domain.
+        source's bids there ``(S, a, b, R)`` (``inf`` on a banned vehicle), with
+        their vehicles ``(a, b, R)``; ``None`` for an empty domain.
         """
         out: dict[int, Domain] = {}
         for j in rest:
@@ -237,8 +247,8 @@ class NodeBounds:
                 out[j] = Domain(tj, hj, None, None)
                 continue
             ts, hs = _outer(tj, hj)
-            lab = self.vgrp[j][:, ts, hs]
-            sub = stacks[j][:, :, ts, hs]
+            lab = self.vlast[j][ts, hs]
+            sub = stacks[j][:, ts, hs]
             if banned[j]:
                 bad = lab == banned[j][0]
                 for g in banned[j][1:]:
@@ -271,7 +281,7 @@ class NodeBounds:
             if len(cols) == 0:
                 return np.full(n_b, np.inf)
             # No heading left (no cost block): every time costs inf.
-            best = np.full(len(cols), np.inf) if d.cost is None else d.cost[src].min(axis=(0, 2))
+            best = np.full(len(cols), np.inf) if d.cost is None else d.cost[src].min(axis=(1, 2))
             val = np.broadcast_to(best[None, :], (n_b, len(cols)))
             tc = self.tcomp.get((i, j))
             if tc is not None:
@@ -318,13 +328,13 @@ class NodeBounds:
             if d.cost is None or d.vehicles is None:
                 total += np.inf
                 continue
-            masked = d.cost  # (S, R, a, b): only task j's domain matters
-            arg = np.argmin(masked, axis=1)  # (S, a, b)
-            b1 = np.take_along_axis(masked, arg[:, None], axis=1)[:, 0]
+            masked = d.cost  # (S, a, b, R): only task j's domain matters
+            arg = np.argmin(masked, axis=3)  # (S, a, b)
+            b1 = masked.min(axis=3)
             n_a, n_b = arg.shape[1:]
-            lab = d.vehicles[arg, np.arange(n_a)[:, None], np.arange(n_b)[None, :]]
-            if masked.shape[1] > 1:
-                b2 = np.partition(masked, 1, axis=1)[:, 1]
+            lab = d.vehicles[np.arange(n_a)[:, None], np.arange(n_b)[None, :], arg]
+            if masked.shape[3] > 1:
+                b2 = np.partition(masked, 1, axis=3)[..., 1]
             else:
                 b2 = np.full_like(b1, np.inf)
             hc = self.hcomp.get((i, j))
@@ -361,9 +371,9 @@ class Domain(NamedTuple):
     times: IntArray
     headings: IntArray
     cost: FloatArray | None
-    """``(S, R, len(times), len(headings))``, or ``None`` when the domain is empty."""
+    """``(S, len(times), len(headings), R)``, or ``None`` when the domain is empty."""
     vehicles: IntArray | None
-    """``(R, len(times), len(headings))``: group-wide vehicle of each bid."""
+    """``(len(times), len(headings), R)``: group-wide vehicle of each bid."""
 
 
 def _outer(rows: IntArray, cols: IntArray) -> tuple[IntArray | slice, IntArray | slice]:
@@ -470,8 +480,11 @@ def _reduce_runs(leaf: Triple, start: IntArray, count: IntArray) -> Triple:
     n = leaf[0].shape[-1]
     twice = bool((start + count > n).any())  # circular runs: read the axis twice over
 
+    lead = (leaf[0].ndim - 1, *range(leaf[0].ndim - 1))  # the run axis first
+    back = (*range(1, leaf[0].ndim), 0)
+
     def first(x: _A) -> _A:
-        x = np.moveaxis(x, -1, 0)
+        x = x.transpose(lead)
         return np.concatenate([x, x[: n - 1]], axis=0) if twice else np.ascontiguousarray(x)
 
     empty = count == 0
@@ -482,7 +495,7 @@ def _reduce_runs(leaf: Triple, start: IntArray, count: IntArray) -> Triple:
         w = 1 << (lev - 1)
         m1, l1, m2 = levels[-1]
         levels.append(_merge((m1[:-w], l1[:-w], m2[:-w]), (m1[w:], l1[w:], m2[w:])))
-    if len(np.unique(k)) == 1:
+    if int(k.min()) == int(k.max()):
         tab = levels[int(k[0])]
         second = start + span - (1 << int(k[0]))
         out = _merge(
@@ -502,11 +515,7 @@ def _reduce_runs(leaf: Triple, start: IntArray, count: IntArray) -> Triple:
                 (tab[0][b_at], tab[1][b_at], tab[2][b_at]),
             )
             out[0][sel], out[1][sel], out[2][sel] = part
-    m1, l1, m2 = (
-        np.moveaxis(out[0], 0, -1),
-        np.moveaxis(out[1], 0, -1),
-        np.moveaxis(out[2], 0, -1),
-    )
+    m1, l1, m2 = out[0].transpose(back), out[1].transpose(back), out[2].transpose(back)
     if bool(empty.any()):
         m1 = np.where(empty, np.inf, m1)
         m2 = np.where(empty, np.inf, m2)
