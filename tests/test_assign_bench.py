@@ -60,3 +60,26 @@ def test_bad_out_directory_is_a_clear_error(
     blocker.write_text("not a directory")
     assert main(["bench", "assign", "--out", str(blocker / "sub")]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_cpu_time_is_reported_beside_wall_time() -> None:
+    """On a shared machine wall time waits for a core: the targets are also read on CPU time."""
+    rows = _rows()
+    rows[0].cpu_seconds = 0.003  # paper case: 4.0 ms wall, 3.0 ms CPU
+    rows[3].cpu_seconds, rows[3].max_cpu_seconds = 0.4, 0.9
+    lines = _summary(rows, quick=False)
+    assert "target paper case (21x8, exact offsets): 4.0 ms (target < 5 ms): met" in lines
+    assert "target paper case (21x8, exact offsets), CPU time: 3.0 ms (target < 5 ms): met" in lines
+    # The row over budget has no CPU time either, so the fine-grid target fails on it.
+    assert (
+        "target k <= 6 on 101x36 below 1 s on every instance at every V, CPU time: NOT met"
+        " (1 rows); slowest: k = 6, V = 100, window offsets, over budget"
+    ) in lines
+    out = json.loads(json.dumps(rows[3].as_json()))
+    assert out["cpu_seconds"] == 0.4 and out["max_cpu_seconds"] == 0.9
+    rows.pop(1)
+    lines = _summary(rows, quick=False)
+    assert (
+        "target k <= 6 on 101x36 below 1 s on every instance at every V, CPU time: met;"
+        " slowest: k = 6, V = 1000, exact offsets, 0.900 s"
+    ) in lines

@@ -149,27 +149,42 @@ class _Row:
     """Exact: instances on which brute force finished and was compared."""
     matches_brute_force: bool | None = None
     """Exact: equal cost to brute force on every compared instance (null: none compared)."""
+    cpu_seconds: float | None = None
+    """Exact: median over instances of each one's median CPU seconds (null: any over budget)."""
+    max_cpu_seconds: float | None = None
+    """Exact: the slowest instance's median CPU seconds (null when any ran out of budget)."""
 
     def as_json(self) -> dict[str, Any]:
         out = dict(self.__dict__)
-        for key in ("cost", "seconds", "cost_ratio", "nominal_ratio", "max_seconds"):
+        for key in (
+            "cost", "seconds", "cost_ratio", "nominal_ratio", "max_seconds",
+            "cpu_seconds", "max_cpu_seconds",
+        ):  # fmt: skip
             if isinstance(out[key], float) and not math.isfinite(out[key]):
                 out[key] = None
         return out
 
 
-def _timed(fn: Any, budget: float = 0.3, max_runs: int = 5) -> tuple[float, Any]:
-    """Median wall time of ``fn()`` over up to ``max_runs`` runs (fewer when slow)."""
+def _timed(fn: Any, budget: float = 0.3, max_runs: int = 5) -> tuple[float, Any, float]:
+    """Median wall and CPU time of ``fn()`` over up to ``max_runs`` runs (fewer when slow).
+
+    Returns ``(wall, result, cpu)``.  CPU time (this process's) is reported
+    beside wall time because the machines this runs on are often shared: wall
+    time then includes waiting for a core.
+    """
     times: list[float] = []
+    cpus: list[float] = []
     result = None
     spent = 0.0
     while len(times) < max_runs and (spent < budget or len(times) < 1):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         result = fn()
         dt = time.perf_counter() - t0
+        cpus.append(time.process_time() - c0)
         times.append(dt)
         spent += dt
-    return statistics.median(times), result
+    return statistics.median(times), result, statistics.median(cpus)
 
 
 def _sweep(args: argparse.Namespace) -> list[_Row]:
@@ -205,6 +220,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
             problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(count)]
             exact_t: list[float] = []
             exact_n: list[int] = []
+            exact_cpu: list[float] = []
             compared = 0
             greedy_t: list[float] = []
             bf_t: list[float] = []
@@ -222,14 +238,15 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     if quick and ex_over:
                         # The row is over budget already; --quick does not confirm it.
                         raise BudgetExceeded("skipped after an earlier instance")
-                    dt, ex = _timed(lambda prob=prob, exact=exact: exact.solve(prob), **repeat)
+                    dt, ex, cpu = _timed(lambda prob=prob, exact=exact: exact.solve(prob), **repeat)
                 except BudgetExceeded:
                     ex_over += 1
                 else:
                     exact_t.append(dt)
+                    exact_cpu.append(cpu)
                     exact_c.append(ex.total_cost)
                     exact_n.append(exact.nodes)
-                dt, gr = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob), **repeat)
+                dt, gr, _ = _timed(lambda prob=prob: SOLVERS["greedy"].solve(prob), **repeat)
                 greedy_t.append(dt)
                 nominal = math.fsum(a.cost for a in gr.assignments)
                 greedy_c.append(nominal)
@@ -243,7 +260,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                     # --quick times brute force on the first instance only.
                     brute = BruteForce(max_pairs=BRUTE_FORCE_PAIRS, max_seconds=bf_budget)
                     try:
-                        dt, bf = _timed(
+                        dt, bf, _ = _timed(
                             lambda prob=prob, brute=brute: brute.solve(prob),
                             **{"max_runs": 3, **repeat},
                         )
@@ -271,6 +288,9 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
                 exact_row.nodes = int(statistics.median(exact_n))
                 exact_row.max_nodes = max(exact_n)
                 exact_row.max_seconds = None if ex_over else max(exact_t)
+                if not ex_over:
+                    exact_row.cpu_seconds = statistics.median(exact_cpu)
+                    exact_row.max_cpu_seconds = max(exact_cpu)
             exact_row.brute_force_checked = compared
             exact_row.matches_brute_force = True if compared else None
             rows.append(exact_row)
@@ -390,6 +410,12 @@ def _summary(rows: list[_Row], quick: bool) -> list[str]:
                 ok = "met" if r.seconds < limit else "NOT met"
                 verdict = f"{r.seconds * 1e3:.1f} ms (target < {limit * 1e3:.0f} ms): {ok}"
             lines.append(f"target {name} ({grid}, {cons} offsets): {verdict}")
+            if r.cpu_seconds is not None:
+                ok = "met" if r.cpu_seconds < limit else "NOT met"
+                lines.append(
+                    f"target {name} ({grid}, {cons} offsets), CPU time: "
+                    f"{r.cpu_seconds * 1e3:.1f} ms (target < {limit * 1e3:.0f} ms): {ok}"
+                )
     fine = [r for r in rows if r.solver == "exact" and r.grid == "101x36" and 1 < r.tasks <= 6]
     if fine:
         slow = [r for r in fine if r.max_seconds is None or r.max_seconds >= FINE_TARGET]
@@ -401,6 +427,25 @@ def _summary(rows: list[_Row], quick: bool) -> list[str]:
             + f"; slowest: k = {worst.tasks}, V = {worst.vehicles}, {worst.constraints} offsets, "
             + what
         )
+        if all(r.cpu_seconds is not None or r.over_budget for r in fine):
+            cpu_slow = [
+                r for r in fine if r.max_cpu_seconds is None or r.max_cpu_seconds >= FINE_TARGET
+            ]
+            cpu_worst = max(
+                fine, key=lambda r: math.inf if r.max_cpu_seconds is None else r.max_cpu_seconds
+            )
+            cpu_what = (
+                "over budget"
+                if cpu_worst.max_cpu_seconds is None
+                else f"{cpu_worst.max_cpu_seconds:.3f} s"
+            )
+            lines.append(
+                f"target k <= 6 on 101x36 below {FINE_TARGET:g} s on every instance at every V, "
+                "CPU time: "
+                + ("met" if not cpu_slow else f"NOT met ({len(cpu_slow)} rows)")
+                + f"; slowest: k = {cpu_worst.tasks}, V = {cpu_worst.vehicles}, "
+                + f"{cpu_worst.constraints} offsets, {cpu_what}"
+            )
     exact_rows = [r for r in rows if r.solver == "exact"]
     over = sum(1 for r in exact_rows if r.over_budget)
     compared = sum(r.brute_force_checked for r in exact_rows)
