@@ -83,3 +83,31 @@ def test_cpu_time_is_reported_beside_wall_time() -> None:
         "target k <= 6 on 101x36 below 1 s on every instance at every V, CPU time: met;"
         " slowest: k = 6, V = 1000, exact offsets, 0.900 s"
     ) in lines
+
+
+def test_against_another_checkout_times_both_and_compares_plans(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--against DIR`` runs both versions side by side; against itself every plan is the same."""
+    import collabtask.bench.assign as bench
+
+    monkeypatch.setattr(
+        bench, "_shapes", lambda quick: [(3, "21x8", "exact", 10), (6, "21x8", "window", 3)]
+    )
+    root = Path(bench.__file__).resolve().parents[3]
+    assert main(["bench", "assign", "--quick", "--json", "--against", str(root)]) == 0
+    captured = capsys.readouterr()
+    rows = json.loads(captured.out)
+    assert [(r["tasks"], r["vehicles"]) for r in rows] == [(3, 10), (6, 3)]
+    for r in rows:
+        assert r["instances"] == 2 and r["identical"] == 2
+        assert r["cpu_seconds"] > 0 and r["base_cpu_seconds"] > 0 and r["cpu_ratio"] > 0
+        assert r["max_seconds"] >= r["seconds"]
+    assert "4 of 4 instances the same plan and search nodes" in captured.err
+
+
+def test_against_a_directory_without_the_code_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["bench", "assign", "--against", str(tmp_path)]) == 2
+    assert "no src/collabtask/assign" in capsys.readouterr().err

@@ -64,6 +64,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--out", default="out/bench-assign", help="directory for the plot (default: %(default)s)"
     )
     parser.add_argument("--seed", type=int, default=1, help="random seed (default: %(default)s)")
+    parser.add_argument(
+        "--against",
+        metavar="DIR",
+        default=None,
+        help="instead of the sweep: time exact side by side with the checkout in DIR (its "
+        "src/ on the path of a second process) on the sweep's instances, and check that "
+        "both return the same plans in the same number of search nodes",
+    )
 
 
 def make_problem(
@@ -187,19 +195,10 @@ def _timed(fn: Any, budget: float = 0.3, max_runs: int = 5) -> tuple[float, Any,
     return statistics.median(times), result, statistics.median(cpus)
 
 
-def _sweep(args: argparse.Namespace) -> list[_Row]:
-    from rich.progress import Progress
-
-    from collabtask.assign import SOLVERS, BruteForce, BudgetExceeded, Exact, violations
-
-    quick = bool(args.quick)
+def _shapes(quick: bool) -> list[tuple[int, str, str, int]]:
+    """The sweep's rows: ``(k, grid, offsets, V)``."""
     vehicles = (3, 10, 100, 1000) if quick else VEHICLES
-    n_inst = 2 if quick else 3
-    budget = QUICK_SECONDS if quick else EXACT_SECONDS
-    bf_budget = QUICK_BRUTE_FORCE_SECONDS if quick else BRUTE_FORCE_SECONDS
-    # Repeats per instance: fewer under --quick (the median is over instances too).
-    repeat: dict[str, Any] = {"budget": 0.1, "max_runs": 3} if quick else {}
-    configs = [
+    return [
         (k, grid, cons, v)
         for k in GROUPS
         for grid in GRIDS
@@ -207,6 +206,26 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
         for v in vehicles
         if not (quick and grid == "101x36" and v > 100)
     ]
+
+
+def _seeds(k: int, grid: str, quick: bool) -> int:
+    """Instances per row: 2 under ``--quick``, 8 on the fine grid with ``k > 1``, else 3."""
+    if quick:
+        return 2
+    return FINE_SEEDS if grid == "101x36" and k > 1 else 3
+
+
+def _sweep(args: argparse.Namespace) -> list[_Row]:
+    from rich.progress import Progress
+
+    from collabtask.assign import SOLVERS, BruteForce, BudgetExceeded, Exact, violations
+
+    quick = bool(args.quick)
+    budget = QUICK_SECONDS if quick else EXACT_SECONDS
+    bf_budget = QUICK_BRUTE_FORCE_SECONDS if quick else BRUTE_FORCE_SECONDS
+    # Repeats per instance: fewer under --quick (the median is over instances too).
+    repeat: dict[str, Any] = {"budget": 0.1, "max_runs": 3} if quick else {}
+    configs = _shapes(quick)
     rows: list[_Row] = []
     # Brute force grows with V: once over budget for a shape, larger V are skipped.
     bf_dead: set[tuple[int, str, str]] = set()
@@ -214,9 +233,7 @@ def _sweep(args: argparse.Namespace) -> list[_Row]:
         job = bar.add_task("bench assign", total=len(configs))
         for k, grid, cons, v in configs:
             bar.update(job, description=f"k={k} V={v} {grid} {cons}")
-            count = min(n_inst, 2) if quick else n_inst
-            if grid == "101x36" and k > 1 and not quick:
-                count = FINE_SEEDS
+            count = _seeds(k, grid, quick)
             problems = [make_problem(args.seed + i, v, k, grid, cons) for i in range(count)]
             exact_t: list[float] = []
             exact_n: list[int] = []
@@ -492,7 +509,123 @@ def _budget(quick: bool) -> float:
     return QUICK_SECONDS if quick else EXACT_SECONDS
 
 
+_WORKER = r"""
+import hashlib, json, statistics, sys, time
+from collabtask.assign import Exact
+from collabtask.bench.assign import make_problem
+for line in sys.stdin:
+    problem = make_problem(*json.loads(line))
+    walls, cpus = [], []
+    while len(walls) < 5 and (sum(walls) < 0.3 or not walls):
+        solver = Exact()
+        c0, w0 = time.process_time(), time.perf_counter()
+        sol = solver.solve(problem)
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    plan = repr((sol.feasible, sol.total_cost, sol.reason, [
+        (a.task, a.vehicle, sorted(a.values.items()), a.cost) for a in sol.assignments]))
+    print(json.dumps({"wall": statistics.median(walls), "cpu": statistics.median(cpus),
+                      "nodes": solver.nodes, "plan": hashlib.sha256(plan.encode()).hexdigest()}),
+          flush=True)
+"""
+"""One side of :func:`_against`: only ``make_problem`` and ``Exact``, which every version has."""
+
+
+def _against(args: argparse.Namespace) -> int:
+    """Exact on this code and on the checkout ``args.against``, side by side (see ``--against``).
+
+    Two worker processes get the same instances alternately (which one goes
+    first alternates too), so both see the same machine moment; each times an
+    instance as the median of up to 5 solves (fewer once 0.3 s is spent), wall
+    and CPU, and reports its search nodes and a hash of the plan.  Exit 1 when
+    any plan or node count differs.
+    """
+    import os
+    import subprocess
+
+    other = Path(args.against) / "src"
+    if not (other / "collabtask" / "assign").is_dir():
+        print(
+            f"bench assign: --against {args.against}: no src/collabtask/assign there",
+            file=sys.stderr,
+        )
+        return 2
+    here = Path(__file__).resolve().parents[2]
+    sides = {"base": other.resolve(), "this": here}
+    workers = {
+        name: subprocess.Popen(
+            [sys.executable, "-c", _WORKER],
+            env={**os.environ, "PYTHONPATH": str(src)},
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for name, src in sides.items()
+    }
+    out: list[dict[str, Any]] = []
+    differ = 0
+    turn = 0
+    try:
+        for k, grid, cons, v in _shapes(bool(args.quick)):
+            got: dict[str, list[dict[str, Any]]] = {"base": [], "this": []}
+            for i in range(_seeds(k, grid, bool(args.quick))):
+                order = ["base", "this"] if turn % 2 == 0 else ["this", "base"]
+                turn += 1
+                for name in order:
+                    w = workers[name]
+                    assert w.stdin is not None and w.stdout is not None
+                    w.stdin.write(json.dumps([args.seed + i, v, k, grid, cons]) + "\n")
+                    w.stdin.flush()
+                    reply = w.stdout.readline()
+                    if not reply:
+                        raise RuntimeError(f"the {name} worker ({sides[name]}) stopped")
+                    got[name].append(json.loads(reply))
+            same = sum(
+                a["plan"] == b["plan"] and a["nodes"] == b["nodes"]
+                for a, b in zip(got["base"], got["this"], strict=True)
+            )
+            differ += len(got["this"]) - same
+            row: dict[str, Any] = {"vehicles": v, "tasks": k, "grid": grid, "constraints": cons}
+            row |= {"instances": len(got["this"]), "identical": same}
+            for name, prefix in (("base", "base_"), ("this", "")):
+                for key, field in (("cpu", "cpu_seconds"), ("wall", "seconds")):
+                    vals = [r[key] for r in got[name]]
+                    row[prefix + field] = statistics.median(vals)
+                    row[prefix + "max_" + field] = max(vals)
+            row["cpu_ratio"] = row["base_cpu_seconds"] / max(row["cpu_seconds"], 1e-12)
+            out.append(row)
+            if not args.json:
+                print(
+                    f"k={k} {grid} {cons} V={v}: identical {same}/{row['instances']}; CPU ms "
+                    f"base {row['base_cpu_seconds'] * 1e3:.1f} (max {row['base_max_cpu_seconds'] * 1e3:.1f})"
+                    f", this {row['cpu_seconds'] * 1e3:.1f} (max {row['max_cpu_seconds'] * 1e3:.1f})"
+                    f", {row['cpu_ratio']:.2f}x; wall ms base {row['base_seconds'] * 1e3:.1f}"
+                    f", this {row['seconds'] * 1e3:.1f}",
+                    flush=True,
+                )
+    except RuntimeError as exc:
+        print(f"bench assign --against: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        for w in workers.values():
+            if w.stdin is not None:
+                w.stdin.close()
+            w.wait()
+            if w.stdout is not None:
+                w.stdout.close()
+    if args.json:
+        print(json.dumps(out, indent=1))
+    total = sum(r["instances"] for r in out)
+    print(
+        f"bench assign --against: {total - differ} of {total} instances the same plan and search nodes",
+        file=sys.stderr,
+    )
+    return 1 if differ else 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.against is not None:
+        return _against(args)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
