@@ -7,6 +7,15 @@ the same per fixed time of the branching task (``_time_bound``), the exact
 heading-free completion table (``_node_suffix``), and the time chain's
 lookahead (``_chain_look``), combined by ``_lookahead``.  They read the
 search's prepared tables (declared below) and change none of them.
+
+Cost per node, not the bounds' values, is what the kernels below are for:
+every cost source a node needs is gathered once per open task
+(``_domains``, from the sources stacked by ``_sources``), the lookahead
+reduces all of them in each array operation, and compatibilities whose rows
+are runs are reduced by sparse tables of merged (best, vehicle, best other)
+triples (``_reduce_runs``).  Each computes exactly the values of the masked
+passes it replaced (minima in another order), so the search's path, and the
+plan it returns among equally cheap ones, stay the same.
 """
 
 from __future__ import annotations
