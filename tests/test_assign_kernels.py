@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import collabtask.assign._reduce as reduce_module
 from collabtask.assign._bound import allowed_min
 from collabtask.assign._node_bounds import _reduce_last, _runs
 from collabtask.assign._reduce import top_bidders
@@ -91,8 +92,13 @@ def test_allowed_min_equals_the_masked_minimum() -> None:
             assert np.array_equal(allowed_min(table, allowed), want)
 
 
-def test_top_bidders_selects_as_a_partition_along_the_vehicles() -> None:
-    """The same bidders, order and costs as ``argpartition`` along axis 0, ties and inf included."""
+@pytest.mark.parametrize("block", [1 << 17, 64, 1])
+def test_top_bidders_selects_as_a_partition_along_the_vehicles(
+    block: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The same bidders, order and costs as ``argpartition`` along axis 0, ties and inf
+    included, however many blocks of points the selection is made in."""
+    monkeypatch.setattr(reduce_module, "_BLOCK", block)
     rng = np.random.default_rng(11)
     for _ in range(30):
         n_v, n_t, n_h = int(rng.integers(2, 60)), int(rng.integers(1, 9)), int(rng.integers(1, 6))

@@ -19,6 +19,10 @@ from ._model import Group, IntArray
 __all__ = ["implied_windows", "top_bidders"]
 
 
+_BLOCK = 1 << 17
+"""Bids per block of points :func:`top_bidders` makes contiguous at a time (1 MB)."""
+
+
 def top_bidders(
     cost: FloatArray, keep: int, vindex: IntArray
 ) -> tuple[FloatArray, IntArray, IntArray]:
@@ -37,12 +41,20 @@ def top_bidders(
         # the same sequence per point as along axis 0 (the same result), without
         # gathering each point's bids from V strided rows (most of `prepare`'s
         # time at V = 1000 on the fine grid).
-        flat = np.ascontiguousarray(cost.reshape(n_v, -1).T)
-        part = np.argpartition(flat, keep - 1, axis=1)[:, :keep]
-        part.sort(axis=1)  # ties at equal cost: lower vehicle index first
-        sub = np.take_along_axis(flat, part, axis=1)
-        idx = np.take_along_axis(part, np.argsort(sub, axis=1, kind="stable"), axis=1)
-        idx = np.ascontiguousarray(idx.T).reshape(keep, *cost.shape[1:])
+        # In blocks of points, so the copy stays small (cache-sized, reused).
+        bids = cost.reshape(n_v, -1)
+        n_p = bids.shape[1]
+        idx = np.empty((keep, n_p), dtype=np.intp)
+        step = max(1, _BLOCK // n_v)
+        for p0 in range(0, n_p, step):
+            flat = np.ascontiguousarray(bids[:, p0 : p0 + step].T)
+            part = np.argpartition(flat, keep - 1, axis=1)[:, :keep]
+            part.sort(axis=1)  # ties at equal cost: lower vehicle index first
+            sub = np.take_along_axis(flat, part, axis=1)
+            idx[:, p0 : p0 + step] = np.take_along_axis(
+                part, np.argsort(sub, axis=1, kind="stable"), axis=1
+            ).T
+        idx = idx.reshape(keep, *cost.shape[1:])
     idx = idx.astype(np.intp)
     return np.take_along_axis(cost, idx, axis=0), idx, vindex[idx]
 
