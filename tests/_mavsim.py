@@ -16,8 +16,15 @@ more, is what the executor relies on:
   ``current = 2`` (MISSION_ACK), accepted in GUIDED only: it flies straight
   at the point along the line from where it was when told (L1 guidance),
   and circles it once there (WP_LOITER_RAD).
-* MAV_CMD_DO_CHANGE_SPEED: the airspeed it holds (clamped to 30..48 m/s),
-  or -- ``ignore-speed`` -- acknowledged and ignored (it keeps its trim).
+* MAV_CMD_DO_CHANGE_SPEED (airspeed): the airspeed it holds, refused
+  (MAV_RESULT_FAILED) outside AIRSPEED_MIN..AIRSPEED_MAX as ArduPlane does, or
+  -- ``ignore-speed`` -- acknowledged and ignored (it keeps its trim).
+* PARAM_REQUEST_READ by name: PARAM_VALUE for the parameters in
+  :data:`PARAMS` (ArduPlane 4.5's names; ``--old-params``: 4.4's), nothing
+  for any other (as ArduPilot).
+* Its own small autopilot: L1 guidance to the target, a TECS-like energy
+  control (throttle for total energy, elevator for its balance) holding the
+  airspeed and altitude it was given.
 * MAV_CMD_DO_SET_MODE; anything else is MAV_RESULT_UNSUPPORTED.
 
 Test hooks, one per line on standard input (``I`` is the aircraft index):
@@ -25,7 +32,9 @@ Test hooks, one per line on standard input (``I`` is the aircraft index):
 switches mode), ``nack I MAV_CMD_NAME N`` (refuse the next N such commands
 with MAV_RESULT_DENIED), ``ignore-speed I``, ``battery I PCT``, ``quit``.
 It prints ``ready`` once every aircraft flies, and with ``--track FILE``
-writes ``t,i,x,y`` rows every second.
+writes ``t,i,x,y,airspeed,set point,throttle,bank,altitude,lag`` rows every
+half second (``lag``: how far its simulation time is behind the wall clock;
+JSBSim is stepped by the wall clock elapsed, so it catches up after a stall).
 """
 
 from __future__ import annotations
@@ -53,15 +62,31 @@ CMD_NAMES = {176: "MAV_CMD_DO_SET_MODE", 178: "MAV_CMD_DO_CHANGE_SPEED", 192: "M
 STREAM_MSGS = {6: (33,), 10: (30,), 11: (74,), 2: (1, 147)}
 """REQUEST_DATA_STREAM stream id -> message ids (as ArduPilot groups them)."""
 L1 = 110.0
+"""Lookahead (m) when circling."""
+NAVL1_PERIOD = 17.0
+NAVL1_DAMPING = 0.75
+"""ArduPlane's L1 controller parameters (its defaults)."""
 BANK_MAX = math.radians(45.0)
 LOITER_RADIUS = 80.0
+G = 9.81
+PARAMS = {
+    "AIRSPEED_MIN": 30.0, "AIRSPEED_MAX": 45.0, "AIRSPEED_CRUISE": 36.0,
+    "TECS_TIME_CONST": 5.0, "ROLL_LIMIT_DEG": 45.0, "WP_LOITER_RAD": LOITER_RADIUS,
+}  # fmt: skip
+"""The parameters it answers PARAM_REQUEST_READ for (ArduPlane 4.5 and later names)."""
+PARAMS_OLD = {
+    "ARSPD_FBW_MIN": 30.0, "ARSPD_FBW_MAX": 45.0, "TRIM_ARSPD_CM": 3600.0,
+    "TECS_TIME_CONST": 5.0, "LIM_ROLL_CD": 4500.0, "WP_LOITER_RAD": LOITER_RADIUS,
+}  # fmt: skip
+"""The same under the names of ArduPlane 4.4 and earlier (``--old-params``)."""
 
 
 class Aircraft:
     """One JSBSim aircraft, its small autopilot and its MAVLink link."""
 
     def __init__(self, i: int, port: int, origin: tuple[float, float, float],
-                 start: tuple[float, float, float], alt: float, speed: float) -> None:  # fmt: skip
+                 start: tuple[float, float, float], alt: float, speed: float, *,
+                 old_params: bool = False) -> None:  # fmt: skip
         self.i = i
         self.origin = origin
         self.home_alt = origin[2]
@@ -79,15 +104,18 @@ class Aircraft:
         fdm.run_ic()
         fdm["propulsion/set-running"] = -1
         fdm["fcs/mixture-cmd-norm"] = 1.0
-        fdm["ap/altitude_setpoint"] = (self.home_alt + alt) / FT
-        fdm["ap/altitude_hold"] = 1
+        fdm["ap/altitude_hold"] = 0  # its own energy control flies the elevator
         self.fdm = fdm
         self.dt = fdm.get_delta_t()
         self.t = 0.0
         self.speed_sp = speed
         self.trim = speed
-        self.ie = 0.0
+        self.thr_i = 0.0
+        self.pitch_i = 0.0
+        self.vdot = 0.0
+        self.v_prev: float | None = None
         self.roll_i = 0.0
+        self.params = dict(PARAMS_OLD if old_params else PARAMS)
         self.mode = GUIDED
         self.target: tuple[float, float] | None = None
         self.track_from: tuple[float, float] = (x, y)
@@ -99,6 +127,7 @@ class Aircraft:
         self.intervals: dict[int, float] = {}
         self.next_send: dict[int, float] = {}
         self.next_hb = 0.0
+        self.entered_mode()  # in GUIDED from the start: it circles where it is until told
         self.conn = mavutil.mavlink_connection(
             f"udpout:127.0.0.1:{port}", source_system=i + 1, source_component=1,
             dialect="ardupilotmega",
@@ -119,23 +148,51 @@ class Aircraft:
 
     def step(self) -> None:
         fdm = self.fdm
-        v = fdm["velocities/vc-kts"] * KT
-        err = self.speed_sp - v
-        self.ie = min(max(self.ie + err * self.dt, -40.0), 40.0)
-        fdm["fcs/throttle-cmd-norm"] = min(1.0, max(0.0, 0.55 + 0.08 * err + 0.02 * self.ie))
+        self.energy_control()
         phi_cmd = self.bank_command()
         phi = fdm["attitude/phi-rad"]
         e = phi_cmd - phi
         self.roll_i = min(max(self.roll_i + e * self.dt, -0.5), 0.5)
         ail = 2.0 * e + 0.6 * self.roll_i - 0.3 * fdm["velocities/p-rad_sec"]
         fdm["fcs/aileron-cmd-norm"] = max(-1.0, min(1.0, ail))
-        fdm["ap/altitude_setpoint"] = (self.home_alt + self.target_alt) / FT
         fdm.run()
         self.t += self.dt
         self.battery = max(self.battery - 0.002 * self.dt, 0.0)
 
+    def energy_control(self) -> None:
+        """ArduPlane's TECS in miniature: throttle holds the total energy, pitch its balance.
+
+        The airspeed it holds (calibrated, as ArduPlane's target) approaches the
+        set point with about TECS_TIME_CONST seconds' lag, at most 1 m/s^2; the
+        altitude is held within a few metres, in turns too.
+        """
+        fdm, dt = self.fdm, self.dt
+        v = fdm["velocities/vc-kts"] * KT
+        h = fdm["position/h-sl-ft"] * FT
+        hdot = fdm["velocities/h-dot-fps"] * FT
+        if self.v_prev is None:
+            self.v_prev = v
+        self.vdot += ((v - self.v_prev) / dt - self.vdot) * min(1.0, dt / 0.3)
+        self.v_prev = v
+        hdot_dem = max(-4.0, min(4.0, (self.home_alt + self.target_alt - h) / 5.0))
+        vdot_dem = max(-1.0, min(1.0, (self.speed_sp - v) / 4.0))
+        # Total energy rate error (throttle) and balance rate error (pitch), per unit mass.
+        ste = (G * hdot_dem + v * vdot_dem) - (G * hdot + v * self.vdot)
+        seb = (G * hdot_dem - v * vdot_dem) - (G * hdot - v * self.vdot)
+        phi = fdm["attitude/phi-rad"]
+        ff = 0.55 + 0.5 * (1.0 / max(math.cos(phi), 0.5) - 1.0)
+        u = ff + 0.2 * ste / G + self.thr_i
+        if (u < 1.0 or ste < 0.0) and (u > 0.0 or ste > 0.0):  # no wind-up when saturated
+            self.thr_i = max(-0.5, min(0.5, self.thr_i + 0.1 * ste / G * dt))
+        fdm["fcs/throttle-cmd-norm"] = max(0.0, min(1.0, ff + 0.2 * ste / G + self.thr_i))
+        self.pitch_i = max(-0.3, min(0.3, self.pitch_i + 0.3 * seb / (v * G) * dt))
+        theta_dem = max(-0.25, min(0.3, self.pitch_i + 1.5 * seb / (v * G)))
+        elev = -(4.0 * (theta_dem - fdm["attitude/theta-rad"]) - 0.5 * fdm["velocities/q-rad_sec"])
+        fdm["fcs/elevator-cmd-norm"] = max(-1.0, min(1.0, elev))
+
     def bank_command(self) -> float:
-        """L1 guidance to the guided target along the line from where it was set; circle it."""
+        """ArduPlane's L1 guidance (AP_L1_Control) along the line from where it was when told
+        to the guided target, or around the point it circles."""
         x, y = self.local()
         ve, vn = self.velocity()
         gs = max(math.hypot(ve, vn), 1.0)
@@ -145,6 +202,9 @@ class Aircraft:
             return 0.0
         else:
             tx, ty = self.target
+        # L1 distance = damping * period * ground speed / pi (NAVL1_DAMPING, NAVL1_PERIOD).
+        l1 = NAVL1_DAMPING * NAVL1_PERIOD * gs / math.pi
+        course = math.atan2(vn, ve)
         if self.mode in (RTL, LOITER) or math.hypot(tx - x, ty - y) < LOITER_RADIUS * 1.05:
             # Circle the point: aim at a point on the circle a lookahead ahead (clockwise).
             r = math.hypot(x - tx, y - ty)
@@ -153,26 +213,33 @@ class Aircraft:
             else:
                 a = math.atan2(y - ty, x - tx) - L1 / LOITER_RADIUS * 0.6
                 aim = (tx + LOITER_RADIUS * math.cos(a), ty + LOITER_RADIUS * math.sin(a))
+            nu = math.atan2(aim[1] - y, aim[0] - x) - course
+            nu = (nu + math.pi) % (2 * math.pi) - math.pi
+            dist = max(math.hypot(aim[0] - x, aim[1] - y), 1.0)
+            lat_acc = 2.0 * gs * gs * math.sin(nu) / max(dist, L1 * 0.5)
         else:
             ax, ay = self.track_from
             dx, dy = tx - ax, ty - ay
             d = math.hypot(dx, dy)
+            to_a = math.hypot(x - ax, y - ay)
             if d < 1.0:
-                aim = (tx, ty)
+                nu = math.atan2(ty - y, tx - x) - course
             else:
                 ux, uy = dx / d, dy / d
-                s = (x - ax) * ux + (y - ay) * uy
-                px, py = ax + s * ux, ay + s * uy
-                cross = math.hypot(x - px, y - py)
-                ahead = math.sqrt(max(L1 * L1 - cross * cross, 0.0))
-                s_aim = min(s + ahead, d)
-                aim = (ax + s_aim * ux, ay + s_aim * uy)
-                if math.hypot(aim[0] - x, aim[1] - y) < 1.0:
-                    aim = (tx, ty)
-        eta = math.atan2(aim[1] - y, aim[0] - x) - math.atan2(vn, ve)
-        eta = (eta + math.pi) % (2 * math.pi) - math.pi
-        dist = max(math.hypot(aim[0] - x, aim[1] - y), 1.0)
-        lat_acc = 2.0 * gs * gs * math.sin(eta) / max(dist, L1 * 0.5)
+                along = (x - ax) * ux + (y - ay) * uy
+                if to_a > l1 and along < -0.7071 * to_a:
+                    nu = math.atan2(ay - y, ax - x) - course  # behind the line's start: to it
+                elif along > d + 3.0 * gs:
+                    nu = math.atan2(ty - y, tx - x) - course  # past the target: back to it
+                else:
+                    # Left of the line and heading left of it: both turn it right (< 0).
+                    cross = ux * (y - ay) - uy * (x - ax)
+                    nu2 = math.atan2(ux * vn - uy * ve, ux * ve + uy * vn)
+                    nu1 = math.asin(max(-0.7071, min(0.7071, cross / max(l1, 0.1))))
+                    nu = -(nu1 + nu2)
+            nu = (nu + math.pi) % (2 * math.pi) - math.pi
+            nu = max(-math.pi / 2, min(math.pi / 2, nu))
+            lat_acc = 4.0 * NAVL1_DAMPING**2 * gs * gs / l1 * math.sin(nu)
         # Positive lateral acceleration is to the left (counter-clockwise): bank left = negative phi.
         return max(-BANK_MAX, min(BANK_MAX, -math.atan(lat_acc / 9.81)))
 
@@ -240,10 +307,29 @@ class Aircraft:
                 self.command(int(msg.command), msg, long=False)
             elif kind == "MISSION_ITEM_INT":
                 self.mission_item(msg)
+            elif kind == "PARAM_REQUEST_READ":
+                self.param_request(msg)
             elif kind == "REQUEST_DATA_STREAM":
                 for mid in STREAM_MSGS.get(int(msg.req_stream_id), ()):
                     rate = int(msg.req_message_rate)
                     self.intervals[mid] = 1.0 / rate if rate > 0 and msg.start_stop else 0.0
+
+    def speed_range(self) -> tuple[float, float]:
+        p = self.params
+        return p.get("AIRSPEED_MIN", p.get("ARSPD_FBW_MIN", 0.0)), p.get(
+            "AIRSPEED_MAX", p.get("ARSPD_FBW_MAX", 0.0)
+        )
+
+    def param_request(self, msg: object) -> None:
+        """PARAM_REQUEST_READ by name (param_index -1): PARAM_VALUE if it has it, else
+        nothing (as ArduPilot)."""
+        name = str(msg.param_id).rstrip("\x00")  # type: ignore[attr-defined]
+        if int(msg.param_index) != -1 or name not in self.params:  # type: ignore[attr-defined]
+            return
+        index = sorted(self.params).index(name)
+        self.conn.mav.param_value_send(
+            name.encode(), self.params[name], 9, len(self.params), index
+        )  # MAV_PARAM_TYPE_REAL32
 
     def refuse(self, name: str) -> bool:
         left = self.nacks.get(name, 0)
@@ -270,8 +356,15 @@ class Aircraft:
             self.entered_mode()
             ack(cmd, 0)
         elif cmd == 178:
-            if not self.ignore_speed and float(p.param2) > 0:  # type: ignore[attr-defined]
-                self.speed_sp = min(max(float(p.param2), 30.0), 48.0)  # type: ignore[attr-defined]
+            # ArduPlane (do_change_speed): an airspeed outside AIRSPEED_MIN..AIRSPEED_MAX
+            # is not applied and the command fails.
+            want = float(p.param2)  # type: ignore[attr-defined]
+            lo, hi = self.speed_range()
+            if int(p.param1) == 0 and not lo <= want <= hi:  # type: ignore[attr-defined]
+                ack(cmd, 4)  # MAV_RESULT_FAILED
+                return
+            if not self.ignore_speed and int(p.param1) == 0:  # type: ignore[attr-defined]
+                self.speed_sp = want
             ack(cmd, 0)
         elif cmd == 192 and not long:
             flags = int(p.param2)  # type: ignore[attr-defined]
@@ -315,14 +408,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--alt", type=float, default=300.0)
     p.add_argument("--speed", type=float, default=36.0)
     p.add_argument("--ignore-speed", default="", help="indices that ignore DO_CHANGE_SPEED")
+    p.add_argument("--old-params", default="", help="indices with ArduPlane 4.4's names")
     p.add_argument("--track", type=Path)
     p.add_argument("--duration", type=float, default=600.0)
     args = p.parse_args(argv)
     origin = tuple(float(v) for v in args.origin.split(","))
     ports = [int(v) for v in args.ports.split(",")]
     starts = [tuple(float(v) for v in s.split(",")) for s in args.starts.split(";")]
+    old = {int(v) for v in args.old_params.split(",") if v}
     planes = [
-        Aircraft(i, port, origin, start, args.alt, args.speed)  # type: ignore[arg-type]
+        Aircraft(i, port, origin, start, args.alt, args.speed, old_params=i in old)  # type: ignore[arg-type]
         for i, (port, start) in enumerate(zip(ports, starts, strict=True))
     ]
     for k in (int(v) for v in args.ignore_speed.split(",") if v):
@@ -343,10 +438,16 @@ def main(argv: list[str] | None = None) -> int:
             a.receive()
             a.send_telemetry()
         if track is not None and sim_t >= next_track:
-            next_track = sim_t + 1.0
+            next_track = sim_t + 0.5
+            lag = time.monotonic() - wall0 - sim_t
             for a in planes:
                 x, y = a.local()
-                track.write(f"{sim_t:.2f},{a.i},{x:.1f},{y:.1f}\n")
+                f = a.fdm
+                track.write(
+                    f"{sim_t:.2f},{a.i},{x:.1f},{y:.1f},{f['velocities/vc-kts'] * KT:.1f},"
+                    f"{a.speed_sp:.1f},{f['fcs/throttle-cmd-norm']:.2f},{f['attitude/phi-deg']:.0f},"
+                    f"{f['position/h-sl-ft'] * FT - a.home_alt:.0f},{lag:.3f}\n"
+                )
             track.flush()
         r, _, _ = select.select([sys.stdin], [], [], 0.01)
         if r:
