@@ -33,7 +33,7 @@ from collabtask.execution import (
     Phase,
     Vehicle,
 )
-from collabtask.execution._mavlink import BID_MARGIN
+from collabtask.execution._mavlink import BID_MARGIN, BID_SPEED
 from collabtask.execution._mavlink_bid import GatedFixedWingEstimator
 from collabtask.execution._mavlink_link import mode_name
 from collabtask.geo import Frame, GeoPoint
@@ -347,8 +347,12 @@ class FakeHost:
 class FakeAutopilot:
     """ArduPlane in GUIDED as far as the executor can tell: a :class:`MavlinkPort`."""
 
-    def __init__(self, host: FakeHost, plane: Kinematic) -> None:
+    def __init__(
+        self, host: FakeHost, plane: Kinematic, params: dict[str, float] | None = None
+    ) -> None:
         self.host, self.plane = host, plane
+        self.params = dict(params or {})
+        """What it answers PARAM_REQUEST_READ for (nothing else, as ArduPilot)."""
         self.frame = Frame(ORIGIN)
         self.mode = 15
         self.silent = False
@@ -390,6 +394,12 @@ class FakeAutopilot:
         if self.silent:
             return
         f = message.fields
+        if message.name == "PARAM_REQUEST_READ":
+            name = f["param_id"].decode()
+            if f["param_index"] == -1 and name in self.params:
+                self._inbox.append(Msg("PARAM_VALUE", param_id=name, param_value=self.params[name],
+                                       param_type=9, param_count=len(self.params), param_index=0))  # fmt: skip
+            return
         if message.name in ("COMMAND_LONG", "COMMAND_INT"):
             cmd = int(f["command"])
             if cmd in self.refuse or (cmd == 192 and self.mode != 15):
@@ -399,6 +409,11 @@ class FakeAutopilot:
                 e, n, _ = self.frame.to_local(GeoPoint(f["x"] / 1e7, f["y"] / 1e7, 0.0))
                 self.plane.target = (e, n)
             elif cmd == 178:
+                lo = self.params.get("AIRSPEED_MIN", 0.0)
+                hi = self.params.get("AIRSPEED_MAX", math.inf)
+                if not lo <= float(f["param2"]) <= hi:  # ArduPlane's do_change_speed
+                    self._inbox.append(ack(cmd, 4))
+                    return
                 self.plane.ask = float(f["param2"])
             self._inbox.append(ack(cmd, 0))
 
@@ -406,12 +421,15 @@ class FakeAutopilot:
         pass
 
 
-def _body(**config: Any) -> tuple[FakeHost, FakeAutopilot, MavlinkExecutor]:
+def _body(
+    params: dict[str, float] | None = None, *, follows_speed: bool = True, **config: Any
+) -> tuple[FakeHost, FakeAutopilot, MavlinkExecutor]:
     host = FakeHost()
-    plane = Kinematic(1600.0, 200.0, math.pi, 30.0, radius=110.0)
-    ap = FakeAutopilot(host, plane)
-    cfg = MavlinkConfig(origin=ORIGIN, turn_radius=110.0, cruise=30.0, max_speed=36.0,
-                        run_in=250.0, **config)  # fmt: skip
+    plane = Kinematic(1600.0, 200.0, math.pi, 30.0, radius=110.0, follows_speed=follows_speed)
+    ap = FakeAutopilot(host, plane, params)
+    options: dict[str, Any] = {"turn_radius": 110.0, "cruise": 30.0, "max_speed": 36.0,
+                               "run_in": 250.0, **config}  # fmt: skip
+    cfg = MavlinkConfig(origin=ORIGIN, **options)
     body = MavlinkExecutor(Vehicle(id="v0", kind="fixed-wing", at=(0.0, 0.0, 0.0)), host, cfg, ap)
     host.run_until(3.0, ap.advance)
     return host, ap, body
@@ -449,6 +467,7 @@ def test_the_body_flies_an_award_and_reports_the_crossing_from_its_fix() -> None
     names = {CMD for m in ap.commands if (CMD := int(m.fields.get("command", 0)))}
     assert 192 in names and 178 in names
     assert names <= {192, 178, 511}  # never arms, takes off or changes mode
+    assert body.stats["mavlink.speed_ignored"] == 0  # it follows the requests
 
 
 REFUSED = "autopilot refused MAV_CMD_DO_REPOSITION: FAILED"  # ArduPlane: GUIDED only
@@ -503,3 +522,96 @@ def test_no_point_it_sends_leaves_the_fence() -> None:
         if m.name == "COMMAND_INT":
             e, n, _ = frame.to_local(GeoPoint(m.fields["x"] / 1e7, m.fields["y"] / 1e7, 0.0))
             assert math.hypot(e, n) <= 1700.0 + 1.0
+
+
+# --------------------------------------------------------------------------- speeds
+
+
+def test_a_parameter_is_read_by_name_and_asked_again_until_answered_or_reported() -> None:
+    link = AutopilotLink(LinkConfig(ack_timeout=1.0, retries=2, link_timeout=100.0))
+    link.receive(heartbeat(src=(3, 1)), 0.0)
+    link.messages_to_send()
+    link.read_param("AIRSPEED_MIN", 0.0)
+    link.read_param("NO_SUCH", 0.0)
+    [a, _] = link.messages_to_send()
+    assert a.name == "PARAM_REQUEST_READ" and a.fields["param_id"] == b"AIRSPEED_MIN"
+    assert a.fields["param_index"] == -1 and a.fields["target_system"] == 3
+    link.receive(Msg("PARAM_VALUE", (3, 1), param_id="AIRSPEED_MIN", param_value=22.0,
+                     param_type=9, param_count=900, param_index=12), 0.2)  # fmt: skip
+    assert link.params == {"AIRSPEED_MIN": 22.0}
+    sent = 0
+    for now in (1.0, 2.0, 3.0, 4.0):
+        link.handle_timer(now)
+        sent += sum(m.name == "PARAM_REQUEST_READ" for m in link.messages_to_send())
+    assert sent == 2  # the unanswered one, twice more
+    results = {r.key: r for r in link.results() if r.key.startswith("PARAM:")}
+    assert results["PARAM:AIRSPEED_MIN"].ok
+    assert not results["PARAM:NO_SUCH"].ok and results["PARAM:NO_SUCH"].result == "NO_ACK"
+
+
+PLANE_PARAMS = {"AIRSPEED_MIN": 24.0, "AIRSPEED_MAX": 34.0, "AIRSPEED_CRUISE": 29.0,
+                "TECS_TIME_CONST": 4.0}  # fmt: skip
+
+
+def test_the_body_reads_the_autopilots_speed_range_and_asks_only_within_it() -> None:
+    host, ap, body = _body(PLANE_PARAMS, cruise=None, max_speed=None)
+    sp = body.speeds
+    assert (sp.air_min, sp.air_max, sp.cruise, sp.lag) == (24.0, 34.0, 29.0, 4.0)
+    assert body.kind.max_speed == pytest.approx(BID_SPEED * 29.0)  # what it bids with
+    for when, heading in ((host.now + 75.0, 90.0), (host.now + 160.0, 270.0)):
+        body.assigned("g/0", _verify_task(), {"time": when, "heading": heading})
+        host.run_until(when + 20.0, ap.advance)
+        c = host.reports[-1]
+        assert isinstance(c, Crossing) and abs(c.time - when) <= 1.5, c
+    asked = [float(m.fields["param2"]) for m in ap.commands if m.fields.get("command") == 178]
+    assert asked and all(24.0 <= v <= 34.0 for v in asked), asked
+    assert body.stats["mavlink.nack.MAV_CMD_DO_CHANGE_SPEED"] == 0
+
+
+def test_older_parameter_names_are_asked_for_when_the_new_ones_go_unanswered() -> None:
+    old = {"ARSPD_FBW_MIN": 24.0, "ARSPD_FBW_MAX": 34.0, "TRIM_ARSPD_CM": 2900.0}  # ArduPlane 4.4
+    host, ap, body = _body(old, cruise=None, max_speed=None)
+    host.run_until(12.0, ap.advance)
+    sp = body.speeds
+    assert (sp.air_min, sp.air_max, sp.cruise) == (24.0, 34.0, 29.0)
+    assert sp.lag == 5.0 and sp.missing == ["lag"]  # no TECS_TIME_CONST: the default
+    asked = [m.fields["param_id"] for m in ap.commands if m.name == "PARAM_REQUEST_READ"]
+    assert asked.index(b"AIRSPEED_MIN") < asked.index(b"ARSPD_FBW_MIN")
+
+
+def test_the_operators_speeds_narrow_the_autopilots_range_and_never_widen_it() -> None:
+    _, _, body = _body(PLANE_PARAMS, cruise=None, max_speed=40.0, min_speed=20.0)
+    assert (body.speeds.air_min, body.speeds.air_max) == (24.0, 34.0)
+    _, _, body = _body(PLANE_PARAMS, cruise=27.0, max_speed=31.0, min_speed=26.0)
+    assert (body.speeds.air_min, body.speeds.air_max, body.speeds.cruise) == (26.0, 31.0, 27.0)
+
+
+def test_a_speed_request_it_does_not_follow_is_noticed_within_a_lag_and_it_counts_on_its_speed(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    host, ap, body = _body(PLANE_PARAMS, follows_speed=False, cruise=None, max_speed=None)
+    when = host.now + 70.0  # 33 m/s it asks for; the aircraft stays at 30
+    body.assigned("g/0", _verify_task(), {"time": when, "heading": 90.0})
+    with caplog.at_level("WARNING", logger="collabtask.mavlink"):
+        host.run_until(host.now + 15.0, ap.advance)
+    assert body.stats["mavlink.speed_ignored"] == 1
+    assert "asked for 33.0 m/s, flies 30.0: counting on the speed it holds" in caplog.text
+    # At the speed it holds the time cannot be made: given back, with 50 s left for a peer.
+    [g] = host.reports
+    assert isinstance(g, GiveBack) and "cannot cross on time" in g.reason
+    assert when - g.time > 50.0
+
+
+def test_the_speed_asked_for_leads_the_autopilots_lag() -> None:
+    config = EtaConfig(turn_radius=100.0, cruise=30.0, max_speed=40.0, run_in=250.0,
+                       speed_lag=5.0)  # fmt: skip
+    ctl = EtaController(config, (0.0, 0.0), 0.0, 100.0)
+    w, error = ctl.speed_for(330.0, 10.0, 20.0, 40.0, v0=30.0)
+    k = 5.0 * (1.0 - math.exp(-2.0))
+    assert w > 35.0 and w * (10.0 - k) + 30.0 * k == pytest.approx(330.0)  # on average, 33
+    assert error == pytest.approx(0.0)
+    w, error = ctl.speed_for(600.0, 10.0, 20.0, 40.0, v0=30.0)
+    assert w == 40.0 and error > 600.0 / 40.0 - 10.0  # late, later than at 40 at once
+    instant = EtaController(EtaConfig(turn_radius=100.0, cruise=30.0, max_speed=40.0),
+                            (0.0, 0.0), 0.0, 100.0)  # fmt: skip
+    assert instant.speed_for(330.0, 10.0, 20.0, 40.0, v0=30.0) == pytest.approx((33.0, 0.0))

@@ -54,7 +54,7 @@ from typing import Any, Protocol
 from collabtask.geo import Frame, GeoPoint, math_heading
 from collabtask.protocol import VehicleFix
 from collabtask.tasks import Bidder, ExecutableTask
-from collabtask.vehicles import VehicleBidder, VehicleKind, VehicleState
+from collabtask.vehicles import VehicleBidder, VehicleState
 
 from ._body import Crossing, ExecutorHost, GiveBack
 from ._mavlink_bid import GatedBidder, MavlinkBidder
@@ -71,6 +71,7 @@ from ._mavlink_link import (
     LinkConfig,
     Outgoing,
 )
+from ._mavlink_speed import AutopilotSpeeds, SpeedOptions
 from ._vehicle import Vehicle, vehicle_kind_of
 
 __all__ = ["MavlinkConfig", "MavlinkExecutor", "MavlinkPort"]
@@ -81,6 +82,12 @@ BID_MARGIN = 1.25
 """Bids price a fixed wing's turns this much wider than the approach model: an
 autopilot's line-following is no Dubins path, and an early arrival can be flown off
 (a longer path) where a late one may not (speed requests may be ignored)."""
+
+BID_SPEED = 0.9
+"""Bids price the approach at this fraction of the cruise speed: the earliest time it
+offers leaves the ETA controller time to take up what the path model and the
+autopilot's speed holding get wrong (early, it flies a longer way; late, an autopilot
+that ignores speed requests has no remedy)."""
 
 _FLIGHT_COMMANDS = frozenset({"MAV_CMD_DO_REPOSITION", "MISSION_ITEM_INT", "MAV_CMD_DO_SET_MODE"})
 """Commands without which the award cannot be flown: refused or unanswered, it is given back."""
@@ -119,16 +126,25 @@ class MavlinkConfig:
     the kind's, or a 30-degree banked turn at cruise speed (v^2 / (g tan 30)) for a
     fixed wing, whichever is larger.  Bids assume :data:`BID_MARGIN` times wider."""
     cruise: float | None = None
-    """Speed (m/s) it bids with and flies on time; ``None``: the kind's max speed."""
+    """Speed (m/s) it bids with and flies on time; ``None``: the autopilot's cruise
+    airspeed (ArduPlane's AIRSPEED_CRUISE), else the kind's max speed."""
     max_speed: float | None = None
-    """Fastest speed (m/s) it asks for when late; ``None``: 1.25 x cruise."""
+    """Fastest speed (m/s) it asks for when late; ``None``: the autopilot's own
+    maximum (ArduPlane's AIRSPEED_MAX), else 1.25 x cruise.  Never above the
+    autopilot's maximum, nor (``min_speed``) below its minimum."""
     min_speed: float | None = None
-    """Slowest speed (m/s) it asks for when early (the autopilot's own minimum, e.g.
-    ArduPlane's AIRSPEED_MIN); ``None``: the kind's."""
+    """Slowest speed (m/s) it asks for when early; ``None``: the autopilot's own
+    minimum (ArduPlane's AIRSPEED_MIN), else the kind's."""
+    speed_lag: float | None = None
+    """Time constant (s) of the autopilot's speed response; ``None``: its own
+    (ArduPlane's TECS_TIME_CONST, PX4's FW_T_TIME_CONST), else 5 (1 for a rotorcraft)."""
     run_in: float = 300.0
     """Straight run-in to the target on the assigned heading (m)."""
     late_ok: float = 1.0
     """Predicted lateness (s) it tolerates before giving a task back."""
+    slack: float = 3.0
+    """Seconds early a fixed wing's transit plans to reach the gate leg, which then
+    flies them off (:class:`~._mavlink_eta.EtaConfig`)."""
     miss_distance: float = 60.0
     """A crossing farther than this (m) from the target is a miss (the task is given back)."""
     mission_item: bool = False
@@ -173,37 +189,23 @@ class MavlinkExecutor:
         self.link = AutopilotLink(config.link, log=self._link_log)
         self.stats: Counter[str] = Counter()
         """Refusals and give-backs by reason (``collabtask node`` shares the node's)."""
-        cruise = config.cruise or kind.max_speed
-        rotor = kind.min_speed <= 0 or kind.min_turn_radius <= 0
-        radius = config.turn_radius
-        if radius is None:
-            bank = math.tan(math.radians(30.0))
-            radius = max(kind.min_turn_radius, 0.0 if rotor else cruise**2 / (9.81 * bank))
-        top = config.max_speed or 1.25 * cruise
-        self.eta_config = EtaConfig(
-            turn_radius=max(radius, 1.0),
-            cruise=cruise,
-            max_speed=max(top, cruise),
-            min_speed=0.0 if rotor else min(config.min_speed or kind.min_speed, cruise),
-            run_in=config.run_in,
-            late_ok=config.late_ok,
-            hover=rotor,
-            fence=config.fence,
-            max_offset=min(3000.0, config.fence),
+        self._kind0 = kind
+        self._rotor = kind.min_speed <= 0 or kind.min_turn_radius <= 0
+        self.speeds = AutopilotSpeeds(
+            SpeedOptions(
+                cruise=config.cruise,
+                min_speed=config.min_speed,
+                max_speed=config.max_speed,
+                lag=config.speed_lag,
+                kind_cruise=kind.max_speed,
+                kind_min=kind.min_speed,
+                rotor=self._rotor,
+            )
         )
-        changes: dict[str, object] = {
-            "max_speed": cruise,
-            "min_speed": min(kind.min_speed, cruise),
-            "approach_distance": config.run_in,
-        }
-        if not rotor:
-            # Its approach comes along the line from Q, three turn radii before the gate.
-            changes["approach_distance"] = config.run_in + 3.0 * self.eta_config.turn_radius
-            changes["min_turn_radius"] = BID_MARGIN * self.eta_config.turn_radius
-        self.kind: VehicleKind = kind.replace(**changes)
-        bid_state = lambda: self.bid_state  # noqa: E731
-        inner = VehicleBidder(self.kind, bid_state) if rotor else GatedBidder(self.kind, bid_state)
-        self._bidder = MavlinkBidder(inner, self.unready, config.fence, self.stats)
+        """The speeds it may ask for and what it flies (the autopilot's own limits, once read)."""
+        self._param_wait: set[str] = set()
+        self._params_asked = False
+        self._bidder = MavlinkBidder(self._inner_bidder(), self.unready, config.fence, self.stats)
         self._fuel0 = kind.fuel_capacity if vehicle.fuel is None else float(vehicle.fuel)
         self.payload: dict[str, float] = dict(vehicle.payload) or dict(
             VehicleState.full(kind, *vehicle.at).payload
@@ -218,8 +220,9 @@ class MavlinkExecutor:
         self._speed_refused = False
         self._speed_ignored = False
         self._short_since: float | None = None
-        """Since when the airspeed has stayed 3 m/s off the speed asked for."""
-        self._short_gap = 0.0
+        """Since when the airspeed has stayed well off what a following autopilot flies."""
+        self._air_model: float | None = None
+        self._air_model_at = -math.inf
         self._altitude: float | None = config.altitude
         self._prev_fix: tuple[float, float, float] | None = None
         """(time, x, y) of the previous position fix (crossing interpolation)."""
@@ -231,6 +234,46 @@ class MavlinkExecutor:
         self.guidance: list[tuple[float, str, Guidance]] = []
         """Every control period's guidance (time, task, guidance), the last 2000 kept."""
         host.call_at(host.now, self._poll)
+
+    def _configure(self) -> None:
+        """The approach model and the bid model from the speeds known now."""
+        config, kind, sp = self.config, self._kind0, self.speeds
+        cruise = sp.cruise
+        radius = config.turn_radius
+        if radius is None:
+            bank = math.tan(math.radians(30.0))
+            radius = max(kind.min_turn_radius, 0.0 if self._rotor else cruise**2 / (9.81 * bank))
+        self.eta_config = EtaConfig(
+            turn_radius=max(radius, 1.0),
+            cruise=cruise,
+            # Over the ground: the range is passed in every period (wind moves it).
+            max_speed=2.0 * max(sp.air_max, cruise),
+            min_speed=0.0,
+            run_in=config.run_in,
+            late_ok=config.late_ok,
+            hover=self._rotor,
+            fence=config.fence,
+            max_offset=min(3000.0, config.fence),
+            speed_lag=sp.lag,
+            slack=0.0 if self._rotor else config.slack,
+        )
+        changes: dict[str, object] = {
+            "max_speed": BID_SPEED * cruise,
+            "min_speed": min(kind.min_speed if self._rotor else sp.air_min, BID_SPEED * cruise),
+            "approach_distance": config.run_in,
+        }
+        if not self._rotor:
+            # Its approach comes along the line from Q, three turn radii before the gate.
+            changes["approach_distance"] = config.run_in + 3.0 * self.eta_config.turn_radius
+            changes["min_turn_radius"] = BID_MARGIN * self.eta_config.turn_radius
+        self.kind = kind.replace(**changes)
+
+    def _inner_bidder(self) -> VehicleBidder:
+        self._configure()
+        bid_state = lambda: self.bid_state  # noqa: E731
+        if self._rotor:
+            return VehicleBidder(self.kind, bid_state)
+        return GatedBidder(self.kind, bid_state)
 
     # -------------------------------------------------------------- VehicleExecutor
 
@@ -367,7 +410,9 @@ class MavlinkExecutor:
             self.link.receive(msg, now)
             if msg.get_type() == "GLOBAL_POSITION_INT" and self.link.telemetry.lat is not None:
                 self._fix_seen = now
+                self.speeds.observe(now, self.link.telemetry.airspeed, self.speed)
                 self._on_fix()
+        self._read_params(now)
         self.link.handle_timer(now)
         for result in self.link.results():
             self._on_result(result)
@@ -394,7 +439,51 @@ class MavlinkExecutor:
         if text.startswith("link lost"):
             self.stats["mavlink.link_lost"] += 1
 
+    def _read_params(self, now: float) -> None:
+        """Once the autopilot is known: ask for its speed limits (PARAM_REQUEST_READ)."""
+        if not self.link.up:
+            if self._param_wait:
+                self._params_asked = False  # the link dropped them: ask again when it is back
+                self._param_wait.clear()
+            return
+        if self._params_asked:
+            return
+        self._params_asked = True
+        t = self.link.telemetry
+        for name in self.speeds.to_read(t.firmware, t.vehicle_type):
+            self._param_wait.add(name)
+            self.link.read_param(name, now)
+
+    def _on_param(self, r: CommandResult) -> None:
+        name = r.key.split(":", 1)[1]
+        self._param_wait.discard(name)
+        vid = self._host.vehicle_id
+        if r.ok:
+            self.stats["mavlink.param"] += 1
+            self.speeds.answered(self.link.params)
+        else:
+            nxt = self.speeds.unanswered(name)
+            if nxt is not None:
+                log.info("%s: mavlink: autopilot has no %s: asking for %s", vid, name, nxt)
+                self._param_wait.add(nxt)
+                self.link.read_param(nxt, self._host.now)
+                return
+            self.stats["mavlink.param_missing"] += 1
+            log.warning("%s: mavlink: autopilot answered no %s: using the fallback", vid, name)
+        if self._param_wait:
+            return
+        sp = self.speeds
+        self._bidder.inner = self._inner_bidder()
+        log.info(
+            "%s: mavlink: airspeed %.1f..%.1f m/s, cruise %.1f, lag %.1f s (autopilot: %s)",
+            vid, sp.air_min, sp.air_max, sp.cruise, sp.lag,
+            ", ".join(f"{k}={v:g}" for k, v in sorted(sp.values.items())) or "none",
+        )  # fmt: skip
+
     def _on_result(self, r: CommandResult) -> None:
+        if r.key.startswith("PARAM:"):
+            self._on_param(r)
+            return
         vid = self._host.vehicle_id
         if r.ok:
             self.stats[f"mavlink.ack.{r.key}"] += 1
@@ -429,6 +518,8 @@ class MavlinkExecutor:
         self._last_wp = None
         self._last_speed = None
         self._speed_ignored = False
+        self._air_model = None
+        self._short_since = None
         self._prev_fix = None
         t = self.link.telemetry
         if self._altitude is None:
@@ -474,40 +565,51 @@ class MavlinkExecutor:
         x, y, heading = self._pose()
         return EtaFix(x, y, math.radians(heading), self.speed)
 
-    def _fastest(self, now: float) -> float:
-        """The fastest speed it can count on: the requested top speed, unless requests fail."""
+    def _speed_range(self, now: float) -> tuple[float, float]:
+        """The slowest and fastest ground speeds it can count on: the range it may ask
+        for, unless requests fail (then the speed it holds)."""
         t = self.link.telemetry
-        held = max(self.speed, 1.0)
+        held = max(self.speeds.held if self.speeds.held is not None else self.speed, 1.0)
         if self._speed_refused or self._speed_ignored:
-            return held
+            return held, held
+        full = self.speeds.ground_range()
         asked = self._last_speed
-        if asked is None or t.airspeed is None or abs(t.airspeed - asked) <= 3.0:
+        if asked is None or t.airspeed is None:
+            self._air_model = None
+            return full
+        # The airspeed a following autopilot would have now: the requests, through the
+        # first-order lag of its speed response.
+        lag = max(self.speeds.lag, 0.5)
+        if self._air_model is None:
+            self._air_model = t.airspeed
+        else:
+            dt = min(max(now - self._air_model_at, 0.0), 5.0)
+            self._air_model += (asked - self._air_model) * (1.0 - math.exp(-dt / lag))
+        self._air_model_at = now
+        if abs(t.airspeed - self._air_model) <= 2.0 or abs(t.airspeed - asked) <= 2.5:
             self._short_since = None
-            return self.eta_config.max_speed
-        gap = abs(t.airspeed - asked)
+            return full
         if self._short_since is None:
-            self._short_since, self._short_gap = now, gap
-            return self.eta_config.max_speed
-        if now - self._short_since > 8.0:
-            if gap > self._short_gap - 1.0:
-                # 8 s off the request and not closing on it: requests are not followed.
-                self._speed_ignored = True
-                self.stats["mavlink.speed_ignored"] += 1
-                log.warning(
-                    "%s: mavlink: asked for %.0f m/s, flies %.0f: counting on the speed it holds",
-                    self._host.vehicle_id, asked, t.airspeed,
-                )  # fmt: skip
-                return held
-            self._short_since, self._short_gap = now, gap  # closing: measure again
-        return self.eta_config.max_speed
+            self._short_since = now
+        if now - self._short_since < max(3.0, 0.6 * lag):
+            return full
+        # Well off where a following autopilot would be, for most of a lag: requests
+        # are not followed.
+        self._speed_ignored = True
+        self.stats["mavlink.speed_ignored"] += 1
+        log.warning(
+            "%s: mavlink: asked for %.1f m/s, flies %.1f: counting on the speed it holds",
+            self._host.vehicle_id, asked, t.airspeed,
+        )  # fmt: skip
+        return held, held
 
     def _control(self, now: float) -> None:
         job = self._job
         if job is None or job.controller is None:
             return
-        fastest = self._fastest(now)
-        fixed = self._speed_refused or self._speed_ignored  # requests do not change its speed
-        g = job.controller.update(now, self._eta_fix(), fastest, fastest if fixed else None)
+        slowest, fastest = self._speed_range(now)
+        cruise = self.speeds.cruise / self.speeds.ratio  # over the ground
+        g = job.controller.update(now, self._eta_fix(), fastest, slowest, cruise)
         self.guidance = [*self.guidance[-1999:], (now, job.task_id, g)]
         if log.isEnabledFor(logging.DEBUG):
             x, y, h = self._pose()
@@ -552,13 +654,16 @@ class MavlinkExecutor:
             )
 
     def _ask_speed(self, speed: float, now: float) -> None:
+        """Ask for the airspeed (a rotorcraft: the ground speed) that flies ``speed`` m/s
+        over the ground, within the autopilot's range, when it changes by 0.5 m/s."""
         if self._speed_refused:
             return
-        want = round(speed * 2.0) / 2.0
-        if self._last_speed is not None and abs(want - self._last_speed) < 1.0:
+        want = round(self.speeds.to_air(speed) * 2.0) / 2.0
+        lo, hi = self.speeds.air_min, self.speeds.air_max
+        want = min(max(want, math.ceil(lo * 2.0) / 2.0), math.floor(hi * 2.0) / 2.0)
+        if self._last_speed is not None and abs(want - self._last_speed) < 0.5:
             return
-        if self._last_speed is None or abs(want - self._last_speed) >= 1.0:
-            self._speed_asked_at = now
+        self._speed_asked_at = now
         self._last_speed = want
         kind = 1.0 if self.eta_config.hover else 0.0  # ground speed for a copter, else airspeed
         self.link.command_long("MAV_CMD_DO_CHANGE_SPEED", (kind, want, -1.0), now)

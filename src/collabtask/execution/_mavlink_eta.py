@@ -95,12 +95,25 @@ class EtaConfig:
     """No point it is sent to lies farther than this from the frame origin (m)."""
     late_hold: float = 2.0
     """Seconds a lateness beyond ``late_ok`` must last before it gives the task back."""
+    slack: float = 0.0
+    """Seconds early the transit plans to reach the gate leg: what the path model misses
+    of a real autopilot's turns is then early, which the gate leg flies off (slower, or
+    by a dogleg), rather than late, which an aircraft ignoring speed requests cannot
+    make up."""
+    speed_lag: float = 0.0
+    """Time constant (s) of the autopilot's speed response (ArduPlane's TECS_TIME_CONST):
+    the speed it asks for is led so that the *average* speed over the time left makes
+    the time (0: it follows at once)."""
 
     def __post_init__(self) -> None:
         for name in ("turn_radius", "cruise", "max_speed", "run_in", "capture"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a number > 0, got {v!r}")
+        for name in ("speed_lag", "slack"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
         if not 0 <= self.min_speed <= self.cruise <= self.max_speed:
             raise ValueError(
                 f"speeds: expected 0 <= min_speed <= cruise <= max_speed, got "
@@ -202,6 +215,8 @@ class EtaController:
         self._side = 0.0
         self._late_since: float | None = None
         self._here = self.pre_gate
+        self._v0 = config.cruise
+        self._cruise = config.cruise
         self._slowest = config.min_speed
 
     # ------------------------------------------------------------------ geometry
@@ -225,7 +240,6 @@ class EtaController:
                 shortest[side] = float(np.min(self.approach_points(fix)[2]))
             self._side = 1.0 if shortest[1.0] <= shortest[-1.0] else -1.0
         nx, ny = -self._u[1] * self._side, self._u[0] * self._side
-        gx, gy = self.gate
         qx, qy = self.pre_gate
         hs = np.linspace(0.0, c.max_offset, _OFFSETS)
         # Sideways, and back along the line by 1.5 times as much: the turn onto the
@@ -233,13 +247,18 @@ class EtaController:
         back = _BACK * hs
         wx = qx + hs * nx - back * self._u[0]
         wy = qy + hs * ny - back * self._u[1]
+        return hs, np.stack([wx, wy], axis=1), self.lengths_via(fix, wx, wy)
+
+    def lengths_via(self, fix: EtaFix, wx: np.ndarray, wy: np.ndarray) -> np.ndarray:
+        """Modelled length (m) through each approach point ``(wx, wy)``, the gate and the run-in."""
+        c = self.config
+        gx, gy = self.gate
         r = c.turn_radius
         first, course = reach(fix.x, fix.y, fix.course, wx, wy, r)
         into = np.arctan2(gy - wy, gx - wx)
         leg = np.hypot(gx - wx, gy - wy)
         lengths = first + corner(course, into, r) + leg + corner(into, self.theta, r) + c.run_in
-        lengths = np.where(np.hypot(wx, wy) > c.fence, np.inf, lengths)
-        return hs, np.stack([wx, wy], axis=1), lengths
+        return np.where(np.hypot(wx, wy) > c.fence, np.inf, lengths)
 
     def direct_length(self, fix: EtaFix) -> float:
         """Modelled length (m) straight to the gate, the turn onto the heading, the run-in."""
@@ -259,14 +278,19 @@ class EtaController:
         fix: EtaFix,
         fastest: float | None = None,
         slowest: float | None = None,
+        cruise: float | None = None,
     ) -> Guidance:
         """The guidance for the coming period (see the module doc).
 
         ``fastest`` and ``slowest``: the speeds it can count on (default the
-        configured ones; the speed it holds when speed requests are ignored).
+        configured ones; the speed it holds when speed requests are ignored);
+        ``cruise``: the speed it plans on (default the configured one), all over
+        the ground.
         """
         c = self.config
+        self._cruise = c.cruise if cruise is None else cruise
         self._here = (fix.x, fix.y)
+        self._v0 = fix.ground_speed
         self._slowest = c.min_speed if slowest is None else max(slowest, c.min_speed)
         fastest = c.max_speed if fastest is None else max(min(fastest, c.max_speed), 0.1)
         left = self.time - now
@@ -300,7 +324,7 @@ class EtaController:
         d = math.hypot(gx - fix.x, gy - fix.y)
         slow = max(self._slowest, 1.0)
         extra = slow * left - path  # metres it must add even at the slowest speed
-        if extra <= slow * c.late_ok or d < 2.0 * c.turn_radius:
+        if extra <= slow * min(c.late_ok, 0.25) or d < 2.0 * c.turn_radius:
             return self.gate
         half = d / 2.0
         o = min(math.sqrt(max((half + extra / 2.0) ** 2 - half * half, 0.0)), d)
@@ -349,16 +373,42 @@ class EtaController:
         give_back: bool,
     ) -> Guidance:
         c = self.config
-        want = fastest if left <= 0.0 else min(max(path / left, self._slowest), fastest)
+        slowest = self._slowest
         if c.hover:
-            want = max(want, min(c.cruise, fastest) * 0.25)
-        error = path / max(want, 1e-6) - left
-        late = path / fastest - left
+            slowest = max(slowest, min(self._cruise, fastest) * 0.25)
+        want, error = self.speed_for(path, left, slowest, fastest)
+        late = self.speed_for(path, left, fastest, fastest)[1]
         why = None
         if give_back and self._late(now, late):
             why = f"cannot cross on time: {late:.1f} s late at {fastest:.0f} m/s"
         send = waypoint if self.phase is Phase.RUN_IN else self._through(waypoint, self._here)
         return Guidance(self.phase, waypoint, want, error, path, why, send)
+
+    def speed_for(
+        self, path: float, left: float, slowest: float, fastest: float, v0: float | None = None
+    ) -> tuple[float, float]:
+        """The speed to ask for to cover ``path`` m in ``left`` s, within [slowest, fastest],
+        and the predicted arrival error (s, > 0 late) when asking for it, flying
+        ``v0`` m/s now (default: the last fix's ground speed).
+
+        The autopilot reaches a new speed with a first-order lag (``speed_lag``
+        ``tau``): asked for ``w`` from ``v0``, it covers ``w t + (v0 - w) k``
+        in ``t`` seconds, ``k = tau (1 - exp(-t / tau))``; the speed asked for
+        is the ``w`` that covers the path in the time left.
+        """
+        v0 = max(self._v0 if v0 is None else v0, 0.0)
+        fastest = max(fastest, 1e-3)
+        if left <= 0.0:
+            return fastest, path / fastest - left
+        tau = self.config.speed_lag
+        k = tau * (1.0 - math.exp(-left / tau)) if tau > 0 else 0.0
+        k = min(k, 0.5 * left)
+        w = (path - v0 * k) / (left - k)
+        w = min(max(w, slowest), fastest)
+        covered = w * (left - k) + v0 * k
+        # What is left once the time is up, at the speed it then flies.
+        error = (path - covered) / max(w, 1e-3)
+        return w, error
 
     def _transit(self, now: float, left: float, fix: EtaFix, fastest: float) -> Guidance:
         c = self.config
@@ -371,18 +421,31 @@ class EtaController:
             and -c.run_in - 2.5 * c.turn_radius <= self.along(fix.x, fix.y) <= -c.run_in
         )
         direct = self.direct_length(fix) if corridor else math.inf
+        w_last = self.approach_point
+        at_w = (
+            w_last is not None
+            and math.hypot(w_last[0] - fix.x, w_last[1] - fix.y) <= c.capture + c.turn_radius
+        )
+        if at_w:
+            # At the approach point the way on to the gate is one it can take too.
+            direct = min(direct, self.direct_length(fix))
         best = int(np.argmin(lengths))
         shortest = min(direct, float(lengths[best]))
         if not math.isfinite(shortest):
             why = "the approach leaves the fence"
             return Guidance(self.phase, self.gate, c.cruise, math.inf, math.inf, why)
-        late = shortest / fastest - left
+        late = self.speed_for(shortest, left, fastest, fastest)[1]
         if self._late(now, late):
             why = f"cannot cross on time: {late:.1f} s late at {fastest:.0f} m/s"
             return Guidance(self.phase, self.gate, fastest, late, shortest, why)
-        cruise = min(c.cruise, fastest)
-        v = min(max(fix.ground_speed, 0.5 * cruise), fastest)
-        need = v * left
+        # It plans on flying the cruise speed (within what it can count on): the speed
+        # range either side of it stays for what the path model gets wrong.  ``need``
+        # is what it covers in the time left, from the speed it flies now.
+        cruise = min(max(self._cruise, self._slowest), fastest)
+        v = cruise
+        tau = c.speed_lag
+        k = min(tau * (1.0 - math.exp(-max(left, 0.0) / tau)), 0.5 * max(left, 0.0)) if tau else 0.0
+        need = v * (left - c.slack - k) + max(fix.ground_speed, 0.0) * k
         if corridor and need <= direct + v * c.late_ok:
             # The straight way to the gate is not early: take it.
             self.phase = Phase.GATE
@@ -393,12 +456,16 @@ class EtaController:
             # A rotorcraft waits at the gate rather than fly a longer way.
             return self._loiter(left, fix, cruise, v, need, shortest)
         frozen = self.approach_point is not None and self._near(fix, self.approach_point)
+        if frozen and self._inside_turn(fix, self.approach_point):
+            # Inside its turning circle: the autopilot would fly past it and come back.
+            # Pick the approach anew (the point cannot be circled any worse).
+            frozen = False
         if frozen:
             # Committed to the approach point: it no longer moves (a point that moves
             # as the aircraft reaches it is one it circles).
             assert self.approach_point is not None
             wp = self.approach_point
-            length = float(np.interp(self.offset, hs, lengths))
+            length = float(self.lengths_via(fix, np.array([wp[0]]), np.array([wp[1]]))[0])
         else:
             if need <= float(lengths[best]):
                 h = float(hs[best])  # on time or late: the shortest offset, and more speed
@@ -416,7 +483,7 @@ class EtaController:
             wp = (float(w[0]), float(w[1]))
             self.approach_point = wp
         self.phase = Phase.TRANSIT
-        want = min(max(length / max(left, 1e-6), cruise), fastest)
+        want, error = self.speed_for(length, left, min(cruise, fastest), fastest)
         # Within reach of the approach point and not early: on to the gate.
         into = math.atan2(self.gate[1] - wp[1], self.gate[0] - wp[0])
         turn = abs(_wrap(into - fix.course))
@@ -431,7 +498,18 @@ class EtaController:
             path = self.direct_length(fix)
             return self._committed(now, left, path, fastest, self.gate, give_back=True)
         send = self._through(wp, (fix.x, fix.y))
-        return Guidance(self.phase, wp, want, length / want - left, length, None, send)
+        return Guidance(self.phase, wp, want, error, length, None, send)
+
+    def _inside_turn(self, fix: EtaFix, p: tuple[float, float] | None) -> bool:
+        """Whether ``p`` lies inside the circle the aircraft turns on towards it."""
+        if p is None:
+            return False
+        r = self.config.turn_radius
+        dx, dy = p[0] - fix.x, p[1] - fix.y
+        side = 1.0 if -math.sin(fix.course) * dx + math.cos(fix.course) * dy >= 0.0 else -1.0
+        cx = fix.x - side * r * math.sin(fix.course)
+        cy = fix.y + side * r * math.cos(fix.course)
+        return math.hypot(p[0] - cx, p[1] - cy) < r
 
     def _near(self, fix: EtaFix, p: tuple[float, float]) -> bool:
         return math.hypot(p[0] - fix.x, p[1] - fix.y) < 2.0 * self.config.turn_radius

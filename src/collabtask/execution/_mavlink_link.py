@@ -26,6 +26,12 @@ executor's adapter (:mod:`._mavlink`) feeds it and drains it.
   unanswered.  A newer command of the same kind replaces a pending one.
   Each result is a :class:`CommandResult` the executor collects with
   :meth:`AutopilotLink.results`; a refusal is a NACK.
+* **Parameters.**  :meth:`AutopilotLink.read_param` asks for one
+  parameter by name (PARAM_REQUEST_READ, ``param_index`` -1), sent again
+  like a command until its PARAM_VALUE arrives; an autopilot without that
+  parameter does not answer (ArduPilot), which after every retry is a
+  :class:`CommandResult` ``PARAM:<name>`` with ``NO_ACK``.  Values land in
+  :attr:`AutopilotLink.params`.
 * **Link loss.**  No HEARTBEAT for ``link_timeout`` seconds: the link is
   down (:attr:`AutopilotLink.up` false) and pending commands are dropped;
   the next HEARTBEAT brings it up again and asks for the streams anew.
@@ -281,6 +287,8 @@ class AutopilotLink:
         self._next_heartbeat = -math.inf
         self._interval_refused = False
         self._log = log or (lambda level, text: None)
+        self.params: dict[str, float] = {}
+        """Parameters the autopilot answered for (name -> value)."""
         self.statustext: list[tuple[int, str]] = []
         """(severity, text) of every STATUSTEXT the autopilot sent (newest last, 20 kept)."""
 
@@ -401,6 +409,15 @@ class AutopilotLink:
         }
         self._send("MISSION_ITEM_INT", Outgoing("MISSION_ITEM_INT", fields), now)
 
+    def read_param(self, name: str, now: float) -> None:
+        """Ask for parameter ``name`` (PARAM_REQUEST_READ by id), retried until answered."""
+        fields: dict[str, Any] = {
+            **self._target_fields(),
+            "param_id": name.encode("ascii"),
+            "param_index": -1,
+        }
+        self._send(f"PARAM:{name}", Outgoing("PARAM_REQUEST_READ", fields), now)
+
     def request_streams(self, now: float) -> None:
         """Ask for every stream the executor reads (SET_MESSAGE_INTERVAL, or the fallback)."""
         if self._interval_refused:
@@ -515,6 +532,19 @@ class AutopilotLink:
         del self._pending[key]
         self._finish(key, result == "ACCEPTED", result, p.attempts, now)
 
+    def _param_value(self, msg: Any, now: float) -> None:
+        raw = msg.param_id
+        name = (raw.decode("ascii", "replace") if isinstance(raw, bytes) else str(raw)).rstrip(
+            "\x00"
+        )
+        value = float(msg.param_value)
+        if not math.isfinite(value):
+            return
+        self.params[name] = value
+        p = self._pending.pop(f"PARAM:{name}", None)
+        if p is not None:
+            self._finish(f"PARAM:{name}", True, "ACCEPTED", p.attempts, now)
+
     def _mission_ack(self, msg: Any, now: float) -> None:
         p = self._pending.pop("MISSION_ITEM_INT", None)
         if p is None:
@@ -532,5 +562,6 @@ _HANDLERS: dict[str, Callable[[AutopilotLink, Any, float], None]] = {
     "STATUSTEXT": AutopilotLink._statustext,
     "COMMAND_ACK": AutopilotLink._command_ack,
     "MISSION_ACK": AutopilotLink._mission_ack,
+    "PARAM_VALUE": AutopilotLink._param_value,
 }
 """Message name -> handler (HEARTBEAT is handled first: it names the autopilot)."""

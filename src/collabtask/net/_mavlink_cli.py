@@ -40,12 +40,20 @@ def add_mavlink_args(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--mav-turn-radius", metavar="M", help="turn radius bids and the approach assume"
     )
-    g.add_argument("--mav-cruise", metavar="M/S", help="speed it bids with (default: the kind's)")
     g.add_argument(
-        "--mav-max-speed", metavar="M/S", help="fastest it asks for (default 1.25 x cruise)"
+        "--mav-cruise",
+        metavar="M/S",
+        help="speed it plans on (default: the autopilot's AIRSPEED_CRUISE, else the kind's)",
     )
     g.add_argument(
-        "--mav-min-speed", metavar="M/S", help="slowest it asks for (default: the kind's)"
+        "--mav-max-speed",
+        metavar="M/S",
+        help="fastest it asks for (default: the autopilot's AIRSPEED_MAX, else 1.25 x cruise)",
+    )
+    g.add_argument(
+        "--mav-min-speed",
+        metavar="M/S",
+        help="slowest it asks for (default: the autopilot's AIRSPEED_MIN, else the kind's)",
     )
     g.add_argument("--mav-run-in", default="300", metavar="M", help="straight run-in (default 300)")
     g.add_argument(
