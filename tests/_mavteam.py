@@ -9,6 +9,7 @@ line the MAVLink body logs for each crossing.
 
 from __future__ import annotations
 
+import os
 import random
 import re
 import signal
@@ -36,10 +37,10 @@ GRID = [
 ]  # fmt: skip
 MAV = [
     "--kind", "fixed-wing", "--executor", "mavlink", "--origin", ORIGIN,
-    "--mav-cruise", "34", "--mav-max-speed", "40", "--mav-min-speed", "30", "--mav-turn-radius", "150",
+    "--mav-turn-radius", "150",
 ]  # fmt: skip
-"""The c172x cruises at 36 m/s and turns on ~100 m at 45 degrees of bank: it bids a
-little slower and wider, and the ETA controller takes up the difference."""
+"""The c172x turns on ~130 m at 45 degrees of bank: the approach assumes a little wider.
+Its speeds (range, cruise, lag) the body reads from the autopilot's parameters."""
 
 CROSSED = re.compile(
     r"\[(?P<v>v\d+)\] INFO (?P=v): mavlink: crossed (?P<task>\S+) at t=(?P<t>[-\d.]+) "
@@ -70,7 +71,14 @@ class Crossing:
 class MavTeam:
     """``size`` aircraft under their nodes, and the simulator's hooks."""
 
-    def __init__(self, tmp: Path, size: int, *, ignore_speed: tuple[int, ...] = ()) -> None:
+    def __init__(
+        self,
+        tmp: Path,
+        size: int,
+        *,
+        ignore_speed: tuple[int, ...] = (),
+        old_params: tuple[int, ...] = (),
+    ) -> None:
         self.tmp = tmp
         self.size = size
         self.epoch = repr(time.time())
@@ -84,6 +92,7 @@ class MavTeam:
         argv = [sys.executable, str(HERE / "_mavsim.py"), "--origin", ORIGIN]
         argv += ["--ports", ",".join(map(str, self.ports)), "--starts", starts]
         argv += ["--ignore-speed", ",".join(map(str, ignore_speed)), "--duration", "400"]
+        argv += ["--old-params", ",".join(map(str, old_params))]
         argv += ["--track", str(tmp / "track.csv")]
         self.logs["sim"] = tmp / "sim.log"
         with self.logs["sim"].open("wb") as f:
@@ -98,6 +107,8 @@ class MavTeam:
             argv += ["--mavlink", f"udpin:127.0.0.1:{self.ports[i]}", "--at", "0,0,0"]
             argv += ["--journal", str(self.journal(i)), "--epoch", self.epoch, *self.net]
             argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0"]
+            if os.environ.get("COLLABTASK_MAV_DEBUG"):
+                argv += ["-vv"]
             log = self.tmp / f"v{i}.log"
             self.logs[f"v{i}"] = log
             with log.open("wb") as f:
@@ -194,3 +205,5 @@ class MavTeam:
             except (OSError, subprocess.TimeoutExpired):  # pragma: no cover
                 self.sim.kill()
                 self.sim.wait()
+        if self.sim.stdin is not None and not self.sim.stdin.closed:
+            self.sim.stdin.close()

@@ -3,19 +3,16 @@
 Each aircraft is a JSBSim ``c172x`` behind the test endpoint
 (``tests/_mavsim.py``, ArduPlane's guided-mode behaviour the executor relies
 on), each flown by its own ``collabtask node --executor mavlink`` process
-over UDP on loopback.  Real time: a test flies one to three minutes (re-offers after a
-give-back re-plan the whole group).
-
-Opt-in (``COLLABTASK_REALTIME=1``) until they pass reliably: real-time aircraft
-on a shared 2-core machine missed the 1.5 s tolerance (1.9 s) or kept giving a
-part back under load; the sans-IO tests of the executor and its ETA
-controller (``tests/test_mavlink.py``) run in every suite.
+over UDP on loopback.  Real time: each test flies about a minute and a half
+(slow; in the suite).  After a run the logs and tracks are kept in
+``$TMPDIR/collabtask-mavlink-last/<test>/``; ``COLLABTASK_MAV_DEBUG=1`` logs
+every control period's guidance too.
 """
 
 from __future__ import annotations
 
-import os
 import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -26,23 +23,18 @@ pytest.importorskip("pymavlink")
 
 from _mavteam import MavTeam
 
-pytestmark = pytest.mark.skipif(
-    os.environ.get("COLLABTASK_REALTIME") != "1",
-    reason="real-time JSBSim team tests: COLLABTASK_REALTIME=1 runs them (not yet reliable "
-    "under load)",
-)
-
 TIME_OK = 1.5
 HEADING_OK = 15.0
 
 
 @pytest.fixture
-def teams(tmp_path: Path) -> Iterator[list[MavTeam]]:
+def teams(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[list[MavTeam]]:
     made: list[MavTeam] = []
     yield made
     for t in made:
         t.stop()
-    keep = Path("/tmp/collabtask-mavlink-last")
+    # The logs and tracks of the last run of each test, for a post-mortem.
+    keep = Path(tempfile.gettempdir()) / "collabtask-mavlink-last" / request.node.name
     shutil.rmtree(keep, ignore_errors=True)
     shutil.copytree(tmp_path, keep, ignore=shutil.ignore_patterns("*.db*"))
 
@@ -65,7 +57,7 @@ def test_three_jsbsim_aircraft_fly_the_three_phase_mission_on_time(
     # v2 keeps its trim airspeed whatever DO_CHANGE_SPEED asks (acknowledged, ignored);
     # v1's autopilot refuses its first SET_MESSAGE_INTERVAL (a NACK the operator must
     # see; the executor falls back on REQUEST_DATA_STREAM).
-    team = MavTeam(tmp_path, 3, ignore_speed=(2,))
+    team = MavTeam(tmp_path, 3, ignore_speed=(2,), old_params=(0,))
     teams.append(team)
     team.hook("nack 1 MAV_CMD_SET_MESSAGE_INTERVAL 1")
     team.start()
@@ -129,7 +121,11 @@ def test_a_lost_link_and_a_mode_change_each_give_the_task_back_and_a_peer_comple
     assert all(len(done[p]) == 1 for p in parts), done
     # Each given-back part was performed by a peer, and only once.
     assert done[act] != [cut] and done[assess] != [switched], done
-    # Each re-offered part was flown by a peer: crossed on the heading it was awarded.
-    for c in team.crossings():
-        if c.task in (act, assess):
-            assert c.heading_error <= HEADING_OK, c
+    # Each re-offered part was flown by a peer: crossed at the time and on the heading it
+    # was awarded.
+    crossed = {c.task: c for c in team.crossings() if c.task in parts}
+    for p in (act, assess):
+        c = crossed[p]
+        assert [c.vehicle] == done[p]
+        assert abs(c.time_error) <= TIME_OK, c
+        assert c.heading_error <= HEADING_OK, c
