@@ -13,7 +13,8 @@ sans-IO :class:`~._mavlink_link.AutopilotLink` and sends what that queues.
   paper's heading; fuel is the battery's percentage of the kind's capacity.
 * **Bids.**  The kind's own cost model (:class:`~collabtask.vehicles.VehicleBidder`,
   Dubins paths for fixed wings) prices every bid from that pose, projected
-  ``reaction`` s ahead on its course at its ground speed.  It does not bid
+  ``reaction`` s ahead on its course at its ground speed, at
+  :data:`BID_SPEED` times the cruise speed.  It does not bid
   while it cannot fly an award (:meth:`MavlinkExecutor.unready`): link
   down, not armed, not in the guided mode, a failsafe, low battery, below
   the altitude floor, or the target outside the fence.
@@ -22,8 +23,14 @@ sans-IO :class:`~._mavlink_link.AutopilotLink` and sends what that queues.
   point to fly to (MAV_CMD_DO_REPOSITION in a COMMAND_INT, or a
   MISSION_ITEM_INT with ``current = 2``) and the speed to ask for
   (MAV_CMD_DO_CHANGE_SPEED).  A speed request the autopilot acknowledges
-  but does not follow is noticed (its airspeed stays short of the request)
-  and the controller then counts on the speed it holds.
+  but does not follow is noticed (its airspeed stays well off where the lag
+  of a following autopilot would have taken it) and the controller then
+  counts on the speed it holds.
+* **Speeds.**  Once the link is up it reads a fixed wing's own speed range,
+  cruise speed and speed lag (PARAM_REQUEST_READ, :mod:`._mavlink_speed`),
+  never asks for an airspeed outside that range, and turns the ground
+  speed the controller wants into the airspeed to ask for by the ratio the
+  autopilot reports (VFR_HUD).
 * **Crossing.**  From each fix: when the along-track distance to the
   target changes sign, the crossing time, position and course are
   interpolated between the two fixes (the autopilot's own boot-time
