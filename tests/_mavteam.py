@@ -13,6 +13,7 @@ import os
 import random
 import re
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -49,6 +50,18 @@ CROSSED = re.compile(
 )
 
 
+def _free_udp_ports(n: int) -> list[int]:
+    """``n`` loopback UDP ports nothing is bound to now (the system picks them)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
 @dataclass(frozen=True)
 class Crossing:
     vehicle: str
@@ -82,8 +95,7 @@ class MavTeam:
         self.tmp = tmp
         self.size = size
         self.epoch = repr(time.time())
-        base = random.randint(30000, 50000)
-        self.ports = [base + i for i in range(size)]
+        self.ports = _free_udp_ports(size)
         self.net = ["--transport", "udp", "--group", f"239.255.{random.randint(1, 254)}.11"]
         self.net += ["--port", str(random.randint(20000, 29999)), "--interface", "127.0.0.1"]
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
