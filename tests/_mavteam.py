@@ -9,9 +9,11 @@ line the MAVLink body logs for each crossing.
 
 from __future__ import annotations
 
+import os
 import random
 import re
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -36,16 +38,28 @@ GRID = [
 ]  # fmt: skip
 MAV = [
     "--kind", "fixed-wing", "--executor", "mavlink", "--origin", ORIGIN,
-    "--mav-cruise", "34", "--mav-max-speed", "40", "--mav-min-speed", "30", "--mav-turn-radius", "150",
+    "--mav-turn-radius", "150",
 ]  # fmt: skip
-"""The c172x cruises at 36 m/s and turns on ~100 m at 45 degrees of bank: it bids a
-little slower and wider, and the ETA controller takes up the difference."""
+"""The c172x turns on ~130 m at 45 degrees of bank: the approach assumes a little wider.
+Its speeds (range, cruise, lag) the body reads from the autopilot's parameters."""
 
 CROSSED = re.compile(
     r"\[(?P<v>v\d+)\] INFO (?P=v): mavlink: crossed (?P<task>\S+) at t=(?P<t>[-\d.]+) "
     r"\(assigned (?P<at>[-\d.]+), [^)]*\) at \((?P<x>[-\d]+), (?P<y>[-\d]+)\), (?P<off>[\d.]+) m "
     r"off, heading (?P<h>\d+) \(assigned (?P<ah>\d+)\)"
 )
+
+
+def _free_udp_ports(n: int) -> list[int]:
+    """``n`` loopback UDP ports nothing is bound to now (the system picks them)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 @dataclass(frozen=True)
@@ -70,12 +84,18 @@ class Crossing:
 class MavTeam:
     """``size`` aircraft under their nodes, and the simulator's hooks."""
 
-    def __init__(self, tmp: Path, size: int, *, ignore_speed: tuple[int, ...] = ()) -> None:
+    def __init__(
+        self,
+        tmp: Path,
+        size: int,
+        *,
+        ignore_speed: tuple[int, ...] = (),
+        old_params: tuple[int, ...] = (),
+    ) -> None:
         self.tmp = tmp
         self.size = size
         self.epoch = repr(time.time())
-        base = random.randint(30000, 50000)
-        self.ports = [base + i for i in range(size)]
+        self.ports = _free_udp_ports(size)
         self.net = ["--transport", "udp", "--group", f"239.255.{random.randint(1, 254)}.11"]
         self.net += ["--port", str(random.randint(20000, 29999)), "--interface", "127.0.0.1"]
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
@@ -84,6 +104,7 @@ class MavTeam:
         argv = [sys.executable, str(HERE / "_mavsim.py"), "--origin", ORIGIN]
         argv += ["--ports", ",".join(map(str, self.ports)), "--starts", starts]
         argv += ["--ignore-speed", ",".join(map(str, ignore_speed)), "--duration", "400"]
+        argv += ["--old-params", ",".join(map(str, old_params))]
         argv += ["--track", str(tmp / "track.csv")]
         self.logs["sim"] = tmp / "sim.log"
         with self.logs["sim"].open("wb") as f:
@@ -98,6 +119,8 @@ class MavTeam:
             argv += ["--mavlink", f"udpin:127.0.0.1:{self.ports[i]}", "--at", "0,0,0"]
             argv += ["--journal", str(self.journal(i)), "--epoch", self.epoch, *self.net]
             argv += [*GRID, "--insecure", "--seed", str(i), "--telemetry", "0"]
+            if os.environ.get("COLLABTASK_MAV_DEBUG"):
+                argv += ["-vv"]
             log = self.tmp / f"v{i}.log"
             self.logs[f"v{i}"] = log
             with log.open("wb") as f:
@@ -194,3 +217,5 @@ class MavTeam:
             except (OSError, subprocess.TimeoutExpired):  # pragma: no cover
                 self.sim.kill()
                 self.sim.wait()
+        if self.sim.stdin is not None and not self.sim.stdin.closed:
+            self.sim.stdin.close()
