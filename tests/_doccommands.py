@@ -571,7 +571,10 @@ def is_server(text: str) -> bool:
         return False
     words, sep = statements[-1]
     args = program(words)
-    return args is not None and sep != "&" and subcommand(args)[:1] in ([s] for s in SERVERS)
+    if args is None or sep == "&":
+        return False
+    path = subcommand(args)
+    return bool(path) and path[0] in SERVERS
 
 
 SESSION_RC = "__doctest_rc"

@@ -45,8 +45,6 @@ import _doccommands as dc
 COMMANDS = dc.all_commands()
 TIMEOUT = 60.0  # seconds for one command that is not a server
 
-pytestmark = pytest.mark.filterwarnings("ignore::ResourceWarning")
-
 
 class Pages:
     """One scratch directory per page, and which of its commands already ran there."""
@@ -144,8 +142,8 @@ def _params() -> list[object]:
 def test_doc_command(cmd: dc.Command, pages: Pages) -> None:
     if cmd.kind == "synopsis":
         assert not dc.check_synopsis(cmd.text)
-    elif cmd.kind == "parse":
-        assert not dc.check_parse(cmd.text, {})
+    elif cmd.kind == "parse":  # with the page's $EPOCH, if an earlier block sets it
+        assert not dc.check_parse("; ".join([*_prelude(cmd), cmd.text]), {})
     elif cmd.kind == "session":
         _check_session(cmd, _session(cmd, pages))
     else:
