@@ -230,7 +230,9 @@ def test_parse_check_uses_the_real_parser() -> None:
 
 LINK = re.compile(r"!?\[(?P<text>[^\]]*)\]\((?P<target>[^)\s]+)(?:\s+\"[^\"]*\")?\)")
 CODE_SPAN = re.compile(r"(`+)(?P<code>.+?)\1")
-TOP = ("examples", "docs", "src", "tests", "scripts", "fuzz")
+TOP = ("examples", "docs", "src", "tests", "scripts", "fuzz", "ros2")
+"""Top-level folders of the repository (a path starting with one is from the top; `ros2/`
+is the colcon package, not the `collabtask.ros2` module)."""
 PACKAGE = dc.ROOT / "src" / "collabtask"
 
 
