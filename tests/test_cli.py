@@ -218,3 +218,12 @@ def test_smoke_every_command_helps_and_refuses_a_bad_option_in_one_line(
     # The unknown option, or first what the command cannot do without.
     assert err.startswith(f"collabtask {' '.join(path)}: error: "), err
     assert "--no-such-option" in err or "required" in err, err
+
+
+def test_a_negative_position_is_a_value_not_an_option() -> None:
+    # Issue 16: `--at -100,0` said "expected one argument"; only `--at=-100,0` worked.
+    parser = cli.build_parser()
+    args = parser.parse_args(["inject", "three-phase", "--at", "-100,0", "--insecure"])
+    assert args.at == "-100,0"
+    args = parser.parse_args(["node", "--id", "v1", "--at", "-1.5e3,-20,90", "--insecure"])
+    assert args.at == "-1.5e3,-20,90"

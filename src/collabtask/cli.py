@@ -16,10 +16,11 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
 from types import ModuleType
-from typing import NoReturn
+from typing import Any, NoReturn
 
 __all__ = ["main"]
 
@@ -89,6 +90,12 @@ def _version() -> str:
 class _Parser(argparse.ArgumentParser):
     """A usage mistake is one line that names it and where to look (exit 2), not the
     usage block (``--help`` shows that)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # ``--at -100,0`` is a value, as ``--at -100`` is: argparse takes only plain
+        # numbers for negative values and read "-100,0" as an unknown option.
+        self._negative_number_matcher = re.compile(r"^-\.?\d[\d.,eE+-]*$")
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (--help lists the options)\n")
