@@ -227,3 +227,14 @@ def test_a_negative_position_is_a_value_not_an_option() -> None:
     assert args.at == "-100,0"
     args = parser.parse_args(["node", "--id", "v1", "--at", "-1.5e3,-20,90", "--insecure"])
     assert args.at == "-1.5e3,-20,90"
+
+
+def test_a_revoked_key_file_that_does_not_exist_is_named_as_missing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    keys = tmp_path / "keys"
+    assert cli.main(["keys", "gen", "--id", "op", "--out", str(keys)]) == 0
+    missing = str(keys / "gone.pub")
+    argv = ["keys", "roster", "--team", "t", "--revoke", missing, "--out", str(tmp_path / "r.toml")]
+    assert cli.main([*argv, str(keys / "op.pub")]) == 2
+    assert capsys.readouterr().err.endswith(f"--revoke {missing!r}: no such key file\n")

@@ -116,7 +116,9 @@ def _roster(args: argparse.Namespace) -> int:
         try:
             revoked.add(decode_key(item))
         except ValueError as exc:
-            print(f"collabtask keys: error: --revoke {item!r}: {exc}", file=sys.stderr)
+            looks_like_path = "/" in item or item.endswith((".pub", ".key"))
+            why = "no such key file" if looks_like_path else str(exc)
+            print(f"collabtask keys: error: --revoke {item!r}: {why}", file=sys.stderr)
             return 2
     roster = Roster(args.team, members, frozenset(revoked))
     out = Path(args.out)
