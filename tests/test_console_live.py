@@ -173,6 +173,16 @@ class LiveTeam:
         except urllib.error.HTTPError as exc:
             return exc.code, json.loads(exc.read())
 
+    def inject(self, body: dict[str, Any]) -> str:
+        """Inject through the console once its network is open; the group id."""
+        status, answer = self.post("/api/inject", body)
+        opening = time.monotonic() + 30.0  # a loaded machine may take a while to open
+        while status == 409 and time.monotonic() < opening:
+            time.sleep(0.2)
+            status, answer = self.post("/api/inject", body)
+        assert status == 200, answer
+        return str(answer["group"])
+
     def wait(self, pred: Callable[[], bool], timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
         while not pred():
@@ -358,14 +368,7 @@ def test_console_over_udp_shows_the_reoffer_when_an_assignee_is_killed(
 ) -> None:
     team = live_team("udp")
     team.start()
-    inject = {"template": "three-phase", "x": 0.0, "y": 0.0, "request_id": "kill-test"}
-    status, body = team.post("/api/inject", inject)
-    opening = time.monotonic() + 30.0
-    while status == 409 and time.monotonic() < opening:
-        time.sleep(0.2)
-        status, body = team.post("/api/inject", inject)
-    assert status == 200, body
-    group = body["group"]
+    group = team.inject({"template": "three-phase", "x": 0.0, "y": 0.0, "request_id": "kill-test"})
     parts: list[dict[str, Any]] = []
 
     def assigned() -> bool:
@@ -429,14 +432,7 @@ def test_a_geographic_team_with_an_origin_each_flies_a_target_given_in_latitude_
     )
     team = live_team("udp", geo=geo)
     team.start()
-    inject = {"template": "three-phase", "lat": target.lat, "lon": target.lon}
-    status, body = team.post("/api/inject", inject)
-    opening = time.monotonic() + 30.0
-    while status == 409 and time.monotonic() < opening:
-        time.sleep(0.2)
-        status, body = team.post("/api/inject", inject)
-    assert status == 200, body
-    group = body["group"]
+    group = team.inject({"template": "three-phase", "lat": target.lat, "lon": target.lon})
     final: dict[str, Any] = {}
 
     def done() -> bool:
