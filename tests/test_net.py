@@ -608,11 +608,21 @@ def test_a_zenoh_connect_to_nothing_says_nothing_listens_there_in_one_line() -> 
         text=True,
         timeout=60,
     )
-    assert done.returncode != 0
+    assert done.returncode == 1  # the command was right, the network refused: run time
     last = done.stderr.strip().splitlines()[-1]
     assert last.startswith("collabtask inject: error: zenoh: cannot open session: ")
     assert f"tcp/127.0.0.1:{port}" in last and "nothing listening there" in last
     assert ".rs:" not in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_endpoint_port_out_of_range_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("zenoh")
+    assert main(["router", "--listen", "tcp/127.0.0.1:70000"]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        "collabtask router: error: zenoh: endpoint 'tcp/127.0.0.1:70000': "
+        "port '70000' is not in 1..65535\n"
+    )
 
 
 def test_bench_net_bad_transport_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -41,6 +41,7 @@ from ._transport import (
     DEFAULT_PORT,
     Transport,
     TransportError,
+    TransportUnavailable,
     UdpConfig,
     UdpMulticast,
     ZenohConfig,
@@ -75,9 +76,10 @@ class UsageError(ValueError):
 
 
 def fail(prog: str, exc: Exception) -> int:
-    """Print one error line for ``prog`` and return the usage exit code."""
+    """Print one error line for ``prog``; the exit code: 1 if the network refused at run
+    time (:class:`TransportUnavailable`), else 2 (a usage mistake)."""
     print(f"{prog}: error: {exc}", file=sys.stderr)
-    return 2
+    return 1 if isinstance(exc, TransportUnavailable) else 2
 
 
 def parse_floats(text: str, n: int, option: str, names: str) -> tuple[float, ...]:

@@ -58,6 +58,11 @@ class TransportError(RuntimeError):
     """A transport could not be opened (bad address, port in use, zenoh missing...)."""
 
 
+class TransportUnavailable(TransportError):
+    """The network refused at run time (a port in use, nothing listening where told to
+    connect): the command was right, the moment was not -- exit status 1, not 2."""
+
+
 class Transport(Protocol):
     """What a runtime needs from a network."""
 
@@ -204,7 +209,7 @@ class UdpMulticast:
         except OSError as exc:
             rx.close()
             tx.close()
-            raise TransportError(
+            raise TransportUnavailable(
                 f"udp: cannot join {c.group}:{c.port} on {c.interface}: {exc.strerror or exc}"
             ) from None
         return rx, tx
@@ -272,8 +277,7 @@ class ZenohConfig:
         if self.mode == "client" and not self.connect:
             raise TransportError("zenoh: client mode needs --connect endpoints of a router")
         for e in (*self.listen, *self.connect):
-            if "/" not in e:
-                raise TransportError(f"zenoh: endpoint {e!r} is not like tcp/127.0.0.1:7447")
+            check_endpoint(e)
 
     def key(self, dest: str | None) -> str:
         """The key a message for ``dest`` is published on."""
@@ -357,7 +361,7 @@ class ZenohTransport:
             # open() blocks (it may try its connect endpoints for a while): off the loop.
             self._session = await loop.run_in_executor(None, zenoh.open, conf)
         except zenoh.ZError as exc:
-            raise TransportError(f"zenoh: cannot open session: {zenoh_reason(exc)}") from None
+            raise TransportUnavailable(f"zenoh: cannot open session: {zenoh_reason(exc)}") from None
         self._open = True
 
         def on_sample(sample: Any) -> None:
@@ -423,6 +427,15 @@ class ZenohTransport:
             session.close()
 
         await asyncio.get_running_loop().run_in_executor(None, shut)
+
+
+def check_endpoint(e: str) -> None:
+    """Refuse an endpoint that is not ``proto/host:port`` with a port in 1..65535."""
+    if "/" not in e:
+        raise TransportError(f"zenoh: endpoint {e!r} is not like tcp/127.0.0.1:7447")
+    port = e.rsplit(":", 1)[1] if ":" in e.split("/", 1)[1] else ""
+    if port and not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise TransportError(f"zenoh: endpoint {e!r}: port {port!r} is not in 1..65535")
 
 
 def endpoints(values: Sequence[str] | None) -> tuple[str, ...]:

@@ -52,13 +52,19 @@ def configure(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ._options import fail
-    from ._transport import TransportError, endpoints, zenoh_config, zenoh_reason
+    from ._transport import (
+        TransportError,
+        TransportUnavailable,
+        check_endpoint,
+        endpoints,
+        zenoh_config,
+        zenoh_reason,
+    )
 
     try:
         listen, connect = endpoints(args.listen), endpoints(args.connect)
         for e in (*listen, *connect):
-            if "/" not in e:
-                raise TransportError(f"zenoh: endpoint {e!r} is not like tcp/127.0.0.1:7447")
+            check_endpoint(e)
         if not listen:
             raise TransportError("--listen: give at least one endpoint")
         conf = zenoh_config("router", listen, connect, args.scout)
@@ -67,7 +73,9 @@ def run(args: argparse.Namespace) -> int:
         try:
             session: Any = zenoh.open(conf)
         except zenoh.ZError as exc:
-            raise TransportError(f"zenoh: cannot open the router: {zenoh_reason(exc)}") from None
+            raise TransportUnavailable(
+                f"zenoh: cannot open the router: {zenoh_reason(exc)}"
+            ) from None
     except TransportError as exc:
         return fail(PROG, exc)
     stop = threading.Event()
