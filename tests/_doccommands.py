@@ -394,10 +394,10 @@ def assignments(cmds: list[Command], before: int) -> list[str]:
     for c in cmds:
         if c.line >= before:
             break
-        for words, _ in _statements(c.text):
-            if words and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*=.*", words[0]) and len(words) == 1:
-                out.append(strip_comment(c.text).split(";")[0].strip())
-                break
+        first = strip_comment(c.text).split(";")[0].strip()
+        # VAR=value or VAR=$(command with spaces), alone before any ';'
+        if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*=(\$\([^)]*\)|\S*)", first):
+            out.append(first)
     return out
 
 
