@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import random
+
 import msgspec
 import pytest
 
@@ -317,23 +319,106 @@ def test_a_solicitation_from_anyone_but_its_lead_is_dropped() -> None:
     assert late.stats["recv.Solicitation"] == 1 and late.known_groups()
 
 
-def test_without_auth_a_retraction_is_believed_from_its_issuer_or_two_relays_not_one() -> None:
-    # A spoofer retracting what it overhears, under a team member's id: without
-    # authentication one sender's word is not enough to drop a task.
+def test_without_auth_a_retraction_of_a_sealed_task_is_believed_only_with_its_secret() -> None:
+    # Soak seeds 6058 and 6197 (--insecure): mutated copies of genuine datagrams said
+    # "Retract" under the operator's own id, or under two members' ids, and a whole
+    # mission was withdrawn that the operator never retracted.  Ids prove nothing
+    # without authentication; the secret the request's seal commits to does.
     net = _team()
     gid = net.inject("op", "verify", PAPER_TARGET)
     net.run_until(8)
     v = net.nodes["doug3"]
-    v.receive(_datagram("doug2", Retract(gid), 900), net.now)
-    v.receive(_datagram("doug2", Retract(gid), 901), net.now)
-    assert v.stats["retract.unconfirmed"] == 2
-    assert gid in {r.group for r in v.known_groups()}
-    # A second, different relay (every node holding the tombstone answers with it) ...
-    v.receive(_datagram("doug4", Retract(gid), 902), net.now)
+    assert len(v.known_groups()[0].request.seal) == 16
+    forged = [
+        ("doug2", Retract(gid)),  # a member's id, no proof
+        ("doug4", Retract(gid)),  # a second member: two witnesses once sufficed
+        ("op", Retract(gid)),  # the issuer's own id: believed at once before
+        ("op", Retract(gid, bytes(16))),  # a proof that is not the secret
+        ("op", Retract(gid, bytes(16), gid)),  # a "copy" of itself
+    ]
+    for seq, (sender, body) in enumerate(forged, 900):
+        v.receive(_datagram(sender, body, seq), net.now)
+    assert v.stats["drop.unproven_retract"] == len(forged)
+    assert gid not in v._tombstones and gid in {r.group for r in v.known_groups()}
+    # The issuer's retraction carries the secret, and a relay of it (every holder of
+    # the tombstone answers stale reports with it) proves itself from anyone.
+    op = net.nodes["op"]
+    op.retract(gid, net.now)
+    genuine = next(decode(o.data).body for o in op.messages_to_send() if o.kind == "Retract")
+    assert isinstance(genuine, Retract) and genuine.proof
+    flip = bytes([genuine.proof[0] ^ 1]) + genuine.proof[1:]
+    v.receive(_datagram("op", msgspec.structs.replace(genuine, proof=flip), 910), net.now)
+    assert gid not in v._tombstones and v.stats["drop.unproven_retract"] == len(forged) + 1
+    v.receive(_datagram("doug2", genuine, 911), net.now)
     assert gid in v._tombstones
-    # ... or the issuer itself is believed at once.
-    gid2 = net.inject("op", "verify", PAPER_TARGET)
-    net.run_until(16)
-    w = net.nodes["doug4"]
-    w.receive(_datagram("op", Retract(gid2), 903), net.now)
-    assert gid2 in w._tombstones
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    v.receive(_datagram("doug4", status, 912), net.now)
+    answers = [decode(o.data).body for o in v.messages_to_send() if o.kind == "Retract"]
+    assert answers and all(a == genuine for a in answers)
+
+
+def test_without_auth_an_unsealed_task_is_retracted_by_its_issuer_or_two_relays_not_one() -> None:
+    # A request of a node before seals carries none: the older rule still holds for it.
+    v = Node("v9")
+    v.receive(_datagram("old", _offer("old#0001.1", "old"), 1), 0.0)
+    assert v.known_groups()[0].request.seal == b""
+    v.receive(_datagram("doug2", Retract("old#0001.1"), 2), 0.0)
+    v.receive(_datagram("doug2", Retract("old#0001.1"), 3), 0.0)
+    assert v.stats["retract.unconfirmed"] == 2 and "old#0001.1" not in v._tombstones
+    v.receive(_datagram("doug4", Retract("old#0001.1"), 4), 0.0)
+    assert "old#0001.1" in v._tombstones
+    w = Node("v8")
+    w.receive(_datagram("old", _offer("old#0001.2", "old"), 5), 0.0)
+    w.receive(_datagram("old", Retract("old#0001.2"), 6), 0.0)
+    assert "old#0001.2" in w._tombstones
+
+
+def test_a_task_keeps_its_first_seal_and_a_proof_of_an_unknown_task_is_no_tombstone() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    v = net.nodes["doug3"]
+    resealed = msgspec.structs.replace(status.record.request, seal=bytes(16))
+    record = msgspec.structs.replace(status.record, request=resealed)
+    v.receive(_datagram("doug2", Status(record, -1, 0.0), 900), net.now)
+    assert v.stats["drop.bad_seal"] == 1
+    # A proof this node cannot check (it never heard of the task) is not a tombstone.
+    late = Node("v9")
+    late.receive(_datagram("op", Retract(gid, bytes(16)), 1), net.now)
+    assert late.stats["retract.unknown"] == 1 and gid not in late._tombstones
+
+
+def test_a_disowned_copy_is_proven_a_copy_without_giving_away_the_genuine_secret() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    phantom = gid[:-1] + "7"  # a bit-flipped group id, carrying the genuine seal
+    op, v = net.nodes["op"], net.nodes["doug3"]
+    copy = Status(msgspec.structs.replace(status.record, group=phantom), -1, 0.0)
+    v.receive(_datagram("evil", copy, 900), net.now)
+    assert phantom in {r.group for r in v.known_groups()}
+    op.receive(_datagram("evil", copy, 901), net.now)
+    disown = next(decode(o.data).body for o in op.messages_to_send() if o.kind == "Retract")
+    assert isinstance(disown, Retract) and (disown.group, disown.copy_of) == (phantom, gid)
+    v.receive(_datagram("op", disown, 902), net.now)
+    assert phantom in v._tombstones
+    # The half-way key it reveals retracts no genuine group.
+    v.receive(_datagram("op", Retract(gid, disown.proof), 903), net.now)
+    v.receive(_datagram("op", Retract(gid, disown.proof, phantom), 904), net.now)
+    assert gid not in v._tombstones and v.stats["drop.unproven_retract"] == 2
+
+
+def test_a_restarted_issuer_still_retracts_what_it_injected_with_proof() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    snapshot = net.nodes["op"].snapshot()
+    again = Node("op", NodeConfig(can_lead=False), rng=random.Random(99))
+    again.restore(snapshot, net.now)
+    again.retract(gid, net.now)
+    retract = next(decode(o.data).body for o in again.messages_to_send() if o.kind == "Retract")
+    v = net.nodes["doug3"]
+    v.receive(_datagram("op", retract, 900), net.now)
+    assert gid in v._tombstones and v.stats["drop.unproven_retract"] == 0

@@ -392,6 +392,19 @@ def test_soak_seed_3993_a_part_reported_performed_before_its_time_is_not_believe
     # Open team, hostile 1x: a spoofer replayed a captured award as the completion
     # report of act, 44 s before its time and just before act's vehicle was lost; the
     # team took act as flown and it never was (a lost part).
-    report = run(load_scenario(DATA / "soak-3993.toml"), 3993, log_events=False)
-    assert report.node_stats.get("drop.implausible", 0) > 0
+    # (The hostile traffic is drawn from the captured datagrams, so a change of the
+    # wire -- the seals of 6058 below -- redraws it: the forged report itself is
+    # test_node_versions' test_a_completion_reported_long_before_its_awarded_time_...)
     _kept_or_declared("soak-3993", 3993)
+
+
+@pytest.mark.parametrize("seed", [6058, 6197])
+def test_soak_seeds_6058_6197_no_mutated_copy_retracts_a_mission_its_operator_kept(
+    seed: int,
+) -> None:
+    # Open team, hostile 1x: mutated copies of genuine datagrams said "Retract" under
+    # the operator's id, or under two members' ids, and a whole mission was withdrawn
+    # (3 parts lost at 593409e).  A sealed task's retraction needs its secret.
+    report = run(load_scenario(DATA / f"soak-{seed}.toml"), seed, log_events=False)
+    assert report.node_stats.get("drop.unproven_retract", 0) > 0
+    _kept_or_declared(f"soak-{seed}", seed)

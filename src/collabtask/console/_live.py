@@ -54,6 +54,7 @@ import asyncio
 import logging
 import math
 import random
+import secrets
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -473,6 +474,7 @@ def open_live_binding(
         library=library,
         rng=rng if rng is not None else random.Random(),
         authenticator=authenticator,
+        secret=secrets.token_bytes(32),
     )
     holder: list[LiveBinding] = []
 

@@ -17,6 +17,7 @@ import asyncio
 import contextlib
 import os
 import random
+import secrets
 import signal
 import sys
 from collections.abc import Mapping
@@ -201,6 +202,7 @@ async def _main(args: argparse.Namespace) -> int:
         library=library,
         rng=random.Random(),
         authenticator=authenticator,
+        secret=secrets.token_bytes(32),
     )
     if args.from_file is not None:
         requests = _admitted(requests, library, clock.now(), origin)  # before the first goes out

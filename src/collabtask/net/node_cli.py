@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import secrets
 import signal
 import sys
 from collections.abc import Mapping
@@ -206,7 +207,14 @@ async def _main(args: argparse.Namespace) -> int:
         executor = factory(vehicle, host)
     except (RuntimeError, ValueError) as exc:  # no pymavlink, a bad --mavlink or option
         raise UsageError(str(exc)) from None
-    node = Node(node_id, config, bidder=executor.bidder, rng=rng, authenticator=authenticator)
+    node = Node(
+        node_id,
+        config,
+        bidder=executor.bidder,
+        rng=rng,
+        authenticator=authenticator,
+        secret=secrets.token_bytes(32),  # unguessable even with --seed
+    )
     body_stats = getattr(executor, "stats", None)
     if body_stats is not None:
         # The body's counters (MAVLink NACKs, give-backs) join the node's stats line.

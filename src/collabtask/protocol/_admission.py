@@ -47,6 +47,8 @@ Everything here is pure: time comes in as ``now``, nothing is read or drawn.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import re
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -68,10 +70,14 @@ __all__ = [
     "GroupLedger",
     "SenderLimiter",
     "award_problem",
+    "halfway",
     "issuer_matches",
     "performed_problem",
     "request_problem",
+    "retract_secret",
+    "retraction_problem",
     "role_problem",
+    "seal_of",
     "slot_problem",
     "task_problem",
 ]
@@ -287,6 +293,57 @@ def performed_problem(time: float, now: float) -> tuple[str, str] | None:
     """(reason, detail) if a part reported performed at ``time`` cannot be, at ``now``."""
     if not time <= now + PERFORMED_AHEAD:
         return "implausible", f"performed at {time:g}, {time - now:.1f} s from now"
+    return None
+
+
+SEAL_BYTES = 16
+"""Length of a request's seal and of a retraction's proof (BLAKE2b digests)."""
+
+
+def retract_secret(key: bytes, group: str) -> bytes:
+    """The secret an issuer's retraction of ``group`` reveals: its own ``key``, hashed
+    with the group id (so the issuer needs only the key to retract any of its groups,
+    and one revealed secret withdraws one group)."""
+    return hashlib.blake2b(
+        group.encode(), key=key, digest_size=SEAL_BYTES, person=b"collabtask-rtr"
+    ).digest()
+
+
+def halfway(secret: bytes) -> bytes:
+    """The half-way key between a retraction secret and its seal (a disowning proof)."""
+    return hashlib.blake2b(secret, digest_size=SEAL_BYTES, person=b"collabtask-half").digest()
+
+
+def seal_of(half: bytes, group: str) -> bytes:
+    """The seal a request of ``group`` carries, from the half-way key of its secret.
+
+    The group id is inside the hash, so a copy of a sealed request under another
+    id (a bit-flipped group) carries a seal that is not its own, and its issuer can
+    show so without giving away the secret of the genuine group.
+    """
+    return hashlib.blake2b(
+        half + group.encode(), digest_size=SEAL_BYTES, person=b"collabtask-seal"
+    ).digest()
+
+
+def retraction_problem(group: str, proof: bytes, copy_of: str, seal: bytes) -> str | None:
+    """Why a retraction of ``group`` does not prove itself against the request's ``seal``.
+
+    A retraction reveals the secret: ``seal_of(halfway(proof), group) == seal``.  A
+    disowning one names the genuine group the sealed request was copied from and
+    reveals its half-way key: ``seal_of(proof, copy_of) == seal`` with ``copy_of``
+    another group (which stays safe: its retraction needs the secret itself).
+    """
+    if not proof:
+        return "carries no proof"
+    if copy_of:
+        if copy_of == group:
+            return "disowns a group as a copy of itself"
+        expected = seal_of(proof, copy_of)
+    else:
+        expected = seal_of(halfway(proof), group)
+    if not hmac.compare_digest(expected, seal):
+        return "proof does not match the request's seal"
     return None
 
 

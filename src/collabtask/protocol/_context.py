@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import heapq
 import logging
 import math
@@ -216,7 +217,7 @@ class Ports(Protocol):
 
     def answer_done(self, g: _Group, idx: int, now: float) -> None: ...
 
-    def apply_retract(self, group: str) -> None: ...
+    def apply_retract(self, group: str, retract: Retract | None = None) -> None: ...
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None: ...
 
@@ -252,6 +253,7 @@ class Context:
         library: TaskLibrary | None = None,
         rng: random.Random | None = None,
         authenticator: Authenticator | None = None,
+        secret: bytes | None = None,
     ) -> None:
         self.ports: Ports
         """The roles above, wired by the Node."""
@@ -262,6 +264,16 @@ class Context:
         self.bidder = bidder
         self.library = library if library is not None else TaskLibrary.default()
         self.rng = rng if rng is not None else random.Random(0)
+        if secret is not None and len(secret) < 16:
+            raise ValueError("a node's retraction secret must be at least 16 bytes")
+        self.secret = (
+            secret
+            if secret is not None
+            # Derived from the random source's state without drawing from it: a
+            # simulation stays as it was, and a source seeded by the OS is unguessable.
+            else hashlib.blake2b(repr(self.rng.getstate()).encode(), digest_size=32).digest()
+        )
+        """The key this node's retraction secrets derive from (``adm.retract_secret``)."""
         self.authenticator = authenticator
         self.can_lead = (
             self.config.can_lead if self.config.can_lead is not None else bidder is not None
@@ -278,6 +290,8 @@ class Context:
         self.retract_answered: dict[str, float] = {}
         self.retract_witnesses: dict[str, set[str]] = {}
         """Unauthenticated relays of a retraction not yet believed: group -> senders."""
+        self.retractions: dict[str, Retract] = {}
+        """The retraction believed for each tombstone, proof and all: what we answer with."""
         self.injected: dict[str, _Injector] = {}
         self.claims: dict[tuple[str, int], _Claim] = {}
         self.rounds: dict[int, _Round] = {}
@@ -391,6 +405,11 @@ class Context:
         problem = adm.request_problem(request, self.config.area, self.config.max_task_seconds, at)
         if problem is not None:
             raise RemoteProtocolError(*problem)
+        known = self.groups.get(group)
+        if known is not None and known.request.seal != request.seal:
+            # A task keeps its first seal through every version: another is a copy
+            # altered to make its retraction forgeable (or a bit-flip of the seal).
+            raise RemoteProtocolError("bad_seal", f"{group!r} with another seal")
 
     def admit(self, group: str, request: WireRequest) -> None:
         """Take on a group this node does not hold yet, unless its issuer or sender has too many.
@@ -405,13 +424,37 @@ class Context:
             and group not in self.injected
             and group.startswith(f"{self.id}#{self.boot:04x}.")
         ):
-            self.ports.apply_retract(group)
+            retract = self.disowning(group, request)
+            self.ports.apply_retract(group, retract)
             self.retract_answered[group] = self.now
-            self.send(Retract(group))
+            self.send(retract)
             raise RemoteProtocolError("disowned", group)
         over = self.ledger.admit(group, request.issuer, self.datagram_from, self.is_open)
         if over is not None:
             raise RemoteProtocolError("too_many_groups", over)
+
+    def seal(self, group: str) -> bytes:
+        """The seal of a request this node issues for ``group``."""
+        return adm.seal_of(adm.halfway(adm.retract_secret(self.secret, group)), group)
+
+    def retraction(self, group: str) -> Retract:
+        """Our retraction of a group we issued, with the secret its seal commits to."""
+        return Retract(group, adm.retract_secret(self.secret, group))
+
+    def disowning(self, group: str, request: WireRequest) -> Retract:
+        """Our retraction of a forgery in our name, proving it a copy where we can.
+
+        A bit-flipped copy of one of our requests carries the seal of the genuine
+        group: the half-way key of that group shows the seal is not this group's,
+        and does not let anyone retract the genuine one.  A request sealed by
+        someone else cannot be disowned by proof (its retraction is then refused
+        by an unauthenticated team, like any other unproven one).
+        """
+        for inj in self.injected.values():
+            if request.seal and inj.request.seal == request.seal and inj.group != group:
+                half = adm.halfway(adm.retract_secret(self.secret, inj.group))
+                return Retract(group, half, inj.group)
+        return Retract(group)
 
     def is_open(self, group: str) -> bool:
         g = self.groups.get(group)
@@ -528,7 +571,7 @@ class Context:
         last = self.retract_answered.get(base, -math.inf)
         if now - last >= self.config.t_retry:
             self.retract_answered[base] = now
-            self.send(Retract(base))
+            self.send(self.retractions.get(base) or Retract(base))
         self.stats["answered.retracted"] += 1
         return True
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from . import _admission as adm
 from . import _state as st
 from ._assignee import AssigneeRole
 from ._claim import ClaimRole
@@ -55,6 +56,7 @@ class InjectorRole:
             params=compact_map(request.params),
             version=0,
             issuer=self.ctx.id,
+            seal=self.ctx.seal(group),
         )
         inj = _Injector(group, wreq, interval=self.ctx.config.t_retry)
         self.ctx.injected[group] = inj
@@ -75,8 +77,11 @@ class InjectorRole:
         inj = self.ctx.injected.get(group)
         if inj is not None and inj.state is not st.Injector.RETRACTED:
             inj.move("retract")
-        self.apply_retract(group)
-        self.ctx.send(Retract(group))
+        # Our own group's retraction carries the secret its seal commits to.
+        mine = group.partition("#")[0] == self.ctx.id
+        retract = self.ctx.retraction(group) if mine else Retract(group)
+        self.apply_retract(group, retract)
+        self.ctx.send(retract)
         # Repeat a few times: a retraction must reach the assignee even over lossy links;
         # afterwards every node holding the tombstone answers stale reports with it.
         self.ctx.set_timer(("retract", group, 1), now + self.ctx.config.t_retry)
@@ -103,6 +108,8 @@ class InjectorRole:
             params=compact_map(request.params),
             version=version,
             issuer=old.issuer if old else self.ctx.id,
+            # Every version keeps the first one's seal (receivers refuse another).
+            seal=old.seal if old else self.ctx.seal(group),
         )
         inj = self.ctx.injected.get(group)
         if inj is None:
@@ -202,30 +209,46 @@ class InjectorRole:
         self.ctx.set_timer(("offer", group), now + inj.interval)
 
     def on_timer_retract(self, now: float, group: str, n: int) -> None:
-        self.ctx.send(Retract(group))
+        self.ctx.send(self.ctx.retractions.get(group) or Retract(group))
         if n < 3:
             self.ctx.set_timer(("retract", group, n + 1), now + self.ctx.config.t_retry * (2**n))
 
     def on_Retract(self, m: Retract, sender: str, now: float) -> None:
         if m.group in self.ctx.tombstones:
             return
-        issuer = m.group.partition("#")[0]
-        if self.ctx.authenticator is None and sender != issuer:
-            # Unauthenticated, anyone can claim any id: a retraction is believed from its
-            # issuer, or relayed by two different nodes (every node holding the tombstone
-            # answers a report of the task with it), never from one sender alone.
-            if len(self.ctx.retract_witnesses) >= MAX_UNCONFIRMED_RETRACTS:
-                self.ctx.retract_witnesses.clear()  # a flood of them: start counting afresh
-            heard = self.ctx.retract_witnesses.setdefault(m.group, set())
-            heard.add(sender)
-            if len(heard) < 2:
-                self.ctx.stats["retract.unconfirmed"] += 1
+        if self.ctx.authenticator is None:
+            g = self.ctx.groups.get(m.group)
+            if g is not None and g.request.seal:
+                # Unauthenticated, anyone can claim any id and mutate any datagram: a
+                # retraction of a sealed task is believed from whoever relays it, but
+                # only with the secret the issuer's seal commits to (docs/security.md).
+                problem = adm.retraction_problem(m.group, m.proof, m.copy_of, g.request.seal)
+                if problem is not None:
+                    raise RemoteProtocolError("unproven_retract", f"{m.group!r}: {problem}")
+            elif g is None and m.proof:
+                # A proof we cannot check yet: whoever later teaches us the task is
+                # answered with the tombstone by its holders, proof and all.
+                self.ctx.stats["retract.unknown"] += 1
                 return
+            elif sender != m.group.partition("#")[0]:
+                # An unsealed task (or a retraction without proof of an unknown one) is
+                # believed from its issuer, or relayed by two different nodes (every
+                # node holding the tombstone answers a report of the task with it),
+                # never from one sender alone.
+                if len(self.ctx.retract_witnesses) >= MAX_UNCONFIRMED_RETRACTS:
+                    self.ctx.retract_witnesses.clear()  # a flood of them: start afresh
+                heard = self.ctx.retract_witnesses.setdefault(m.group, set())
+                heard.add(sender)
+                if len(heard) < 2:
+                    self.ctx.stats["retract.unconfirmed"] += 1
+                    return
         self.ctx.retract_witnesses.pop(m.group, None)
-        self.apply_retract(m.group)
+        self.apply_retract(m.group, m)
 
-    def apply_retract(self, group: str) -> None:
+    def apply_retract(self, group: str, retract: Retract | None = None) -> None:
         self.ctx.tombstones.add(group)
+        if retract is not None and (retract.proof or group not in self.ctx.retractions):
+            self.ctx.retractions[group] = retract
         g = self.ctx.groups.get(group)
         if g is not None:
             for i in range(len(g.slots)):

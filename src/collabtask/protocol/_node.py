@@ -214,8 +214,8 @@ class _Ports:
     def answer_done(self, g: _Group, idx: int, now: float) -> None:
         self._monitor.answer_done(g, idx, now)
 
-    def apply_retract(self, group: str) -> None:
-        self._injector.apply_retract(group)
+    def apply_retract(self, group: str, retract: Retract | None = None) -> None:
+        self._injector.apply_retract(group, retract)
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None:
         self._bidding.bid_on(m, lead, now)
@@ -263,11 +263,18 @@ class Node:
         rng: random.Random | None = None,
         authenticator: Authenticator | None = None,
         memo: DatagramMemo | None = None,
+        secret: bytes | None = None,
     ) -> None:
         self._memo = memo
         """Decoded datagrams shared with the other nodes of this process (``_memo.py``)."""
         ctx = self._ctx = Context(
-            node_id, config, bidder=bidder, library=library, rng=rng, authenticator=authenticator
+            node_id,
+            config,
+            bidder=bidder,
+            library=library,
+            rng=rng,
+            authenticator=authenticator,
+            secret=secret,
         )
         self._telemetry = TelemetryRole(ctx)
         self._assignee = AssigneeRole(ctx)

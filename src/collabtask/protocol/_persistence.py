@@ -15,6 +15,7 @@ from ._merge import Knowledge
 from ._monitor import MonitorRole
 from ._wire import (
     GroupRecord,
+    Retract,
     Status,
     WireRequest,
 )
@@ -43,6 +44,10 @@ class _Snapshot(msgspec.Struct, array_like=True, frozen=True):
     groups: tuple[_SavedGroup, ...]
     tombstones: tuple[str, ...]
     injected: tuple[_SavedInjection, ...]
+    secret: bytes = b""
+    """The key of the node's retraction secrets (journals written before it lack it)."""
+    retractions: tuple[Retract, ...] = ()
+    """The retractions believed, with their proofs, to answer stale reports with."""
 
 
 class Persistence:
@@ -84,6 +89,8 @@ class Persistence:
             tuple(groups),
             tuple(sorted(self.ctx.tombstones)),
             injected,
+            self.ctx.secret,
+            tuple(self.ctx.retractions[g] for g in sorted(self.ctx.retractions)),
         )
         return msgspec.msgpack.encode(snap)
 
@@ -108,6 +115,11 @@ class Persistence:
         self.ctx.n_injected = max(self.ctx.n_injected, snap.injected_count)
         self.ctx.boot = snap.boot
         self.ctx.tombstones |= set(snap.tombstones)
+        if snap.secret:
+            self.ctx.secret = snap.secret  # to retract, after the restart, what we issued
+        for r in snap.retractions:
+            self.ctx.retractions.setdefault(r.group, r)
+            self.ctx.tombstones.add(r.group)
         for inj in snap.injected:
             self.ctx.injected[inj.group] = _Injector(
                 inj.group,

@@ -98,6 +98,7 @@ MAX_DATAGRAM: Final = 1200
 Name = Annotated[str, Meta(min_length=1, max_length=64)]
 """Node and task identifiers on the wire."""
 Short = Annotated[str, Meta(max_length=64)]
+Seal = Annotated[bytes, Meta(max_length=32)]
 Count = Annotated[int, Meta(ge=0, le=2**31)]
 Index = Annotated[int, Meta(ge=0, le=255)]
 Epoch = Annotated[int, Meta(ge=0, le=2**31)]
@@ -198,6 +199,11 @@ class WireRequest(Struct, array_like=True, frozen=True):
     """Raised by every modification of the task."""
     issuer: Short = ""
     """The node that injected the task."""
+    seal: Seal = b""
+    """The issuer's commitment to a secret that only its retraction reveals
+    (:func:`~collabtask.protocol._admission.seal`): without authentication a
+    retraction is believed only with the secret.  Every version of a task keeps
+    the seal of the first; empty in requests of nodes before it."""
 
 
 class WireConstraint(Struct, array_like=True, frozen=True):
@@ -400,9 +406,15 @@ class Complete(Struct, tag=11, array_like=True, frozen=True):
 
 
 class Retract(Struct, tag=12, array_like=True, frozen=True):
-    """Issuer or lead -> all: withdraw a task at any stage."""
+    """Issuer -> all, relayed by any holder of the tombstone: withdraw a task at any stage."""
 
     group: Name
+    proof: Seal = b""
+    """The secret the request's seal commits to (its issuer's retraction, passed on
+    verbatim by every relay); or, with ``copy_of``, the half-way key that shows
+    the sealed request is a copy of another group's (the issuer disowning a forgery)."""
+    copy_of: Short = ""
+    """For a disowning retraction: the genuine group whose seal the forgery copied."""
 
 
 class Modify(Struct, tag=13, array_like=True, frozen=True):

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import secrets
 import sys
 from pathlib import Path
 from typing import Any
@@ -167,7 +168,14 @@ def run(args: argparse.Namespace) -> int:
         return 2
     setup_logging(node_id, args.verbose)
     rng: random.Random = node_rng(args)
-    node = Node(node_id, config, library=library, rng=rng, authenticator=authenticator)
+    node = Node(
+        node_id,
+        config,
+        library=library,
+        rng=rng,
+        authenticator=authenticator,
+        secret=secrets.token_bytes(32),
+    )
     title = f"ros2 bridge, {args.transport}"
     binding = LiveBinding(node, transport, clock, library=library, title=title)
     try:
