@@ -7,6 +7,7 @@ import heapq
 import logging
 import math
 import random
+from array import array
 from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -266,14 +267,7 @@ class Context:
         self.rng = rng if rng is not None else random.Random(0)
         if secret is not None and len(secret) < 16:
             raise ValueError("a node's retraction secret must be at least 16 bytes")
-        self.secret = (
-            secret
-            if secret is not None
-            # Derived from the random source's state without drawing from it: a
-            # simulation stays as it was, and a source seeded by the OS is unguessable.
-            else hashlib.blake2b(repr(self.rng.getstate()).encode(), digest_size=32).digest()
-        )
-        """The key this node's retraction secrets derive from (``adm.retract_secret``)."""
+        self._secret = secret
         self.authenticator = authenticator
         self.can_lead = (
             self.config.can_lead if self.config.can_lead is not None else bidder is not None
@@ -432,6 +426,23 @@ class Context:
         over = self.ledger.admit(group, request.issuer, self.datagram_from, self.is_open)
         if over is not None:
             raise RemoteProtocolError("too_many_groups", over)
+
+    @property
+    def secret(self) -> bytes:
+        """The key this node's retraction secrets derive from (``adm.retract_secret``).
+
+        Unless given, derived (at first use) from the random source's state without
+        drawing from it: a simulation stays as it was, and a source the OS seeded
+        is unguessable (real runtimes pass their own from the OS).
+        """
+        if self._secret is None:
+            state = array("Q", self.rng.getstate()[1]).tobytes()
+            self._secret = hashlib.blake2b(state, digest_size=32).digest()
+        return self._secret
+
+    @secret.setter
+    def secret(self, value: bytes) -> None:
+        self._secret = value
 
     def seal(self, group: str) -> bytes:
         """The seal of a request this node issues for ``group``."""
