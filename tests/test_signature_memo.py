@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
 
-from collabtask.protocol import Ed25519Authenticator, Identity, Roster, SignatureMemo
+from collabtask.protocol import Ed25519Authenticator, Identity, Roster, SignatureMemo, _security
 
 V1 = Identity.from_seed("v1", "memo")
 V2 = Identity.from_seed("v2", "memo")
@@ -13,31 +12,23 @@ V3 = Identity.from_seed("v3", "memo")
 ROSTER = Roster.of("memo", [V1, V2, V3])
 
 
-class _CountingKey:
-    """An Ed25519 public key that counts its checks."""
+def test_receivers_sharing_a_memo_check_a_broadcast_once_and_each_applies_its_own_replay_window(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    checks: list[bytes] = []
+    valid = _security._valid
 
-    def __init__(self, key: Ed25519PublicKey) -> None:
-        self.key = key
-        self.checks = 0
+    def counting(raw: bytes, tag: bytes, unsigned: bytes) -> bool:
+        checks.append(raw)
+        return valid(raw, tag, unsigned)
 
-    def verify(self, tag: bytes, data: bytes) -> None:
-        self.checks += 1
-        self.key.verify(tag, data)
-
-
-def test_receivers_sharing_a_memo_check_a_broadcast_once_and_each_applies_its_own_replay_window() -> (
-    None
-):
+    monkeypatch.setattr(_security, "_valid", counting)
     memo = SignatureMemo()
     receivers = [Ed25519Authenticator(i, ROSTER, memo=memo) for i in (V2, V3)]
-    raw = ROSTER.members["v1"]
-    counting = _CountingKey(Ed25519PublicKey.from_public_bytes(raw))
-    for r in receivers:
-        r._keys[raw] = counting  # type: ignore[assignment]
     data = b"an envelope encoded with an empty auth field"
     tag = V1.private_key.sign(data)
     assert [r.verify("v1", 1, 0.0, data, tag, 0.0) for r in receivers] == [None, None]
-    assert counting.checks == 1
+    assert checks == [ROSTER.members["v1"]]
     # The memo answers only the signature question: a second copy is still a replay.
     assert [r.verify("v1", 1, 0.0, data, tag, 0.1) for r in receivers] == ["replay", "replay"]
 
@@ -62,3 +53,17 @@ def test_the_memo_is_bounded_and_forgets_the_oldest_checks() -> None:
         assert len(memo) <= 8
     with pytest.raises(ValueError, match="size"):
         SignatureMemo(size=1)
+
+
+def test_a_signature_made_with_cryptography_passes_libsodiums_check_and_no_flipped_bit_does() -> None:
+    data = b"an envelope encoded with an empty auth field"
+    tag = V1.private_key.sign(data)
+    raw = ROSTER.members["v1"]
+    assert _security._valid(raw, tag, data)
+    for bit in range(len(tag) * 8):
+        flipped = bytearray(tag)
+        flipped[bit // 8] ^= 1 << (bit % 8)
+        assert not _security._valid(raw, bytes(flipped), data), bit
+    assert not _security._valid(raw, tag, data + b"!")
+    assert not _security._valid(ROSTER.members["v2"], tag, data)
+    assert not _security._valid(raw[:31], tag, data)  # a malformed key is no crash

@@ -48,12 +48,13 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import (
     Ed25519PrivateKey,
     Ed25519PublicKey,
 )
 from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
+from nacl.bindings import crypto_sign_open
+from nacl.exceptions import CryptoError
 
 from collabtask._compat import tomllib
 
@@ -320,12 +321,12 @@ class SignatureMemo:
     def __len__(self) -> int:
         return len(self._seen)
 
-    def check(self, key: Ed25519PublicKey, raw: bytes, tag: bytes, unsigned: bytes) -> bool:
-        """Whether ``tag`` signs ``unsigned`` under ``key`` (whose public bytes are ``raw``)."""
+    def check(self, raw: bytes, tag: bytes, unsigned: bytes) -> bool:
+        """Whether ``tag`` signs ``unsigned`` under the public key ``raw``."""
         entry = (raw, tag, unsigned)
         ok = self._seen.get(entry)
         if ok is None:
-            ok = _valid(key, tag, unsigned)
+            ok = _valid(raw, tag, unsigned)
             seen = self._seen
             if len(seen) >= self.size:
                 for old in list(seen)[: self.size // 2]:
@@ -334,10 +335,18 @@ class SignatureMemo:
         return ok
 
 
-def _valid(key: Ed25519PublicKey, tag: bytes, unsigned: bytes) -> bool:
+def _valid(raw: bytes, tag: bytes, unsigned: bytes) -> bool:
+    """Whether ``tag`` is an Ed25519 signature of ``unsigned`` by the public key ``raw``.
+
+    Checked by libsodium (PyNaCl): twice as fast as OpenSSL's check through
+    ``cryptography`` on these machines (47 against 96-101 us of CPU a call), and
+    a signature check is most of what a signed datagram costs a node.  Keys are
+    made, stored and used to sign with ``cryptography``; both follow RFC 8032,
+    libsodium rejecting non-canonical encodings and small-order keys outright.
+    """
     try:
-        key.verify(tag, unsigned)
-    except InvalidSignature:
+        crypto_sign_open(tag + unsigned, raw)
+    except (CryptoError, ValueError, TypeError):
         return False
     return True
 
@@ -386,7 +395,6 @@ class Ed25519Authenticator:
         self.reorder = int(reorder)
         self.max_tracked = int(max_tracked)
         self.memo = memo
-        self._keys: dict[bytes, Ed25519PublicKey] = {}
         self._peers: dict[str, _PeerWindow] = {}
 
     def sign(self, unsigned: bytes) -> bytes:
@@ -406,13 +414,8 @@ class Ed25519Authenticator:
             return "unsigned"
         if len(tag) != SIGNATURE_BYTES:
             return "bad_signature"
-        key = self._keys.get(raw)
-        if key is None:
-            key = self._keys[raw] = Ed25519PublicKey.from_public_bytes(raw)
         memo = self.memo
-        if not (
-            _valid(key, tag, unsigned) if memo is None else memo.check(key, raw, tag, unsigned)
-        ):
+        if not (_valid(raw, tag, unsigned) if memo is None else memo.check(raw, tag, unsigned)):
             return "bad_signature"
         if not abs(now - sent_at) <= self.window:
             return "stale"
