@@ -142,10 +142,11 @@ def test_a_geographic_target_without_an_origin_is_refused_before_anything_is_sen
 
 
 def test_a_team_without_an_origin_sends_plane_metres_exactly_as_before() -> None:
-    # The array a metre request always was: no field added, no byte changed.
-    req = WireRequest("three-phase", 3180, 2790, {"priority": 2}, 0, "console")
+    # The array a metre request always was -- the geography added no field and
+    # changed no byte; the one field since is the retraction seal (docs/security.md).
+    req = WireRequest("three-phase", 3180, 2790, {"priority": 2}, 0, "console", b"s" * 16)
     assert msgspec.msgpack.encode(req) == msgspec.msgpack.encode(
-        ["three-phase", 3180, 2790, {"priority": 2}, 0, "console"]
+        ["three-phase", 3180, 2790, {"priority": 2}, 0, "console", b"s" * 16]
     )
     net = Net(seed=2)
     net.vehicle("v1", 0.0, 0.0)
