@@ -24,7 +24,13 @@ from collabtask.protocol import (
     decode,
     encode,
 )
-from collabtask.protocol._admission import GroupLedger, SenderLimiter, issuer_matches
+from collabtask.protocol._admission import (
+    GroupLedger,
+    SenderLimiter,
+    halfway,
+    issuer_matches,
+    seal_of,
+)
 from collabtask.protocol._wire import AwardItem, WireRequest
 from collabtask.vehicles import PAPER_TARGET, paper_vehicles
 
@@ -373,20 +379,48 @@ def test_without_auth_an_unsealed_task_is_retracted_by_its_issuer_or_two_relays_
     assert "old#0001.2" in w._tombstones
 
 
-def test_a_task_keeps_its_first_seal_and_a_proof_of_an_unknown_task_is_no_tombstone() -> None:
+def test_a_task_keeps_its_first_seal_and_a_retraction_of_an_unknown_task_is_no_tombstone() -> None:
     net = _team()
     gid = net.inject("op", "verify", PAPER_TARGET)
     net.run_until(8)
     status = next(s.body for s in net.sent if s.kind == "Status")
     v = net.nodes["doug3"]
-    resealed = msgspec.structs.replace(status.record.request, seal=bytes(16))
+    # A copy resealed by someone who knows the secret of *their* seal: the copy is
+    # merged as before seals, the seal stays the first one, their proof fails.
+    theirs = bytes(range(16))
+    resealed = msgspec.structs.replace(status.record.request, seal=seal_of(halfway(theirs), gid))
     record = msgspec.structs.replace(status.record, request=resealed)
     v.receive(_datagram("doug2", Status(record, -1, 0.0), 900), net.now)
-    assert v.stats["drop.bad_seal"] == 1
-    # A proof this node cannot check (it never heard of the task) is not a tombstone.
+    v.receive(_datagram("doug2", Retract(gid, theirs), 901), net.now)
+    assert v.stats["drop.unproven_retract"] == 1 and gid not in v._tombstones
+    # Without a proof, or a task to check it against, an id is no tombstone.
     late = Node("v9")
-    late.receive(_datagram("op", Retract(gid, bytes(16)), 1), net.now)
-    assert late.stats["retract.unknown"] == 1 and gid not in late._tombstones
+    late.receive(_datagram("op", Retract(gid), 1), net.now)
+    late.receive(_datagram("op", Retract(gid, bytes(16)), 2), net.now)
+    assert late.stats["retract.unknown"] == 2 and gid not in late._tombstones
+
+
+def test_a_task_first_learnt_with_its_seal_cut_off_takes_the_first_seal_that_comes() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    sent = next(s for s in net.sent if s.kind == "Status")
+    status = sent.body
+    cut = msgspec.structs.replace(status.record.request, seal=b"")
+    late = Node("v9")
+    late.receive(
+        _datagram("doug2", Status(msgspec.structs.replace(status.record, request=cut), -1, 0.0), 1),
+        net.now,
+    )
+    assert gid in {r.group for r in late.known_groups()}
+    late.receive(_datagram(sent.sender, status, 2), net.now)  # the genuine record
+    late.receive(_datagram("op", Retract(gid), 3), net.now)  # the issuer's id, no proof
+    assert late.stats["drop.unproven_retract"] == 1 and gid not in late._tombstones
+    op = net.nodes["op"]
+    op.retract(gid, net.now)
+    genuine = next(decode(o.data).body for o in op.messages_to_send() if o.kind == "Retract")
+    late.receive(_datagram("doug4", genuine, 4), net.now)
+    assert gid in late._tombstones
 
 
 def test_a_disowned_copy_is_proven_a_copy_without_giving_away_the_genuine_secret() -> None:

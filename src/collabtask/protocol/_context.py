@@ -400,10 +400,11 @@ class Context:
         if problem is not None:
             raise RemoteProtocolError(*problem)
         known = self.groups.get(group)
-        if known is not None and known.request.seal != request.seal:
-            # A task keeps its first seal through every version: another is a copy
-            # altered to make its retraction forgeable (or a bit-flip of the seal).
-            raise RemoteProtocolError("bad_seal", f"{group!r} with another seal")
+        if known is not None:
+            # A task keeps its first seal through every version: another one (a copy
+            # altered to make its retraction forgeable, or a flipped bit) is ignored,
+            # the rest of the copy is judged on its merits as before seals.
+            known.learn_seal(request)
 
     def admit(self, group: str, request: WireRequest) -> None:
         """Take on a group this node does not hold yet, unless its issuer or sender has too many.

@@ -109,7 +109,7 @@ class InjectorRole:
             version=version,
             issuer=old.issuer if old else self.ctx.id,
             # Every version keeps the first one's seal (receivers refuse another).
-            seal=old.seal if old else self.ctx.seal(group),
+            seal=g.seal if g is not None and g.seal else self.ctx.seal(group),
         )
         inj = self.ctx.injected.get(group)
         if inj is None:
@@ -218,23 +218,23 @@ class InjectorRole:
             return
         if self.ctx.authenticator is None:
             g = self.ctx.groups.get(m.group)
-            if g is not None and g.request.seal:
+            if g is None:
+                # Nothing to check a proof against, and an id proves nothing: no
+                # tombstone.  Whoever later teaches us the task is answered with the
+                # tombstone by its holders, proof and all.
+                self.ctx.stats["retract.unknown"] += 1
+                return
+            if g.seal:
                 # Unauthenticated, anyone can claim any id and mutate any datagram: a
                 # retraction of a sealed task is believed from whoever relays it, but
                 # only with the secret the issuer's seal commits to (docs/security.md).
-                problem = adm.retraction_problem(m.group, m.proof, m.copy_of, g.request.seal)
+                problem = adm.retraction_problem(m.group, m.proof, m.copy_of, g.seal)
                 if problem is not None:
                     raise RemoteProtocolError("unproven_retract", f"{m.group!r}: {problem}")
-            elif g is None and m.proof:
-                # A proof we cannot check yet: whoever later teaches us the task is
-                # answered with the tombstone by its holders, proof and all.
-                self.ctx.stats["retract.unknown"] += 1
-                return
             elif sender != m.group.partition("#")[0]:
-                # An unsealed task (or a retraction without proof of an unknown one) is
-                # believed from its issuer, or relayed by two different nodes (every
-                # node holding the tombstone answers a report of the task with it),
-                # never from one sender alone.
+                # An unsealed task (an older issuer's) is retracted by its issuer, or
+                # when two different nodes relay it (every node holding the tombstone
+                # answers a report of the task with it), never by one sender alone.
                 if len(self.ctx.retract_witnesses) >= MAX_UNCONFIRMED_RETRACTS:
                     self.ctx.retract_witnesses.clear()  # a flood of them: start afresh
                 heard = self.ctx.retract_witnesses.setdefault(m.group, set())

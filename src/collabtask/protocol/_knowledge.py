@@ -148,6 +148,18 @@ class _Group:
     """The wire form of ``constraints`` (kept as ``wire_tasks`` is)."""
     places: Places = field(default=METRES, repr=False, compare=False)
     """The node's geography: how a task this node encodes afresh places its target."""
+    seal: bytes = b""
+    """The first retraction seal learnt for the group (``WireRequest.seal``), kept
+    whatever later copies and versions say: a retraction must match this one."""
+
+    def __post_init__(self) -> None:
+        self.seal = self.seal or self.request.seal
+
+    def learn_seal(self, request: WireRequest) -> None:
+        """Keep the first seal; an unsealed start (a copy with the seal cut off, or an
+        older issuer's) takes the first seal that comes."""
+        if not self.seal:
+            self.seal = request.seal
 
     def learn(
         self,
