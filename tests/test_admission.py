@@ -456,3 +456,104 @@ def test_a_restarted_issuer_still_retracts_what_it_injected_with_proof() -> None
     v = net.nodes["doug3"]
     v.receive(_datagram("op", retract, 900), net.now)
     assert gid in v._tombstones and v.stats["drop.unproven_retract"] == 0
+
+
+def _disowned_copy(net: Net, gid: str) -> Retract:
+    """The issuer's disowning of a bit-flipped copy of ``gid`` (revealing its half-way key)."""
+    status = next(s.body for s in net.sent if s.kind == "Status")
+    copy = Status(msgspec.structs.replace(status.record, group=gid[:-1] + "7"), -1, 0.0)
+    op = net.nodes["op"]
+    op.receive(_datagram("evil", copy, 800), net.now)
+    disown = next(decode(o.data).body for o in op.messages_to_send() if o.kind == "Retract")
+    assert isinstance(disown, Retract) and disown.copy_of == gid
+    return disown
+
+
+def test_a_revealed_half_way_key_cannot_be_recut_into_a_proof_for_the_genuine_group() -> None:
+    # A review found the seal hashed the half-way key and the group id end to end:
+    # the key plus the id's first character, "copy of" the rest, sealed the same.
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    half = _disowned_copy(net, gid).proof
+    v = net.nodes["doug3"]
+    recut = [
+        Retract(gid, half + gid[:1].encode(), gid[1:]),
+        Retract(gid, half + b"\0", gid[:-1] + "9"),  # 17 bytes
+        Retract(gid, half, "evil#0001.1"),  # a copy of another issuer's group
+        Retract(gid, half, gid[:-1] + "8"),  # the key of the genuine group, not 8's
+    ]
+    for seq, forged in enumerate(recut, 900):
+        v.receive(_datagram("op", forged, seq), net.now)
+    assert gid not in v._tombstones and v.stats["drop.unproven_retract"] == len(recut)
+
+
+def test_a_newer_plan_with_another_seal_leaves_the_first_seal_in_place() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    sent = next(s for s in net.sent if s.kind == "Status")
+    v = net.nodes["doug3"]
+    genuine_seal = v._ctx.groups[gid].seal
+    theirs = bytes(range(16))
+    resealed = msgspec.structs.replace(sent.body.record.request, seal=seal_of(halfway(theirs), gid))
+    newer = msgspec.structs.replace(
+        sent.body.record, request=resealed, epoch=sent.body.record.epoch + 1
+    )
+    v.receive(_datagram(sent.sender, Status(newer, -1, 0.0), 900), net.now)
+    assert v._ctx.groups[gid].epoch == newer.epoch  # taken, as before seals
+    assert v._ctx.groups[gid].seal == genuine_seal
+    assert v._ctx.groups[gid].record().request.seal == genuine_seal  # what it relays
+    again = Node("doug3", rng=random.Random(7))
+    again.restore(v.snapshot(), net.now)
+    assert again._ctx.groups[gid].seal == genuine_seal
+    v.receive(_datagram("evil", Retract(gid, theirs), 901), net.now)
+    assert gid not in v._tombstones
+
+
+def test_the_issuer_never_takes_for_its_own_task_an_id_a_forgery_used_first() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    _disowned_copy(net, gid)  # the copy under count 7: tombstoned at the issuer
+    op = net.nodes["op"]
+    ids = [op.inject(TaskRequest("verify", PAPER_TARGET), net.now) for _ in range(8)]
+    assert gid[:-1] + "7" not in ids and len(set(ids)) == 8
+
+
+def test_without_keys_retracting_a_task_this_node_cannot_prove_is_an_error_not_a_split() -> None:
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    v = net.nodes["doug3"]
+    with pytest.raises(LocalProtocolError, match=r"cannot retract .* without keys"):
+        v.retract(gid, net.now)
+    assert gid not in v._tombstones
+    # The issuer restarted without its journal: a new key, no proof.
+    fresh = Node("op", NodeConfig(can_lead=False), rng=random.Random(5))
+    sent = next(s for s in net.sent if s.kind == "Status")
+    fresh.receive(_datagram(sent.sender, sent.body, 1), net.now)
+    assert gid in {r.group for r in fresh.known_groups()}
+    with pytest.raises(LocalProtocolError, match="before a restart"):
+        fresh.retract(gid, net.now)
+
+
+def test_a_tombstone_learnt_without_proof_answers_with_the_proof_once_it_comes() -> None:
+    v = Node("v9")
+    v.receive(_datagram("old", _offer("old#0001.1", "old"), 1), 0.0)
+    v._ctx.groups["old#0001.1"].seal = b""  # (unsealed: an older issuer)
+    v.receive(_datagram("old", Retract("old#0001.1"), 2), 0.0)
+    assert "old#0001.1" in v._tombstones
+    secret = bytes(16)
+    v._ctx.groups["old#0001.1"].seal = seal_of(halfway(secret), "old#0001.1")
+    v.receive(_datagram("x", Retract("old#0001.1", bytes(range(16))), 3), 0.0)  # wrong
+    assert not v._ctx.retractions["old#0001.1"].proof
+    v.receive(_datagram("x", Retract("old#0001.1", secret), 4), 0.0)
+    assert v._ctx.retractions["old#0001.1"].proof == secret
+
+
+def test_nodes_built_without_a_random_source_get_different_retraction_keys() -> None:
+    assert Node("a")._ctx.secret != Node("a")._ctx.secret
+    assert (
+        Node("a", rng=random.Random(3))._ctx.secret == Node("a", rng=random.Random(3))._ctx.secret
+    )

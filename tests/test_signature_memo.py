@@ -55,7 +55,9 @@ def test_the_memo_is_bounded_and_forgets_the_oldest_checks() -> None:
         SignatureMemo(size=1)
 
 
-def test_a_signature_made_with_cryptography_passes_libsodiums_check_and_no_flipped_bit_does() -> None:
+def test_a_signature_made_with_cryptography_passes_libsodiums_check_and_no_flipped_bit_does() -> (
+    None
+):
     data = b"an envelope encoded with an empty auth field"
     tag = V1.private_key.sign(data)
     raw = ROSTER.members["v1"]

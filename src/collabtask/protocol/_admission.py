@@ -322,7 +322,7 @@ def seal_of(half: bytes, group: str) -> bytes:
     show so without giving away the secret of the genuine group.
     """
     return hashlib.blake2b(
-        half + group.encode(), digest_size=SEAL_BYTES, person=b"collabtask-seal"
+        group.encode(), key=half, digest_size=SEAL_BYTES, person=b"collabtask-seal"
     ).digest()
 
 
@@ -332,13 +332,22 @@ def retraction_problem(group: str, proof: bytes, copy_of: str, seal: bytes) -> s
     A retraction reveals the secret: ``seal_of(halfway(proof), group) == seal``.  A
     disowning one names the genuine group the sealed request was copied from and
     reveals its half-way key: ``seal_of(proof, copy_of) == seal`` with ``copy_of``
-    another group (which stays safe: its retraction needs the secret itself).
+    another group of the same issuer and boot (which stays safe: its retraction
+    needs the secret itself).  Proofs are exactly :data:`SEAL_BYTES` long and the
+    half-way key is the hash's key, not a prefix of its message, so no proof of
+    one group can be re-cut into a proof of another.
     """
     if not proof:
         return "carries no proof"
+    if len(proof) != SEAL_BYTES:
+        return f"a proof of {len(proof)} bytes, not {SEAL_BYTES}"
     if copy_of:
         if copy_of == group:
             return "disowns a group as a copy of itself"
+        if copy_of.rpartition(".")[0] != group.rpartition(".")[0] or not issuer_matches(
+            copy_of, group.partition("#")[0]
+        ):
+            return "disowns a group as a copy of one its issuer did not make in the same boot"
         expected = seal_of(proof, copy_of)
     else:
         expected = seal_of(halfway(proof), group)

@@ -7,6 +7,7 @@ import heapq
 import logging
 import math
 import random
+import secrets
 from array import array
 from collections import Counter, deque
 from dataclasses import dataclass, field
@@ -268,6 +269,10 @@ class Context:
         if secret is not None and len(secret) < 16:
             raise ValueError("a node's retraction secret must be at least 16 bytes")
         self._secret = secret
+        if secret is None and rng is None:
+            # No random source given to derive it from: the default one is the same
+            # for every node, so the key comes from the OS.
+            self._secret = secrets.token_bytes(32)
         self.authenticator = authenticator
         self.can_lead = (
             self.config.can_lead if self.config.can_lead is not None else bidder is not None

@@ -48,6 +48,11 @@ class InjectorRole:
         self.ctx.check_request(request, now)
         self.ctx.n_injected += 1
         group = f"{self.ctx.id}#{self.ctx.boot:04x}.{self.ctx.n_injected}"
+        while group in self.ctx.tombstones or group in self.ctx.groups:
+            # A forgery under an id of ours still to come was disowned (tombstoned)
+            # or is held: our task takes the next count, never the forger's id.
+            self.ctx.n_injected += 1
+            group = f"{self.ctx.id}#{self.ctx.boot:04x}.{self.ctx.n_injected}"
         x, y = self.ctx.wire_location(request)
         wreq = WireRequest(
             template=request.template,
@@ -74,12 +79,27 @@ class InjectorRole:
         """Withdraw a task at any stage (offered, being bid, assigned, about to execute)."""
         self.ctx.now = now
         group = group.split("/")[0]
-        inj = self.ctx.injected.get(group)
-        if inj is not None and inj.state is not st.Injector.RETRACTED:
-            inj.move("retract")
         # Our own group's retraction carries the secret its seal commits to.
         mine = group.partition("#")[0] == self.ctx.id
         retract = self.ctx.retraction(group) if mine else Retract(group)
+        g = self.ctx.groups.get(group)
+        unproven = (
+            self.ctx.authenticator is None
+            and g is not None
+            and bool(g.seal)
+            and adm.retraction_problem(group, retract.proof, "", g.seal) is not None
+        )
+        if unproven:
+            # Nobody would believe it: say so, rather than drop the task here only.
+            raise st.LocalProtocolError(
+                f"cannot retract {group} without keys: only its issuer can, with the"
+                " secret of its seal (this node "
+                + ("issued it before a restart without its journal" if mine else "did not")
+                + "); run the team with keys (docs/security.md)"
+            )
+        inj = self.ctx.injected.get(group)
+        if inj is not None and inj.state is not st.Injector.RETRACTED:
+            inj.move("retract")
         self.apply_retract(group, retract)
         self.ctx.send(retract)
         # Repeat a few times: a retraction must reach the assignee even over lossy links;
@@ -95,6 +115,7 @@ class InjectorRole:
         self.ctx.check_request(request, now)
         g = self.ctx.groups.get(group)
         old = g.latest() if g else None
+        mine = group.partition("#")[0] == self.ctx.id
         version = (old.version if old else 0) + 1
         if version >= MAX_VERSION:
             raise st.LocalProtocolError(
@@ -108,8 +129,8 @@ class InjectorRole:
             params=compact_map(request.params),
             version=version,
             issuer=old.issuer if old else self.ctx.id,
-            # Every version keeps the first one's seal (receivers refuse another).
-            seal=g.seal if g is not None and g.seal else self.ctx.seal(group),
+            # Every version keeps the first one's seal (receivers keep the first).
+            seal=self.ctx.seal(group) if mine else (g.seal if g is not None else b""),
         )
         inj = self.ctx.injected.get(group)
         if inj is None:
@@ -215,6 +236,7 @@ class InjectorRole:
 
     def on_Retract(self, m: Retract, sender: str, now: float) -> None:
         if m.group in self.ctx.tombstones:
+            self.upgrade_retraction(m)
             return
         if self.ctx.authenticator is None:
             g = self.ctx.groups.get(m.group)
@@ -244,6 +266,19 @@ class InjectorRole:
                     return
         self.ctx.retract_witnesses.pop(m.group, None)
         self.apply_retract(m.group, m)
+
+    def upgrade_retraction(self, m: Retract) -> None:
+        """Answer with a proven retraction once one comes, if ours was learnt without."""
+        held = self.ctx.retractions.get(m.group)
+        g = self.ctx.groups.get(m.group)
+        if (
+            m.proof
+            and (held is None or not held.proof)
+            and g is not None
+            and g.seal
+            and adm.retraction_problem(m.group, m.proof, m.copy_of, g.seal) is None
+        ):
+            self.ctx.retractions[m.group] = m
 
     def apply_retract(self, group: str, retract: Retract | None = None) -> None:
         self.ctx.tombstones.add(group)

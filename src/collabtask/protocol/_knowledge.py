@@ -6,6 +6,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import msgspec
+
 from collabtask.costs import CostFunction
 from collabtask.tasks import (
     Constraint,
@@ -236,9 +238,12 @@ class _Group:
         return self.pending if self.pending is not None else self.request
 
     def record(self) -> GroupRecord:
+        request = self.request
+        if request.seal != self.seal:  # a copy with another seal taught us a version
+            request = msgspec.structs.replace(request, seal=self.seal)
         return GroupRecord(
             group=self.id,
-            request=self.request,
+            request=request,
             epoch=self.epoch,
             lead=self.lead,
             tasks=self.record_tasks(),

@@ -210,7 +210,14 @@ class Knowledge:
         if claim is not None and claim.epoch <= rec.epoch:
             self.claim.drop_claim(claim)  # someone already leads at (or past) our epoch
         old_mine = {i: s for i, s in enumerate(g.slots)} if g is not None else {}
-        g2 = _Group(rec.group, rec.request, rec.epoch, rec.lead, places=self.ctx.places)
+        g2 = _Group(
+            rec.group,
+            rec.request,
+            rec.epoch,
+            rec.lead,
+            places=self.ctx.places,
+            seal=g.seal if g is not None else b"",  # the first seal stays, whatever this says
+        )
         inc = self.incoming(rec)
         g2.learn(inc.all_tasks(), rec.tasks, inc.constraints(), rec.constraints)
         g2.plan, g2.planner = rec.plan, rec.planner

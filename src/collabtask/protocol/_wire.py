@@ -201,7 +201,7 @@ class WireRequest(Struct, array_like=True, frozen=True):
     """The node that injected the task."""
     seal: Seal = b""
     """The issuer's commitment to a secret that only its retraction reveals
-    (:func:`~collabtask.protocol._admission.seal`): without authentication a
+    (:func:`~collabtask.protocol._admission.seal_of`): without authentication a
     retraction is believed only with the secret.  Every version of a task keeps
     the seal of the first; empty in requests of nodes before it."""
 
