@@ -64,6 +64,7 @@ from collabtask.protocol import (
     Alert,
     DatagramMemo,
     LinkRestored,
+    LocalProtocolError,
     Node,
     NodeConfig,
     Outgoing,
@@ -414,7 +415,12 @@ class Simulation:
         if record is None or slot.node is None:
             self._log(action.operator, "retract-skipped", detail=action.task)
             return
-        slot.node.retract(record.id, self.clock.now)
+        try:
+            slot.node.retract(record.id, self.clock.now)
+        except LocalProtocolError as exc:
+            # An operator restarted without its journal cannot prove its old tasks.
+            self._log(action.operator, "retract-refused", record.id, str(exc))
+            return
         record.retracted_at = self.clock.now
         self._log(action.operator, "retract", record.id, action.task)
         self._pump(slot)
