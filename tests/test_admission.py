@@ -14,6 +14,7 @@ from collabtask.protocol import (
     Envelope,
     LeadAck,
     LocalProtocolError,
+    Modify,
     Node,
     NodeConfig,
     Retract,
@@ -29,6 +30,7 @@ from collabtask.protocol._admission import (
     SenderLimiter,
     halfway,
     issuer_matches,
+    retraction_problem,
     seal_of,
 )
 from collabtask.protocol._wire import AwardItem, WireRequest
@@ -557,3 +559,56 @@ def test_nodes_built_without_a_random_source_get_different_retraction_keys() -> 
     assert (
         Node("a", rng=random.Random(3))._ctx.secret == Node("a", rng=random.Random(3))._ctx.secret
     )
+
+
+def test_a_modification_relayed_from_a_copy_with_another_seal_carries_the_first_seal() -> None:
+    # The second review: records relayed the first seal but Modify answers relayed
+    # whatever seal the copy that taught the version had.
+    net = _team()
+    gid = net.inject("op", "verify", PAPER_TARGET)
+    net.run_until(8)
+    v = net.nodes["doug3"]
+    g = v._ctx.groups[gid]
+    theirs = bytes(range(16))
+    newer = msgspec.structs.replace(
+        g.request, version=g.request.version + 1, seal=seal_of(halfway(theirs), gid)
+    )
+    assert g.sealed(newer).seal == g.seal and g.sealed(g.request) is g.request
+    v.receive(_datagram("op", Modify(gid, newer), 900), net.now)
+    v.messages_to_send()
+    stale = msgspec.structs.replace(g.record(), request=g.request)  # a sender behind
+    v.receive(_datagram("doug2", Status(stale, -1, 0.0), 901), net.now)
+    out = v.messages_to_send()
+    while (t := v.get_timer()) is not None and t < net.now + 5.0:
+        v.handle_timer(t)  # its answer: the newer version, after a random moment
+        out += v.messages_to_send()
+    modifies = [decode(o.data).body for o in out if o.kind == "Modify"]
+    assert modifies and all(m.request.seal == g.seal for m in modifies)  # type: ignore[union-attr]
+
+
+def test_an_issuer_whose_id_has_a_hash_sign_retracts_and_disowns_its_own_tasks() -> None:
+    node = Node("ops#1", NodeConfig(can_lead=False))
+    gid = node.inject(TaskRequest("verify", PAPER_TARGET), 0.0)
+    assert gid.startswith("ops#1#")
+    node.messages_to_send()
+    v = Node("v9")
+    v.receive(_datagram("ops#1", TaskOffer(gid, node._ctx.groups[gid].request), 1), 0.0)
+    node.retract(gid, 1.0)
+    retract = next(decode(o.data).body for o in node.messages_to_send() if o.kind == "Retract")
+    v.receive(_datagram("x", retract, 2), 1.0)
+    assert gid in v._tombstones
+    # A disowning names a group of the same issuer and boot.
+    assert retraction_problem(gid[:-1] + "7", bytes(16), gid, bytes(16)) == (
+        "proof does not match the request's seal"
+    )
+
+
+def test_a_junk_proof_kept_from_an_unsealed_retraction_gives_way_to_a_proven_one() -> None:
+    v = Node("v9")
+    v.receive(_datagram("old", _offer("old#0001.1", "old"), 1), 0.0)
+    v.receive(_datagram("old", Retract("old#0001.1", b"junk" * 4), 2), 0.0)  # unsealed: believed
+    assert v._ctx.retractions["old#0001.1"].proof == b"junk" * 4
+    secret = bytes(16)
+    v._ctx.groups["old#0001.1"].seal = seal_of(halfway(secret), "old#0001.1")
+    v.receive(_datagram("x", Retract("old#0001.1", secret), 3), 0.0)
+    assert v._ctx.retractions["old#0001.1"].proof == secret

@@ -345,7 +345,7 @@ def retraction_problem(group: str, proof: bytes, copy_of: str, seal: bytes) -> s
         if copy_of == group:
             return "disowns a group as a copy of itself"
         if copy_of.rpartition(".")[0] != group.rpartition(".")[0] or not issuer_matches(
-            copy_of, group.partition("#")[0]
+            copy_of, group.rpartition("#")[0]
         ):
             return "disowns a group as a copy of one its issuer did not make in the same boot"
         expected = seal_of(proof, copy_of)

@@ -80,7 +80,7 @@ class InjectorRole:
         self.ctx.now = now
         group = group.split("/")[0]
         # Our own group's retraction carries the secret its seal commits to.
-        mine = group.partition("#")[0] == self.ctx.id
+        mine = adm.issuer_matches(group, self.ctx.id)
         retract = self.ctx.retraction(group) if mine else Retract(group)
         g = self.ctx.groups.get(group)
         unproven = (
@@ -115,7 +115,7 @@ class InjectorRole:
         self.ctx.check_request(request, now)
         g = self.ctx.groups.get(group)
         old = g.latest() if g else None
-        mine = group.partition("#")[0] == self.ctx.id
+        mine = adm.issuer_matches(group, self.ctx.id)
         version = (old.version if old else 0) + 1
         if version >= MAX_VERSION:
             raise st.LocalProtocolError(
@@ -253,7 +253,7 @@ class InjectorRole:
                 problem = adm.retraction_problem(m.group, m.proof, m.copy_of, g.seal)
                 if problem is not None:
                     raise RemoteProtocolError("unproven_retract", f"{m.group!r}: {problem}")
-            elif sender != m.group.partition("#")[0]:
+            elif sender != m.group.rpartition("#")[0]:
                 # An unsealed task (an older issuer's) is retracted by its issuer, or
                 # when two different nodes relay it (every node holding the tombstone
                 # answers a report of the task with it), never by one sender alone.
@@ -268,16 +268,21 @@ class InjectorRole:
         self.apply_retract(m.group, m)
 
     def upgrade_retraction(self, m: Retract) -> None:
-        """Answer with a proven retraction once one comes, if ours was learnt without."""
-        held = self.ctx.retractions.get(m.group)
+        """Answer with a proven retraction once one comes, if ours proves nothing.
+
+        (A task believed retracted the unsealed way may have come with any bytes
+        as its proof; once its seal is known, only a proof that checks out is kept.)
+        """
         g = self.ctx.groups.get(m.group)
+        if not m.proof or g is None or not g.seal:
+            return
+        held = self.ctx.retractions.get(m.group)
         if (
-            m.proof
-            and (held is None or not held.proof)
-            and g is not None
-            and g.seal
-            and adm.retraction_problem(m.group, m.proof, m.copy_of, g.seal) is None
+            held is not None
+            and adm.retraction_problem(m.group, held.proof, held.copy_of, g.seal) is None
         ):
+            return
+        if adm.retraction_problem(m.group, m.proof, m.copy_of, g.seal) is None:
             self.ctx.retractions[m.group] = m
 
     def apply_retract(self, group: str, retract: Retract | None = None) -> None:

@@ -237,13 +237,17 @@ class _Group:
         """The newest version of the request this node knows."""
         return self.pending if self.pending is not None else self.request
 
+    def sealed(self, request: WireRequest) -> WireRequest:
+        """``request`` as this node relays it: with the group's first seal, whatever
+        seal the copy that taught it carried."""
+        if request.seal == self.seal:
+            return request
+        return msgspec.structs.replace(request, seal=self.seal)
+
     def record(self) -> GroupRecord:
-        request = self.request
-        if request.seal != self.seal:  # a copy with another seal taught us a version
-            request = msgspec.structs.replace(request, seal=self.seal)
         return GroupRecord(
             group=self.id,
-            request=request,
+            request=self.sealed(self.request),
             epoch=self.epoch,
             lead=self.lead,
             tasks=self.record_tasks(),

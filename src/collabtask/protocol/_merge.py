@@ -495,7 +495,7 @@ class Knowledge:
             return
         self.ctx.answered[(group, -2)] = now
         self.ctx.stats["answered.version"] += 1
-        self.ctx.send(Modify(group, g.latest()))
+        self.ctx.send(Modify(group, g.sealed(g.latest())))
 
 
 def _same_award(s: _Slot, ws: WireSlot | None, me: str) -> bool:

@@ -200,7 +200,7 @@ class MonitorRole:
         if self.ctx.can_lead:
             self.claim.start_claim(g, -1, st.ClaimKind.REOFFER, now)
         else:
-            self.ctx.send(Modify(g.id, g.pending))
+            self.ctx.send(Modify(g.id, g.sealed(g.pending)))
 
     def challenge(self, g: _Group, idx: int, now: float, attempt: int = 1) -> None:
         if not self.ctx.can_lead:
