@@ -328,9 +328,9 @@ def test_a_solicitation_from_anyone_but_its_lead_is_dropped() -> None:
 
 
 def test_without_auth_a_retraction_of_a_sealed_task_is_believed_only_with_its_secret() -> None:
-    # Soak seeds 6058 and 6197 (--insecure): mutated copies of genuine datagrams said
-    # "Retract" under the operator's own id, or under two members' ids, and a whole
-    # mission was withdrawn that the operator never retracted.  Ids prove nothing
+    # Soak seeds 6058 and 6197 (--insecure): a spoofer's Retract under one member's
+    # id and an outsider's mutated copy under another's made two witnesses, and a
+    # whole mission was withdrawn that the operator never retracted.  Ids prove nothing
     # without authentication; the secret the request's seal commits to does.
     net = _team()
     gid = net.inject("op", "verify", PAPER_TARGET)

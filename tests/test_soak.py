@@ -402,9 +402,9 @@ def test_soak_seed_3993_a_part_reported_performed_before_its_time_is_not_believe
 def test_soak_seeds_6058_6197_no_mutated_copy_retracts_a_mission_its_operator_kept(
     seed: int,
 ) -> None:
-    # Open team, hostile 1x: mutated copies of genuine datagrams said "Retract" under
-    # the operator's id, or under two members' ids, and a whole mission was withdrawn
-    # (3 parts lost at 593409e).  A sealed task's retraction needs its secret.
+    # Open team, hostile 1x: a spoofer's Retract under one member's id and an
+    # outsider's mutated copy under another's made two witnesses, and a whole
+    # mission was withdrawn (3 parts lost at 593409e).  A sealed task's retraction needs its secret.
     report = run(load_scenario(DATA / f"soak-{seed}.toml"), seed, log_events=False)
     assert report.node_stats.get("drop.unproven_retract", 0) > 0
     _kept_or_declared(f"soak-{seed}", seed)
