@@ -612,3 +612,31 @@ def test_a_junk_proof_kept_from_an_unsealed_retraction_gives_way_to_a_proven_one
     v._ctx.groups["old#0001.1"].seal = seal_of(halfway(secret), "old#0001.1")
     v.receive(_datagram("x", Retract("old#0001.1", secret), 3), 0.0)
     assert v._ctx.retractions["old#0001.1"].proof == secret
+
+
+def test_a_record_whose_tasks_are_not_its_templates_decomposition_is_refused() -> None:
+    net = _team()
+    gid = net.inject("op", "three-phase", PAPER_TARGET)
+    net.run_until(8)
+    sent = next(s for s in net.sent if s.kind == "Status" and len(s.body.record.tasks) == 3)
+    rec = sent.body.record
+    late = Node("v9")
+    for n, change in enumerate(
+        [
+            {"capabilities": ("s%nsor",)},  # soak seed 4711: a flipped capability
+            {"kind": "act"},
+            {"consumes": {"payload": 9.0}},
+            {"priority": 99},
+        ]
+    ):
+        bad = list(rec.tasks)
+        bad[2] = msgspec.structs.replace(bad[2], **change)
+        late.receive(
+            _datagram(
+                sent.sender, Status(msgspec.structs.replace(rec, tasks=tuple(bad)), -1, 0.0), n + 1
+            ),
+            net.now,
+        )
+    assert late.stats["drop.bad_record"] == 4 and not late.known_groups()
+    late.receive(_datagram(sent.sender, Status(rec, -1, 0.0), 9), net.now)
+    assert gid in {r.group for r in late.known_groups()}

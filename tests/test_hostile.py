@@ -166,14 +166,18 @@ def test_without_auth_a_flood_of_bit_flipped_datagrams_opens_few_phantom_groups(
     report = _flood(auth=False, rate=400.0, seed=1)
     (evil,) = report.hostiles
     assert evil.delivered > 180_000
-    # Over its share (20 a second at each receiver, after a burst of 100), the sender is cut off.
-    assert evil.refused["drop.rate_limited"] > 500
+    # Over its share (20 a second at each receiver, after a burst of 100), the sender is
+    # cut off (931 copies before records were checked against their templates, 453 since:
+    # the team's own traffic, which the mutator copies, changed with the phantoms gone).
+    assert evil.refused["drop.rate_limited"] > 300
     # Group ids must be their issuer's; an issuer disowns what it never injected.
     assert evil.refused["drop.bad_issuer"] > 0
-    # Measured here: 9 groups held, 4 tasks of them flown (before admission: 104 held,
-    # 3 flown; over 300 s, 11 and 9 against 249 and 22).
-    assert report.phantom_groups <= 16
-    assert report.phantom_executions <= 6
+    # A record's tasks must be what its request's template makes.
+    assert evil.refused["drop.bad_record"] > 0
+    # Measured here: no group held, no task of one flown (before the template check: 9
+    # held, 4 flown; before admission: 104 held, 3 flown).
+    assert report.phantom_groups <= 2
+    assert report.phantom_executions == 0
     assert report.node_stats.get("drop.semantic", 0) == 0
 
 

@@ -111,17 +111,20 @@ def test_caller_misuse_of_the_public_commands_still_raises() -> None:
         node.modify(gid, TaskRequest("verify", (5.0, 0.0)), 2.0)
 
 
-def _hostile_solicitation(times: int, headings: int) -> bytes:
+def _hostile_solicitation(times: int, headings: int, *, as_template: bool = True) -> bytes:
     """An unauthenticated Solicitation, built by hand, asking for a times x headings grid.
 
-    Well-formed in every other respect (a group id its issuer can have made), so
-    that only its grid is hostile.
+    Well-formed in every other respect (a group id its issuer can have made, and,
+    ``as_template``, the task its template makes), so that only its grid is hostile.
     """
     axes = (
         WireAxis("time", 0, 1, times, False),
         WireAxis("heading", 0, 360 // headings, headings, True),
     )
-    task = WireTask("verify", 500, 500, axes, ("sensor",))
+    if as_template:
+        task = WireTask("verify", 500, 500, axes, ("sensor",), priority=5, name="verify")
+    else:  # the issue's 121-byte datagram: no role name, priority 0
+        task = WireTask("verify", 500, 500, axes, ("sensor",))
     request = WireRequest("verify", 500, 500, issuer="e")
     record = GroupRecord("e#0001.1", request, 0, "e", (task,))
     return encode(Envelope(PROTOCOL_VERSION, "e", 1, 0.0, Solicitation(record, (0,), 0, 5.0)))
@@ -138,11 +141,20 @@ def _bids(node: Node) -> list[Bid]:
 
 
 def test_solicitation_of_121_bytes_asking_100x8_grid_does_not_raise() -> None:
-    data = _hostile_solicitation(100, 8)
-    assert len(data) <= 121
+    data = _hostile_solicitation(100, 8, as_template=False)
+    assert len(data) <= 121 + 2  # (+2: the request's empty seal field, added since)
     node = Net().vehicle("v1", 0.0, 0.0, 45.0)
     node.messages_to_send()
     node.receive(data, 0.0)  # raised LocalProtocolError from _split_bid before the fix
+    # Its task is not what its template makes (no role name, priority 0): refused.
+    assert node.stats["drop.bad_record"] == 1 and not _bids(node)
+
+
+def test_a_template_solicitation_asking_100x8_grid_is_answered_in_a_compact_encoding() -> None:
+    data = _hostile_solicitation(100, 8)
+    node = Net().vehicle("v1", 0.0, 0.0, 45.0)
+    node.messages_to_send()
+    node.receive(data, 0.0)
     assert node.stats["recv.Solicitation"] == 1
     assert node.stats["bid.too_large"] == 0
     (bid,) = _bids(node)

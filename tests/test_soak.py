@@ -398,6 +398,15 @@ def test_soak_seed_3993_a_part_reported_performed_before_its_time_is_not_believe
     _kept_or_declared("soak-3993", 3993)
 
 
+def test_soak_seed_4711_a_record_whose_tasks_are_not_its_templates_is_refused() -> None:
+    # Open team, hostile 1x: a mutated record made assess need "s%nsor"; its lead's
+    # higher epoch made that every node's plan, nobody could bid on assess again, and
+    # the mission was lost.  Each node decomposes the request itself and compares.
+    report = run(load_scenario(DATA / "soak-4711.toml"), 4711, log_events=False)
+    assert report.node_stats.get("drop.bad_record", 0) > 0
+    _kept_or_declared("soak-4711", 4711)
+
+
 @pytest.mark.parametrize("seed", [6058, 6197])
 def test_soak_seeds_6058_6197_no_mutated_copy_retracts_a_mission_its_operator_kept(
     seed: int,

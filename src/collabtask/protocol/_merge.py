@@ -138,6 +138,9 @@ class Knowledge:
                 raise RemoteProtocolError("implausible", "our own part reported performed")
             seen.add(s.index)
         if not same:
+            unlike = self.template_problem(rec)
+            if unlike is not None:
+                raise RemoteProtocolError("bad_record", unlike)
             for i, t in enumerate(rec.tasks):
                 at = self.incoming(rec).task(i).location
                 problem = adm.task_problem(
@@ -145,6 +148,43 @@ class Knowledge:
                 )
                 if problem is not None:
                     raise RemoteProtocolError(*problem)
+
+    def template_problem(self, rec: GroupRecord) -> str | None:
+        """Why a record's tasks are not what its request's template makes, if they are not.
+
+        Which tasks a template decomposes into -- their kinds, roles, capabilities,
+        consumables, durations and priorities -- follows from the request alone (the
+        lead's clock sets only the axes), so every node can check it.  A record
+        with a flipped capability (soak seed 4711 without keys: ``assess`` needing
+        ``s%nsor``, which no vehicle has) would otherwise become the plan of every
+        node at a higher epoch, and the part could never be bid on again.  A
+        template this node does not know is not checked here.
+        """
+        if rec.request.template not in self.ctx.library:
+            return None
+        try:
+            dec = self.ctx.decompose(rec.request, self.ctx.now)
+        except ValueError:
+            return None
+        if len(dec.tasks) != len(rec.tasks):
+            return f"{len(rec.tasks)} tasks, its template makes {len(dec.tasks)}"
+        inc = self.incoming(rec)
+        for i, want in enumerate(dec.tasks):
+            got = inc.task(i)
+            same = (
+                got.kind == want.kind
+                and got.name == want.name
+                and got.capabilities == want.capabilities
+                and got.priority == want.priority
+                and math.isclose(got.duration, want.duration, abs_tol=1e-9)
+                and set(got.consumes) == set(want.consumes)
+                and all(
+                    math.isclose(got.consumes[k], v, abs_tol=1e-9) for k, v in want.consumes.items()
+                )
+            )
+            if not same:
+                return f"task {i} ({got.name or got.kind}) is not its template's"
+        return None
 
     def merge(self, rec: GroupRecord, now: float, *, answer: bool = True) -> _Group | None:
         """Merge a peer's record of a group into ours (see the module docstring).
