@@ -11,6 +11,7 @@ from _harness import Net
 from collabtask.protocol import (
     PROTOCOL_VERSION,
     Award,
+    Challenge,
     Envelope,
     LeadAck,
     LocalProtocolError,
@@ -638,5 +639,10 @@ def test_a_record_whose_tasks_are_not_its_templates_decomposition_is_refused() -
             net.now,
         )
     assert late.stats["drop.bad_record"] == 4 and not late.known_groups()
+    # A record before any lead decomposed the request has no tasks: nothing to compare
+    # (soak seed 3036: claims and challenges of undecomposed missions were refused).
+    bare = msgspec.structs.replace(rec, tasks=(), slots=(), constraints=())
+    late.receive(_datagram("op", Challenge(bare, -1, claim=False), 8), net.now)
+    assert late.stats["drop.bad_record"] == 4 and late.stats["recv.Challenge"] == 1
     late.receive(_datagram(sent.sender, Status(rec, -1, 0.0), 9), net.now)
     assert gid in {r.group for r in late.known_groups()}

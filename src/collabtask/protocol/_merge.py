@@ -160,8 +160,8 @@ class Knowledge:
         node at a higher epoch, and the part could never be bid on again.  A
         template this node does not know is not checked here.
         """
-        if rec.request.template not in self.ctx.library:
-            return None
+        if not rec.tasks or rec.request.template not in self.ctx.library:
+            return None  # (no tasks yet: a claim or challenge before any lead decomposed it)
         try:
             dec = self.ctx.decompose(rec.request, self.ctx.now)
         except ValueError:
