@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from collabtask.vehicles import WORDS, DubinsPath, dubins_lengths, dubins_path, sample_path
+from collabtask.vehicles._dubins import _shortest, _words
 
 TWO_PI = 2.0 * math.pi
 
@@ -175,3 +179,24 @@ def test_every_word_is_chosen_somewhere() -> None:
 def test_dubins_rejects_bad_radius() -> None:
     with pytest.raises(ValueError, match="radius"):
         dubins_path((0, 0, 0), (1, 1, 0), 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(0.0, 2 * math.pi),
+    st.lists(st.floats(0.0, 2 * math.pi), min_size=1, max_size=40),
+    st.one_of(st.just(0.0), st.floats(1e-9, 1.0), st.floats(1.0, 4.0), st.floats(4.0, 1e4)),
+)
+def test_shortest_lengths_are_bitwise_the_minimum_over_the_words(
+    alpha: float, betas: list[float], d: float
+) -> None:
+    # Bids take only the shortest length: the same arithmetic, not merely close to it
+    # (a bid, and so a whole simulation, must not change by a rounding).
+    beta = np.asarray(betas)
+    a, dd = np.full_like(beta, alpha), np.full_like(beta, d)
+    t, p, q = _words(a, beta, dd)
+    with np.errstate(invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN column, if any
+        want = np.nanmin(t + p + q, axis=0)
+    got = _shortest(a, beta, dd)
+    assert np.array_equal(got, want, equal_nan=True)  # exact equality, not approx

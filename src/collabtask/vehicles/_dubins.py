@@ -132,6 +132,57 @@ def _words(
     return np.stack(ts), np.stack(ps), np.stack(qs)
 
 
+def _shortest(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
+    """Normalised length ``t + p + q`` of the shortest valid word (NaN if none).
+
+    The same arithmetic as :func:`_words`, term for term and in the same
+    order, so every length is bitwise the one ``nanmin`` over its words gives;
+    only the per-word ``where``, the stacking and the common subexpressions
+    are done once.  Bids ask for it on every heading of every solicitation
+    (a third of a large simulation's time went to :func:`_words`).
+    """
+    sa, sb = np.sin(alpha), np.sin(beta)
+    ca, cb = np.cos(alpha), np.cos(beta)
+    cab = np.cos(alpha - beta)
+    dd = d * d
+    d2 = 2.0 * d
+    cab2 = 2.0 * cab
+    best = np.full_like(d, np.nan)
+
+    def keep(ok: npt.NDArray[np.bool_], total: FloatArray) -> None:
+        np.fmin(best, np.where(ok, total, np.nan), out=best)
+
+    # LSL
+    p2 = 2.0 + dd - cab2 + d2 * (sa - sb)
+    tmp = np.arctan2(cb - ca, d + sa - sb)
+    keep(p2 >= 0, _mod2pi(-alpha + tmp) + np.sqrt(np.maximum(p2, 0.0)) + _mod2pi(beta - tmp))
+    # RSR
+    p2 = 2.0 + dd - cab2 + d2 * (sb - sa)
+    tmp = np.arctan2(ca - cb, d - sa + sb)
+    keep(p2 >= 0, _mod2pi(alpha - tmp) + np.sqrt(np.maximum(p2, 0.0)) + _mod2pi(-beta + tmp))
+    # LSR
+    p2 = -2.0 + dd + cab2 + d2 * (sa + sb)
+    p = np.sqrt(np.maximum(p2, 0.0))
+    tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+    keep(p2 >= 0, _mod2pi(-alpha + tmp) + p + _mod2pi(-beta + tmp))
+    # RSL
+    p2 = dd - 2.0 + cab2 - d2 * (sa + sb)
+    p = np.sqrt(np.maximum(p2, 0.0))
+    tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+    keep(p2 >= 0, _mod2pi(alpha - tmp) + p + _mod2pi(beta - tmp))
+    # RLR
+    c = (6.0 - dd + cab2 + d2 * (sa - sb)) / 8.0
+    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+    t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
+    keep(np.abs(c) <= 1.0, t + p + _mod2pi(alpha - beta - t + p))
+    # LRL
+    c = (6.0 - dd + cab2 + d2 * (sb - sa)) / 8.0
+    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+    t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
+    keep(np.abs(c) <= 1.0, t + p + _mod2pi(beta - alpha - t + p))
+    return best
+
+
 def _normalise(
     start: tuple[float, float, float],
     goal_xy: tuple[float, float],
@@ -163,9 +214,7 @@ def dubins_lengths(
         raise ValueError(f"turn radius must be > 0, got {radius}")
     theta = np.asarray(goal_theta, dtype=np.float64)
     alpha, beta, d = _normalise(start, goal_xy, theta, radius)
-    t, p, q = _words(alpha, beta, d)
-    total = t + p + q
-    return np.asarray(np.nanmin(total, axis=0) * radius, dtype=np.float64)
+    return np.asarray(_shortest(alpha, beta, d) * radius, dtype=np.float64)
 
 
 def dubins_lengths_from(
@@ -186,8 +235,7 @@ def dubins_lengths_from(
     phi = np.where(d > 0, np.arctan2(dy, dx), 0.0)
     alpha = np.mod(thetas - phi, _TWO_PI)
     beta = np.mod(goal[2] - phi, _TWO_PI)
-    t, p, q = _words(alpha, beta, d)
-    return np.asarray(np.nanmin(t + p + q, axis=0) * radius, dtype=np.float64)
+    return np.asarray(_shortest(alpha, beta, d) * radius, dtype=np.float64)
 
 
 def dubins_path(
