@@ -8,11 +8,12 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collabtask.costs import Axis
-from collabtask.execution import BodyReport, Crossing, FlightExecutor, Mode, Vehicle
+from collabtask.execution import BodyReport, Crossing, FlightExecutor, Mode, Vehicle, _fixed_wing
 from collabtask.tasks import ExecutableTask
 
 T_BID = 1.0  # NodeConfig.t_bid: the award comes this long after the bid
@@ -213,3 +214,36 @@ def test_a_fixed_wing_bid_behind_a_long_task_starts_where_it_will_have_flown() -
     after = VehicleBidder(kind, lambda: VehicleState.full(kind, run, 0.0, 0.0, time=80.0))
     direct = after.earliest_arrival(b, headings, now=80.0)
     assert np.allclose(chained, direct)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sampled_from(["ucav", "fixed-wing"]),
+    st.floats(50.0, 4000.0),
+    st.floats(0.0, 360.0),
+    st.floats(0.0, 359.99),
+)
+def test_a_far_fixed_wing_bids_the_same_without_planning_its_gaps(
+    kind: str, dist: float, bearing: float, heading: float
+) -> None:
+    # From beyond the gaps' reach the planner's mask is skipped (no Dubins lengths):
+    # the bid must be the one planning every heading gives, at every distance.
+    b = math.radians(bearing)
+    at = (dist * math.cos(b), dist * math.sin(b), heading)
+    axes = (Axis("time", 0.0, 2.5, 60), Axis.heading(30.0))
+    task = ExecutableTask(
+        kind="verify", location=(0.0, 0.0), axes=axes, capabilities=frozenset({"sensor"})
+    )
+
+    def bid() -> np.ndarray:
+        ex = FlightExecutor(Vehicle(id="v", kind=kind, at=at), FakeHost())
+        assert ex.bidder is not None
+        cf = ex.bidder.cost(task, now=0.0, commitments=())
+        assert cf is not None
+        return cf.values
+
+    quick = bid()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_fixed_wing, "_beyond_gaps", lambda *_: False)
+        planned = bid()
+    assert np.array_equal(quick, planned)
