@@ -302,3 +302,22 @@ def test_unknown_config_fields_are_scenario_errors() -> None:
 
     with pytest.raises(ScenarioError, match="config"):
         _run(_scenario(config={"no_such_setting": 3}))
+
+
+def test_a_run_collects_cycles_rarely_and_gives_the_threshold_back() -> None:
+    import gc
+
+    from collabtask.sim import _engine
+
+    seen: list[tuple[int, ...]] = []
+
+    class Watching(FakeNode):
+        def handle_timer(self, now: float) -> None:
+            seen.append(gc.get_threshold())
+            super().handle_timer(now)
+
+    before = gc.get_threshold()
+    run(_scenario(), 1, node_factory=Watching)
+    assert gc.get_threshold() == before
+    assert seen and all(t[0] == _engine.RARE_COLLECTIONS for t in seen)
+    assert seen[0][1:] == before[1:]
