@@ -13,10 +13,12 @@ from collabtask.sim.soak import (
     HostileRate,
     SeedResult,
     hostile_rate,
+    kind_cannot,
     run_seed,
     scenario_toml,
     soak_scenario,
 )
+from collabtask.tasks import TaskLibrary
 
 DATA = Path(__file__).parent / "data"
 
@@ -187,6 +189,24 @@ def test_soak_bad_arguments_are_clean(capsys: pytest.CaptureFixture[str]) -> Non
     with pytest.raises(SystemExit):
         cli.main(["soak", "--hostile", "fast"])
     assert "--hostile: expected datagrams/s" in capsys.readouterr().err
+
+
+def test_soak_refuses_a_kind_that_can_never_perform_its_template(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # Rotorcraft carry retardant, not the three-phase act's payload: every seed would
+    # count its whole mission lost, and the figure would say nothing about the protocol.
+    assert cli.main(["soak", "--seeds", "1", "--kind", "rotorcraft"]) == 2
+    err = capsys.readouterr().err
+    assert "--kind: a rotorcraft cannot perform three-phase's 'act': it lacks payload" in err
+    assert (
+        cli.main(["soak", "--seeds", "1", "--kind", "ucav", "--template", "wildfire-hotspot"]) == 2
+    )
+    assert "'drop': it lacks retardant" in capsys.readouterr().err
+    library = TaskLibrary.default()
+    assert kind_cannot(library, "wildfire-hotspot", "rotorcraft") is None
+    assert kind_cannot(library, "three-phase", "ground") is None
+    assert kind_cannot(library, "three-phase", "simple") is None
 
 
 def test_soak_counts_what_executors_gave_back_for_a_team_of_another_kind(

@@ -413,6 +413,36 @@ def scenario_toml(scenario: Any) -> str:
 # --------------------------------------------------------------------------- CLI
 
 
+def kind_cannot(library: Any, template: str, kind: str) -> str | None:
+    """Why a team of ``kind`` can never perform ``template``, if it cannot.
+
+    The soak team is of one kind: a part needing a capability or a consumable
+    the kind lacks is never assigned, and every seed would count its whole
+    mission lost (``--kind rotorcraft`` carries retardant, not the payload of
+    the three-phase mission's ``act``).  ``simple`` vehicles can do anything.
+    """
+    from collabtask.vehicles import vehicle_kind
+
+    try:
+        k = vehicle_kind(kind)
+    except KeyError:
+        return None  # "simple"
+    for task in library.decompose(template, (0.0, 0.0), now=0.0).tasks:
+        role = task.name or task.kind
+        missing = sorted(set(task.capabilities) - set(k.capabilities))
+        if missing:
+            return (
+                f"a {kind} cannot perform {template}'s {role!r}: it lacks "
+                f"{', '.join(missing)} (it has {', '.join(sorted(k.capabilities)) or 'none'})"
+            )
+        short = sorted(item for item, n in task.consumes.items() if k.payload.get(item, 0.0) < n)
+        if short:
+            return (
+                f"a {kind} cannot perform {template}'s {role!r}: it carries no {', '.join(short)}"
+            )
+    return None
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=positive_int, default=100, help="number of seeds (default 100)"
@@ -524,6 +554,10 @@ def run(args: argparse.Namespace) -> int:
             f"collabtask soak: error: --kind: unknown vehicle kind {args.kind!r} "
             f"(known: {', '.join(sorted(known_kinds()))})"
         )
+        return 2
+    unable = kind_cannot(library, args.template, args.kind)
+    if unable is not None:
+        err.print(f"collabtask soak: error: --kind: {unable}")
         return 2
     try:
         random_fault_scenario(0, vehicles=args.vehicles, template=args.template)
