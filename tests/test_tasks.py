@@ -433,6 +433,44 @@ def test_reoffer_of_first_task_uses_offsets_backwards() -> None:
     assert exclusions == ()  # the sibling reported no heading
 
 
+def test_a_relaxed_reoffer_keeps_only_the_bounds_that_order_the_tasks() -> None:
+    three = _three_phase()
+    # The act still comes at least 4 s after the verify, however late; before the assess.
+    assert reoffer_constraints(three, {0: {"time": 15.0}}, 1, order_only=True)[:2] == (
+        19.0,
+        math.inf,
+    )
+    assert reoffer_constraints(three, {2: {"time": 25.0}}, 1, order_only=True)[:2] == (
+        -math.inf,
+        21.0,
+    )
+    # A reversed offset (the second comes 4-6 s *before* the first) orders them too.
+    back = (TimeOffset(0, 1, -6.0, -4.0),)
+    assert reoffer_constraints(back, {0: {"time": 30.0}}, 1, order_only=True)[:2] == (
+        -math.inf,
+        26.0,
+    )
+    assert reoffer_constraints(back, {1: {"time": 30.0}}, 0, order_only=True)[:2] == (
+        34.0,
+        math.inf,
+    )
+
+
+def test_a_relaxed_view_of_a_simultaneous_inspection_is_unbounded_whichever_it_is() -> None:
+    # Soak (multi-angle-inspection, seed 5): view-1's vehicle was lost 2 s before the
+    # four views crossed together.  view-1 is the *first* of each of its offsets
+    # (-2..2 s), so the relaxed round kept "at most 2 s after" the flown views -- past
+    # -- and the part was given up; a lost view-4 (the second) would have been re-flown.
+    c = TaskLibrary.default().decompose("multi-angle-inspection", TARGET, now=0.0).constraints
+    flown = {j: {"time": 95.0, "heading": 90.0 * j} for j in range(4)}
+    for lost in range(4):
+        fixed = {j: v for j, v in flown.items() if j != lost}
+        assert reoffer_constraints(c, fixed, lost)[:2] == (93.0, 97.0)
+        lo, hi, exclusions = reoffer_constraints(c, fixed, lost, order_only=True)
+        assert (lo, hi) == (-math.inf, math.inf)
+        assert len(exclusions) == 3  # order_only relaxes times; headings are the next rung
+
+
 def test_reoffer_without_fixed_siblings_is_unconstrained() -> None:
     assert reoffer_constraints(_three_phase(), {}, 1) == (-math.inf, math.inf, ())
 

@@ -68,23 +68,34 @@ def reoffer_constraints(
     With ``order_only``, a :class:`TimeOffset` with a fixed sibling keeps only
     the bound that orders the two tasks (``lo`` after an earlier sibling,
     ``lo`` before a later one) and drops the other: the window may then reach
-    as late (or as early) as need be, never across the sibling.
+    as late (or as early) as need be, never across the sibling.  An offset
+    that orders nothing (``lo < 0 < hi``: the views of a simultaneous
+    inspection) keeps neither bound, whichever of the two is ``first``.
     """
     lo, hi = -math.inf, math.inf
     exclusions: list[tuple[float, float]] = []
     for c in constraints:
         if isinstance(c, TimeOffset):
             # t_second - t_first in [c.lo, c.hi]
+            # Relaxed, an offset keeps only the bound that orders the two tasks: its
+            # lower bound when the second comes after the first (lo >= 0), its upper
+            # bound when before (hi <= 0), neither when it orders nothing (a
+            # simultaneity window, lo < 0 < hi, which binds each side alike).
+            after, before = c.lo >= 0, c.hi <= 0
             if c.second == task and c.first != task and c.first in assigned:
                 t = assigned[c.first].get("time")
                 if t is not None:
-                    lo = max(lo, t + c.lo)
-                    hi = hi if order_only else min(hi, t + c.hi)
+                    if not order_only or after:
+                        lo = max(lo, t + c.lo)
+                    if not order_only or before:
+                        hi = min(hi, t + c.hi)
             elif c.first == task and c.second != task and c.second in assigned:
                 t = assigned[c.second].get("time")
                 if t is not None:
-                    lo = lo if order_only else max(lo, t - c.hi)
-                    hi = min(hi, t - c.lo)
+                    if not order_only or before:
+                        lo = max(lo, t - c.hi)
+                    if not order_only or after:
+                        hi = min(hi, t - c.lo)
         elif isinstance(c, TimeWindow):
             if c.task == task:
                 lo, hi = max(lo, c.lo), min(hi, c.hi)
