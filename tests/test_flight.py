@@ -247,3 +247,34 @@ def test_a_far_fixed_wing_bids_the_same_without_planning_its_gaps(
         mp.setattr(_fixed_wing, "_beyond_gaps", lambda *_: False)
         planned = bid()
     assert np.array_equal(quick, planned)
+
+
+@pytest.mark.parametrize("kind", ["ground", "rotorcraft"])
+@pytest.mark.parametrize("dist", [3.0, 7.7, 20.0, 60.0])
+@pytest.mark.parametrize("lead", [2.0, 5.0, 12.0])
+def test_a_vehicle_that_waits_near_its_target_leaves_in_time_to_accelerate(
+    kind: str, dist: float, lead: float
+) -> None:
+    # Soak (ground team, seed 20): a ground vehicle re-planned 7.7 m short of its target
+    # waited there until 7.7 m needed 0.6 of its top speed, then could not accelerate to
+    # it in time and gave the part back -- every 5 s for 270 s, the mission never done.
+    host = FakeHost()
+    run_in = 50.0 if kind == "rotorcraft" else 0.0  # its straight run-in on the heading
+    ex = FlightExecutor(Vehicle(id="v", kind=kind, at=(-dist - run_in, 0.0, 0.0)), host)
+    host.run_until(1.0)
+    axes = (Axis("time", 0.0, 0.5, 200), Axis.heading(30.0))
+    task = ExecutableTask(
+        kind="verify", location=(0.0, 0.0), axes=axes, capabilities=frozenset({"sensor"})
+    )
+    assert ex.bidder is not None
+    cf = ex.bidder.cost(task, now=host.now, commitments=())
+    assert cf is not None
+    when = host.now + T_BID + lead
+    point = {"time": round(when / 0.5), "heading": 0}
+    if not math.isfinite(cf.sample(point)):
+        pytest.skip("not a crossing its bid offers")
+    host.run_until(host.now + T_BID)
+    ex.assigned("task", task, {"time": when, "heading": 0.0})
+    host.run_until(when + 30.0, stop=lambda: bool(host.performed or host.failed))
+    assert not host.failed, host.failed
+    assert abs(host.performed[0][1] - when) <= 0.5

@@ -399,7 +399,7 @@ class FlightExecutor:
             elif correction is Correction.GIVE_UP:
                 self._fail(now, "fell behind its assigned time")
                 return
-            wanted = self.model.command(metres / left if left > 1e-9 else math.inf, plan)
+            wanted = self.model.command(m, plan, metres=metres, left=left, tick=self._tick)
         step = m.accel * self._tick
         speed = min(max(wanted, m.vmin), m.vmax)
         speed = min(max(speed, m.speed - step), m.speed + step)

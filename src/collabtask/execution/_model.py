@@ -23,6 +23,7 @@ paths stretched in time, it never stops) and :mod:`._rotorcraft`
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
@@ -155,9 +156,11 @@ class FlightModel(ABC):
     ) -> Correction:
         """At a control tick: ``metres`` to fly in ``left`` seconds."""
 
-    def command(self, wanted: float, plan: Plan) -> float:
-        """The speed it aims for when ``wanted`` m/s would cross on time."""
-        return wanted
+    def command(
+        self, motion: Motion, plan: Plan, *, metres: float, left: float, tick: float
+    ) -> float:
+        """The speed it aims for with ``metres`` to fly in ``left`` seconds (next tick in ``tick``)."""
+        return metres / left if left > 1e-9 else math.inf
 
     @abstractmethod
     def egress(

@@ -68,9 +68,18 @@ class RotorcraftFlight(FlightModel):
             return Correction.GIVE_UP
         return Correction.NONE
 
-    def command(self, wanted: float, plan: Plan) -> float:
-        if wanted < 0.6 * self.vmax and plan.index == 0 and plan.progress == 0:
-            return 0.0  # hover (or wait) here until flying at a good speed is on time
+    def command(
+        self, motion: Motion, plan: Plan, *, metres: float, left: float, tick: float
+    ) -> float:
+        wanted = super().command(motion, plan, metres=metres, left=left, tick=tick)
+        cruise = 0.6 * self.vmax
+        # Hover (or wait) here while leaving a tick later, accelerating to a good speed
+        # at its limit, still arrives on time.  (Waiting until the speed the distance
+        # needs was good ignored the acceleration: a few metres short, a ground
+        # vehicle then could not make them and gave the task back, at every re-award.)
+        starting = plan.index == 0 and plan.progress == 0
+        if wanted < cruise and starting and motion.reach(cruise, left - tick) > metres:
+            return 0.0
         return wanted
 
     def egress(
