@@ -278,6 +278,25 @@ def test_soak_seed_651_a_new_lead_of_the_whole_group_keeps_what_was_flown() -> N
     _kept_or_declared("soak-651", 651)
 
 
+def test_soak_ground_seed_20_a_vehicle_parked_near_its_target_leaves_in_time() -> None:
+    # `soak --kind ground`, seed 20: v6, re-planned 7.7 m short of act's target, waited
+    # there too long to accelerate and gave act back -- then, leading its re-offer, won
+    # it again and again (relaxed by 5 s more each time) until the mission's end.
+    report = run(load_scenario(DATA / "soak-ground-20.toml"), 20, log_events=False)
+    assert (report.tasks.injected, report.tasks.completed, report.tasks.lost) == (9, 9, 0)
+    assert report.given_back == 0
+
+
+def test_soak_inspection_seed_5_a_lost_first_view_is_flown_relaxed_not_given_up() -> None:
+    # `soak --template multi-angle-inspection`, seed 5: view-1's vehicle was lost 2 s
+    # before the four views crossed; relaxed, view-1 kept "within 2 s" of the three
+    # flown (it is the first of those offsets) and was given up.
+    report = run(load_scenario(DATA / "soak-inspect-5.toml"), 5, log_events=False)
+    assert report.tasks.given_up == 0 and report.tasks.lost == 0
+    assert report.coupling.violated == report.coupling.violated_unavoidable == 1
+    assert report.coupling.relaxed_alerts >= 1  # declared, in the record
+
+
 def test_hostile_rate_is_per_second_or_a_multiple_of_the_team() -> None:
     assert hostile_rate("5") == HostileRate(5.0, False, "5")
     assert hostile_rate("1x") == HostileRate(1.0, True, "1x")
