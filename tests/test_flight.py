@@ -94,8 +94,8 @@ def test_flight_executor_meets_every_time_and_heading_its_bid_marks_feasible(
     (task_id, when, heading), *_ = host.performed
     assert task_id == "task"
     assert abs(when - t_award) <= 0.5
-    if kind != "ground":  # a ground vehicle's bid does not depend on the heading
-        assert heading is not None and _angle(heading, h_award) <= 5.0
+    # Every kind crosses on its awarded heading (a ground vehicle through its run-in).
+    assert heading is not None and _angle(heading, h_award) <= 5.0
 
 
 def test_flight_executor_reports_execution_failed_for_an_impossible_time() -> None:

@@ -248,13 +248,25 @@ def test_no_capability_means_no_bid() -> None:
     assert bidder.displaced(task, {"time": 10.0, "heading": 0.0}, commitments=[]) == []
 
 
-def test_ground_vehicle_cost_is_constant_along_heading() -> None:
+def test_ground_vehicle_prices_the_heading_it_crosses_on() -> None:
+    # It drives through a run-in on the awarded heading (soak, ground teams: crossing on
+    # its bearing, whatever the award, broke the three-phase corridors on 241 of 300
+    # missions).  Straight through, on its bearing to the target, is cheapest.
     kind = KINDS["ground"]
+    assert kind.approach_distance > 0
     bidder = _bidder(kind, VehicleState.full(kind, 0.0, 0.0, 30.0))
-    task = _task((400.0, -300.0), (Axis.time(0, 100, 5), Axis.heading(45)))
+    task = _task((400.0, -300.0), (Axis.time(0, 200, 5), Axis.heading(45)))
     cf = bidder.cost(task, now=0.0, commitments=[])
     assert cf is not None and cf.feasible()
-    assert (cf.values == cf.values[:, :1]).all()
+    cheapest = cf.values.min(axis=0)  # per heading
+    bearing = math.degrees(math.atan2(-300.0, 400.0)) % 360.0  # 323 degrees
+    assert int(np.argmin(cheapest)) == round(bearing / 45) % 8  # 315: the nearest heading
+    reverse = round(((bearing + 180.0) % 360.0) / 45) % 8
+    assert cheapest[reverse] > cheapest.min()  # a reversal costs a detour and two turns
+    # A kind with no run-in cannot keep a heading: every heading costs the same.
+    flat = kind.replace(approach_distance=0.0)
+    cf0 = _bidder(flat, VehicleState.full(flat, 0.0, 0.0, 30.0)).cost(task, now=0.0, commitments=[])
+    assert cf0 is not None and (cf0.values == cf0.values[:, :1]).all()
 
 
 def test_fixed_wing_prefers_headings_it_is_already_flying() -> None:

@@ -140,7 +140,12 @@ class RotorcraftFlight(FlightModel):
 
 
 class GroundFlight(RotorcraftFlight):
-    """A ground vehicle: it drives straight at its road speed; any heading will do."""
+    """A ground vehicle: a rotorcraft's route at its road speed along the straight line.
+
+    With an ``approach_distance`` it crosses on its awarded heading, like a
+    rotorcraft (:class:`~collabtask.vehicles.GroundEstimator` bids so); without
+    one it drives straight at the target, on whatever heading that is.
+    """
 
     name: ClassVar[str] = "ground"
 
@@ -148,12 +153,10 @@ class GroundFlight(RotorcraftFlight):
         super().__init__(kind, reaction=reaction)
         self.vmax = kind.max_speed / kind.detour_factor  # its road speed along the line
 
-    @property
-    def run_in(self) -> float:
-        return 0.0
-
     def goal_heading(self, start: tuple[float, float, float], job: Job) -> float:
-        return self._bearing(start, job)
+        if self.run_in <= 0:
+            return self._bearing(start, job)
+        return super().goal_heading(start, job)
 
     def _final(self, h: float, heading: float, rate: float) -> list[Segment]:
-        return []
+        return [] if self.run_in <= 0 else super()._final(h, heading, rate)

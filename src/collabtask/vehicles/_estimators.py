@@ -174,6 +174,14 @@ class RotorcraftEstimator(CostEstimator):
         target: tuple[float, float],
         headings: FloatArray,
     ) -> Approach:
+        length, turn_time = self._route(kind, start, target, headings)
+        return Approach(length, length / kind.max_speed + turn_time)
+
+    @staticmethod
+    def _route(
+        kind: VehicleKind, start: Pose, target: tuple[float, float], headings: FloatArray
+    ) -> tuple[FloatArray, FloatArray | float]:
+        """Straight-line length (m) to the run-in point and along it, and the turning time (s)."""
         h = np.radians(headings)
         a = kind.approach_distance
         px = target[0] - a * np.cos(h)
@@ -188,15 +196,21 @@ class RotorcraftEstimator(CostEstimator):
         if a == 0:
             turn2 = np.zeros_like(turn2)
         turn_time = (turn1 + turn2) / kind.turn_rate if kind.turn_rate > 0 else 0.0
-        length = leg + a
-        return Approach(length, length / kind.max_speed + turn_time)
+        return leg + a, turn_time
 
 
-class GroundEstimator(CostEstimator):
-    """Ground vehicle: any approach heading; route = straight line x ``detour_factor``."""
+class GroundEstimator(RotorcraftEstimator):
+    """Ground vehicle: a rotorcraft's route on the ground, every metre x ``detour_factor``.
+
+    It turns in place, drives to the point ``approach_distance`` before the
+    target on the crossing heading, turns to it and drives through, so that it
+    crosses on the heading it was awarded (a three-phase mission's corridors
+    hold on the ground too); the road is ``detour_factor`` times the straight
+    line.  A kind with no ``approach_distance`` cannot keep a heading: it
+    drives straight at the target, and every heading costs the same.
+    """
 
     name = "ground"
-    heading_matters = False
 
     def approach(
         self,
@@ -206,13 +220,8 @@ class GroundEstimator(CostEstimator):
         target: tuple[float, float],
         headings: FloatArray,
     ) -> Approach:
-        dx, dy = target[0] - start.x, target[1] - start.y
-        dist = math.hypot(dx, dy)
-        turn = (
-            float(_wrap_deg(math.degrees(math.atan2(dy, dx)) - start.heading)) if dist > 0 else 0.0
-        )
-        turn_time = turn / kind.turn_rate if kind.turn_rate > 0 else 0.0
-        length = np.full(np.shape(headings), dist * kind.detour_factor)
+        line, turn_time = self._route(kind, start, target, headings)
+        length = line * kind.detour_factor
         return Approach(length, length / kind.max_speed + turn_time)
 
 
