@@ -284,7 +284,8 @@ def test_soak_ground_seed_20_a_vehicle_parked_near_its_target_leaves_in_time() -
     # it again and again (relaxed by 5 s more each time) until the mission's end.
     report = run(load_scenario(DATA / "soak-ground-20.toml"), 20, log_events=False)
     assert (report.tasks.injected, report.tasks.completed, report.tasks.lost) == (9, 9, 0)
-    assert report.given_back == 0
+    # Nothing had to be relaxed (the loop relaxed act's offset by 5 s more each round).
+    assert report.coupling.relaxed_alerts == 0 and report.coupling.violated == 0
 
 
 def test_soak_inspection_seed_5_a_lost_first_view_is_flown_relaxed_not_given_up() -> None:
