@@ -288,6 +288,39 @@ def test_an_award_outside_the_axes_a_vehicle_bid_on_is_refused() -> None:
     assert not node.assigned()
 
 
+def test_a_value_that_names_no_axis_of_its_task_is_refused_in_awards_and_records() -> None:
+    # Soak seed 7976 without keys: a mutated award assigned act at "vime" = 80, so
+    # assess's coupling gate found no time for act, never asked after it, and flew
+    # assess before act (act then given up: no time left in the template's order).
+    net, award, lead, loser = _awarded()
+    item = award.items[0]
+    stray = {("vime" if k == "time" else k): v for k, v in item.values.items()}
+    forged = Award(award.record, award.epoch, (msgspec.structs.replace(item, values=stray),))
+    node = net.nodes[loser]
+    node.receive(_datagram(lead, forged, 10**6), net.now)
+    assert node.stats["drop.bad_award"] == 1
+    # The same value in a record's slot: a status report of the winner's.
+    net.run_until(8)
+    sent = next(s for s in net.sent if s.kind == "Status" and s.body.index >= 0)
+    rec = sent.body.record
+    slots = tuple(
+        msgspec.structs.replace(
+            x, values={("vime" if k == "time" else k): v for k, v in x.values.items()}
+        )
+        for x in rec.slots
+    )
+    late = Node("v9")
+    late.receive(
+        _datagram(
+            sent.sender, Status(msgspec.structs.replace(rec, slots=slots), sent.body.index, 0.0), 1
+        ),
+        net.now,
+    )
+    assert late.stats["drop.implausible"] == 1 and not late.known_groups()
+    late.receive(_datagram(sent.sender, sent.body, 2), net.now)
+    assert late.stats["recv.Status"] == 1 and late.known_groups()
+
+
 def test_an_award_a_vehicle_never_bid_on_is_declined() -> None:
     net, award, lead, loser = _awarded()
     # A vehicle that hears the solicitation only after its reply-by time cannot bid.
@@ -628,6 +661,7 @@ def test_a_record_whose_tasks_are_not_its_templates_decomposition_is_refused() -
             {"kind": "act"},
             {"consumes": {"payload": 9.0}},
             {"priority": 99},
+            {"axes": tuple(msgspec.structs.replace(a, name="vime") for a in rec.tasks[2].axes)},
         ]
     ):
         bad = list(rec.tasks)
@@ -638,11 +672,11 @@ def test_a_record_whose_tasks_are_not_its_templates_decomposition_is_refused() -
             ),
             net.now,
         )
-    assert late.stats["drop.bad_record"] == 4 and not late.known_groups()
+    assert late.stats["drop.bad_record"] == 5 and not late.known_groups()
     # A record before any lead decomposed the request has no tasks: nothing to compare
     # (soak seed 3036: claims and challenges of undecomposed missions were refused).
     bare = msgspec.structs.replace(rec, tasks=(), slots=(), constraints=())
     late.receive(_datagram("op", Challenge(bare, -1, claim=False), 8), net.now)
-    assert late.stats["drop.bad_record"] == 4 and late.stats["recv.Challenge"] == 1
+    assert late.stats["drop.bad_record"] == 5 and late.stats["recv.Challenge"] == 1
     late.receive(_datagram(sent.sender, Status(rec, -1, 0.0), 9), net.now)
     assert gid in {r.group for r in late.known_groups()}

@@ -278,6 +278,15 @@ def test_soak_seed_651_a_new_lead_of_the_whole_group_keeps_what_was_flown() -> N
     _kept_or_declared("soak-651", 651)
 
 
+def test_soak_seed_7976_a_value_that_names_no_axis_does_not_blind_the_coupling_gate() -> None:
+    # Open team, hostile 1x (the 10,000-seed campaign at 9bce02f): a mutated award put
+    # act at "vime" = 80; assess's gate found no time for act, and assess flew first.
+    report = run(load_scenario(DATA / "soak-7976.toml"), 7976, log_events=False)
+    assert report.tasks.given_up == 0 and report.tasks.lost == 0
+    assert report.node_stats.get("drop.bad_award", 0) > 0
+    _kept_or_declared("soak-7976", 7976)
+
+
 def test_soak_ground_seed_20_a_vehicle_parked_near_its_target_leaves_in_time() -> None:
     # `soak --kind ground`, seed 20: v6, re-planned 7.7 m short of act's target, waited
     # there too long to accelerate and gave act back -- then, leading its re-offer, won

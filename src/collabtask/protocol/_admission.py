@@ -51,7 +51,7 @@ import hashlib
 import hmac
 import re
 from collections import Counter, OrderedDict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -357,13 +357,25 @@ def retraction_problem(group: str, proof: bytes, copy_of: str, seal: bytes) -> s
 
 
 def slot_problem(
-    values: Mapping[str, float], latest: float, *, performed_by: float | None = None
+    values: Mapping[str, float],
+    latest: float,
+    *,
+    performed_by: float | None = None,
+    axes: Collection[str] | None = None,
 ) -> tuple[str, str] | None:
     """(reason, detail) if constraint values in a record are implausible, else None.
 
     ``performed_by``: the slot says its part was performed, so its time cannot be
     later than :data:`PERFORMED_AHEAD` after this (the receiver's clock).
+    ``axes``: the names of its task's axes; a value of any other name is no
+    constraint value (soak seed 7976 without keys: a mutated record's act was
+    assigned at ``vime = 80``, so no coupling gate found act's time, asked
+    after it, or held assess back, and assess flew before act).
     """
+    if axes is not None:
+        stray = sorted(set(values) - set(axes))
+        if stray:
+            return "implausible", f"value {stray[0][:32]!r} names no axis of its task"
     t = values.get("time")
     if t is not None and not t <= latest:
         return "implausible", f"time {t:g} beyond {latest:g}"

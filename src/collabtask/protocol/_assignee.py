@@ -50,7 +50,8 @@ class AssigneeRole:
         for item in m.items:
             if item.index >= len(m.record.tasks):
                 raise RemoteProtocolError("bad_award", f"index {item.index}")
-            problem = adm.slot_problem(item.values, latest)
+            axes = [a.name for a in m.record.tasks[item.index].axes]
+            problem = adm.slot_problem(item.values, latest, axes=axes)
             if problem is not None:
                 raise RemoteProtocolError("bad_award", problem[1])
             sent = self.ctx.sent_costs.get((m.record.group, m.record.epoch, item.index))

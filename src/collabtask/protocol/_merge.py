@@ -129,7 +129,10 @@ class Knowledge:
                 raise RemoteProtocolError("bad_record", "non-finite constraint value")
             done = s.done and not s.failed
             problem = adm.slot_problem(
-                s.values, latest, performed_by=self.ctx.now if done else None
+                s.values,
+                latest,
+                performed_by=self.ctx.now if done else None,
+                axes=[a.name for a in rec.tasks[s.index].axes],
             )
             if problem is not None:
                 raise RemoteProtocolError(*problem)
@@ -153,8 +156,9 @@ class Knowledge:
         """Why a record's tasks are not what its request's template makes, if they are not.
 
         Which tasks a template decomposes into -- their kinds, roles, capabilities,
-        consumables, durations and priorities -- follows from the request alone (the
-        lead's clock sets only the axes), so every node can check it.  A record
+        consumables, durations, priorities and the names of their axes -- follows
+        from the request alone (the lead's clock sets only the axes' samples), so
+        every node can check it.  A record
         with a flipped capability (soak seed 4711 without keys: ``assess`` needing
         ``s%nsor``, which no vehicle has) would otherwise become the plan of every
         node at a higher epoch, and the part could never be bid on again.  A
@@ -174,6 +178,7 @@ class Knowledge:
             same = (
                 got.kind == want.kind
                 and got.name == want.name
+                and [a.name for a in got.axes] == [a.name for a in want.axes]
                 and got.capabilities == want.capabilities
                 and got.priority == want.priority
                 and math.isclose(got.duration, want.duration, abs_tol=1e-9)
