@@ -307,7 +307,7 @@ def test_unknown_config_fields_are_scenario_errors() -> None:
 def test_a_run_collects_cycles_rarely_and_gives_the_threshold_back() -> None:
     import gc
 
-    from collabtask.sim import _engine
+    from collabtask.sim import _collector
 
     seen: list[tuple[int, ...]] = []
 
@@ -319,5 +319,5 @@ def test_a_run_collects_cycles_rarely_and_gives_the_threshold_back() -> None:
     before = gc.get_threshold()
     run(_scenario(), 1, node_factory=Watching)
     assert gc.get_threshold() == before
-    assert seen and all(t[0] == _engine.RARE_COLLECTIONS for t in seen)
+    assert seen and all(t[0] == _collector.RARE_COLLECTIONS for t in seen)
     assert seen[0][1:] == before[1:]

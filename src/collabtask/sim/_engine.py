@@ -41,11 +41,9 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-import gc
 import random
 import time
-from collections.abc import Callable, Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any, Protocol, TypeVar
 
@@ -77,6 +75,7 @@ from collabtask.protocol import (
 from collabtask.tasks import Bidder, TaskLibrary
 
 from ._clock import VirtualClock
+from ._collector import rare_collections
 from ._config import node_config
 from ._coupling import judge_composite
 from ._network import DROP_LOSS, NetworkModel
@@ -97,9 +96,6 @@ from ._scenario import Scenario, validate_scenario
 T = TypeVar("T")
 
 __all__ = ["NodeFactory", "NodeLike", "Simulation", "SimulationError", "Tap"]
-
-RARE_COLLECTIONS = 50_000
-"""Allocations between the cycle collector's youngest-generation runs during a run (Python's default: 700)."""
 
 Tap = Callable[[float, str, "str | None", bytes], None]
 """Traffic tap: ``tap(now, sender, dest, data)`` for every datagram transmitted
@@ -664,7 +660,7 @@ class Simulation:
     def run(self) -> Report:
         """Run to the scenario's end and return the report."""
         wall0 = time.perf_counter()
-        with _rare_collections():
+        with rare_collections():
             self.start()
             self.clock.run_until(self.scenario.duration)
         wall = time.perf_counter() - wall0
@@ -785,22 +781,3 @@ def _detail(ev: object) -> str:
     raw: Any = getattr(ev, "__dataclass_fields__", None) or getattr(ev, "__struct_fields__", ())
     fields: tuple[str, ...] = tuple(raw)
     return " ".join(f"{f}={getattr(ev, f)!r}" for f in fields if f not in ("task_id", "group"))
-
-
-@contextmanager
-def _rare_collections() -> Iterator[None]:
-    """Python's cycle collector, run rarely while a whole scenario runs.
-
-    A run allocates millions of short-lived objects (datagrams, records,
-    arrays) and frees nearly all of them by reference counting; the collector,
-    at its default threshold of 700 allocations, kept walking every live node
-    of a large team for nothing (none collected: 8% of a 1,000-vehicle run).
-    Only the schedule of collections changes, so a run's report does not.
-    The threshold is process-wide: it is restored on the way out.
-    """
-    before = gc.get_threshold()
-    gc.set_threshold(RARE_COLLECTIONS, *before[1:])
-    try:
-        yield
-    finally:
-        gc.set_threshold(*before)
