@@ -13,7 +13,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collabtask.costs import Axis
-from collabtask.execution import BodyReport, Crossing, FlightExecutor, Mode, Vehicle, _fixed_wing
+from collabtask.execution import (
+    TICK,
+    BodyReport,
+    Crossing,
+    FlightExecutor,
+    Mode,
+    Vehicle,
+    _fixed_wing,
+)
+from collabtask.execution._plan import Plan, Segment
 from collabtask.tasks import ExecutableTask
 
 T_BID = 1.0  # NodeConfig.t_bid: the award comes this long after the bid
@@ -250,14 +259,35 @@ def test_a_far_fixed_wing_bids_the_same_without_planning_its_gaps(
 
 
 @pytest.mark.parametrize("kind", ["ground", "rotorcraft"])
-@pytest.mark.parametrize("dist", [3.0, 7.7, 20.0, 60.0])
-@pytest.mark.parametrize("lead", [2.0, 5.0, 12.0])
-def test_a_vehicle_that_waits_near_its_target_leaves_in_time_to_accelerate(
-    kind: str, dist: float, lead: float
-) -> None:
+def test_a_vehicle_that_waits_near_its_target_leaves_in_time_to_accelerate(kind: str) -> None:
     # Soak (ground team, seed 20): a ground vehicle re-planned 7.7 m short of its target
     # waited there until 7.7 m needed 0.6 of its top speed, then could not accelerate to
     # it in time and gave the part back -- every 5 s for 270 s, the mission never done.
+    # Whenever it waits now, leaving a tick later at its acceleration limit still makes it.
+    ex = FlightExecutor(Vehicle(id="v", kind=kind, at=(0.0, 0.0, 0.0)), FakeHost())
+    model, motion = ex.model, ex.motion
+    assert motion.speed == 0.0
+    cruise = 0.6 * model.vmax
+    waited = 0
+    for metres in (1.0, 3.0, 7.7, 15.0, 40.0, 120.0):
+        for left in np.arange(0.5, 40.0, 0.25):
+            plan = Plan((0.0, 0.0, 0.0), [Segment("S", metres)])
+            motion.plan = plan
+            speed = model.command(motion, plan, metres=metres, left=float(left), tick=TICK)
+            if speed == 0.0:
+                waited += 1
+                assert motion.reach(cruise, float(left) - TICK) > metres, (metres, left)
+            elif motion.reach(model.vmax, float(left)) >= metres:
+                assert speed == pytest.approx(metres / float(left))
+    assert waited > 0  # it does still wait when it has the time
+
+
+@pytest.mark.parametrize("kind", ["ground", "rotorcraft"])
+@pytest.mark.parametrize("dist", [3.0, 7.7, 20.0, 60.0])
+@pytest.mark.parametrize("lead", [2.0, 5.0, 12.0])
+def test_a_vehicle_near_its_target_crosses_at_the_first_time_its_bid_offers(
+    kind: str, dist: float, lead: float
+) -> None:
     host = FakeHost()
     run_in = 50.0 if kind == "rotorcraft" else 0.0  # its straight run-in on the heading
     ex = FlightExecutor(Vehicle(id="v", kind=kind, at=(-dist - run_in, 0.0, 0.0)), host)
@@ -269,10 +299,11 @@ def test_a_vehicle_that_waits_near_its_target_leaves_in_time_to_accelerate(
     assert ex.bidder is not None
     cf = ex.bidder.cost(task, now=host.now, commitments=())
     assert cf is not None
-    when = host.now + T_BID + lead
-    point = {"time": round(when / 0.5), "heading": 0}
-    if not math.isfinite(cf.sample(point)):
-        pytest.skip("not a crossing its bid offers")
+    # The first crossing its bid offers on heading 0, ``lead`` s after the award or later.
+    first = round((host.now + T_BID + lead) / 0.5)
+    offered = [i for i in range(first, 200) if math.isfinite(cf.sample({"time": i, "heading": 0}))]
+    assert offered, "its bid offers no crossing on heading 0"
+    when = 0.5 * offered[0]
     host.run_until(host.now + T_BID)
     ex.assigned("task", task, {"time": when, "heading": 0.0})
     host.run_until(when + 30.0, stop=lambda: bool(host.performed or host.failed))

@@ -290,7 +290,9 @@ def test_soak_seed_7976_a_value_that_names_no_axis_does_not_blind_the_coupling_g
 def test_soak_ground_seed_20_a_vehicle_parked_near_its_target_leaves_in_time() -> None:
     # `soak --kind ground`, seed 20: v6, re-planned 7.7 m short of act's target, waited
     # there too long to accelerate and gave act back -- then, leading its re-offer, won
-    # it again and again (relaxed by 5 s more each time) until the mission's end.
+    # it again and again (relaxed by 5 s more each time) until the mission's end.  Since
+    # ground vehicles drive through a run-in (be2d4ff) the scenario no longer reaches
+    # that stall whatever the wait rule; tests/test_flight.py pins the rule itself.
     report = run(load_scenario(DATA / "soak-ground-20.toml"), 20, log_events=False)
     assert (report.tasks.injected, report.tasks.completed, report.tasks.lost) == (9, 9, 0)
     # Nothing had to be relaxed (the loop relaxed act's offset by 5 s more each round).
