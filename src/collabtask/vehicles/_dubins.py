@@ -22,6 +22,7 @@ Angles in this module are radians and follow the mathematical convention
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,121 +66,73 @@ class DubinsPath:
         return float(sum(self.segments))
 
 
+BoolArray = npt.NDArray[np.bool_]
+
+
+def _each_word(
+    alpha: FloatArray, beta: FloatArray, d: FloatArray
+) -> Iterator[tuple[BoolArray, FloatArray, FloatArray, FloatArray]]:
+    """``(valid, t, p, q)`` of each word in :data:`WORDS` order (normalised lengths)."""
+    sa, sb = np.sin(alpha), np.sin(beta)
+    ca, cb = np.cos(alpha), np.cos(beta)
+    cab = np.cos(alpha - beta)
+    dd, d2, cab2 = d * d, 2.0 * d, 2.0 * cab
+
+    # LSL
+    p2 = 2.0 + dd - cab2 + d2 * (sa - sb)
+    tmp = np.arctan2(cb - ca, d + sa - sb)
+    yield p2 >= 0, _mod2pi(-alpha + tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(beta - tmp)
+    # RSR
+    p2 = 2.0 + dd - cab2 + d2 * (sb - sa)
+    tmp = np.arctan2(ca - cb, d - sa + sb)
+    yield p2 >= 0, _mod2pi(alpha - tmp), np.sqrt(np.maximum(p2, 0.0)), _mod2pi(-beta + tmp)
+    # LSR
+    p2 = -2.0 + dd + cab2 + d2 * (sa + sb)
+    p = np.sqrt(np.maximum(p2, 0.0))
+    tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
+    yield p2 >= 0, _mod2pi(-alpha + tmp), p, _mod2pi(-beta + tmp)
+    # RSL
+    p2 = dd - 2.0 + cab2 - d2 * (sa + sb)
+    p = np.sqrt(np.maximum(p2, 0.0))
+    tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
+    yield p2 >= 0, _mod2pi(alpha - tmp), p, _mod2pi(beta - tmp)
+    # RLR
+    c = (6.0 - dd + cab2 + d2 * (sa - sb)) / 8.0
+    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+    t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
+    yield np.abs(c) <= 1.0, t, p, _mod2pi(alpha - beta - t + p)
+    # LRL
+    c = (6.0 - dd + cab2 + d2 * (sb - sa)) / 8.0
+    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
+    t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
+    yield np.abs(c) <= 1.0, t, p, _mod2pi(beta - alpha - t + p)
+
+
 def _words(
     alpha: FloatArray, beta: FloatArray, d: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Normalised (t, p, q) for every word, shape ``(6, *alpha.shape)``; NaN if invalid."""
-    sa, sb = np.sin(alpha), np.sin(beta)
-    ca, cb = np.cos(alpha), np.cos(beta)
-    cab = np.cos(alpha - beta)
     nan = np.full_like(d, np.nan)
-    ts: list[FloatArray] = []
-    ps: list[FloatArray] = []
-    qs: list[FloatArray] = []
-
-    # LSL
-    p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
-    tmp = np.arctan2(cb - ca, d + sa - sb)
-    ok = p2 >= 0
-    ts.append(np.where(ok, _mod2pi(-alpha + tmp), nan))
-    ps.append(np.where(ok, np.sqrt(np.maximum(p2, 0.0)), nan))
-    qs.append(np.where(ok, _mod2pi(beta - tmp), nan))
-
-    # RSR
-    p2 = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
-    tmp = np.arctan2(ca - cb, d - sa + sb)
-    ok = p2 >= 0
-    ts.append(np.where(ok, _mod2pi(alpha - tmp), nan))
-    ps.append(np.where(ok, np.sqrt(np.maximum(p2, 0.0)), nan))
-    qs.append(np.where(ok, _mod2pi(-beta + tmp), nan))
-
-    # LSR
-    p2 = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
-    ok = p2 >= 0
-    p = np.sqrt(np.maximum(p2, 0.0))
-    tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-    ts.append(np.where(ok, _mod2pi(-alpha + tmp), nan))
-    ps.append(np.where(ok, p, nan))
-    qs.append(np.where(ok, _mod2pi(-beta + tmp), nan))
-
-    # RSL
-    p2 = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
-    ok = p2 >= 0
-    p = np.sqrt(np.maximum(p2, 0.0))
-    tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-    ts.append(np.where(ok, _mod2pi(alpha - tmp), nan))
-    ps.append(np.where(ok, p, nan))
-    qs.append(np.where(ok, _mod2pi(beta - tmp), nan))
-
-    # RLR
-    c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
-    ok = np.abs(c) <= 1.0
-    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-    t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
-    ts.append(np.where(ok, t, nan))
-    ps.append(np.where(ok, p, nan))
-    qs.append(np.where(ok, _mod2pi(alpha - beta - t + p), nan))
-
-    # LRL
-    c = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
-    ok = np.abs(c) <= 1.0
-    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-    t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
-    ts.append(np.where(ok, t, nan))
-    ps.append(np.where(ok, p, nan))
-    qs.append(np.where(ok, _mod2pi(beta - alpha - t + p), nan))
-
-    return np.stack(ts), np.stack(ps), np.stack(qs)
+    words = list(_each_word(alpha, beta, d))
+    return (
+        np.stack([np.where(ok, t, nan) for ok, t, _, _ in words]),
+        np.stack([np.where(ok, p, nan) for ok, _, p, _ in words]),
+        np.stack([np.where(ok, q, nan) for ok, _, _, q in words]),
+    )
 
 
 def _shortest(alpha: FloatArray, beta: FloatArray, d: FloatArray) -> FloatArray:
     """Normalised length ``t + p + q`` of the shortest valid word (NaN if none).
 
-    The same arithmetic as :func:`_words`, term for term and in the same
-    order, so every length is bitwise the one ``nanmin`` over its words gives;
-    only the per-word ``where``, the stacking and the common subexpressions
-    are done once.  Bids ask for it on every heading of every solicitation
-    (a third of a large simulation's time went to :func:`_words`).
+    The words' own arithmetic (:func:`_each_word`), so every length is bitwise
+    the one ``nanmin`` over :func:`_words` gives; only the per-word ``where``
+    of each segment and the stacking are skipped.  Bids ask for it on every
+    heading of every solicitation (a third of a large simulation's time went
+    to :func:`_words`).
     """
-    sa, sb = np.sin(alpha), np.sin(beta)
-    ca, cb = np.cos(alpha), np.cos(beta)
-    cab = np.cos(alpha - beta)
-    dd = d * d
-    d2 = 2.0 * d
-    cab2 = 2.0 * cab
     best = np.full_like(d, np.nan)
-
-    def keep(ok: npt.NDArray[np.bool_], total: FloatArray) -> None:
-        np.fmin(best, np.where(ok, total, np.nan), out=best)
-
-    # LSL
-    p2 = 2.0 + dd - cab2 + d2 * (sa - sb)
-    tmp = np.arctan2(cb - ca, d + sa - sb)
-    keep(p2 >= 0, _mod2pi(-alpha + tmp) + np.sqrt(np.maximum(p2, 0.0)) + _mod2pi(beta - tmp))
-    # RSR
-    p2 = 2.0 + dd - cab2 + d2 * (sb - sa)
-    tmp = np.arctan2(ca - cb, d - sa + sb)
-    keep(p2 >= 0, _mod2pi(alpha - tmp) + np.sqrt(np.maximum(p2, 0.0)) + _mod2pi(-beta + tmp))
-    # LSR
-    p2 = -2.0 + dd + cab2 + d2 * (sa + sb)
-    p = np.sqrt(np.maximum(p2, 0.0))
-    tmp = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-    keep(p2 >= 0, _mod2pi(-alpha + tmp) + p + _mod2pi(-beta + tmp))
-    # RSL
-    p2 = dd - 2.0 + cab2 - d2 * (sa + sb)
-    p = np.sqrt(np.maximum(p2, 0.0))
-    tmp = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-    keep(p2 >= 0, _mod2pi(alpha - tmp) + p + _mod2pi(beta - tmp))
-    # RLR
-    c = (6.0 - dd + cab2 + d2 * (sa - sb)) / 8.0
-    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-    t = _mod2pi(alpha - np.arctan2(ca - cb, d - sa + sb) + p / 2.0)
-    keep(np.abs(c) <= 1.0, t + p + _mod2pi(alpha - beta - t + p))
-    # LRL
-    c = (6.0 - dd + cab2 + d2 * (sb - sa)) / 8.0
-    p = _mod2pi(_TWO_PI - np.arccos(np.clip(c, -1.0, 1.0)))
-    t = _mod2pi(-alpha - np.arctan2(ca - cb, d + sa - sb) + p / 2.0)
-    keep(np.abs(c) <= 1.0, t + p + _mod2pi(beta - alpha - t + p))
+    for ok, t, p, q in _each_word(alpha, beta, d):
+        np.fmin(best, np.where(ok, t + p + q, np.nan), out=best)
     return best
 
 
