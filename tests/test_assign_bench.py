@@ -100,10 +100,11 @@ def test_against_another_checkout_times_both_and_compares_plans(
     rows = json.loads(captured.out)
     assert [(r["tasks"], r["vehicles"]) for r in rows] == [(3, 10), (6, 3)]
     for r in rows:
-        assert r["instances"] == 2 and r["identical"] == 2
+        assert r["instances"] == 2 and r["same_plan"] == 2 and r["identical"] == 2
+        assert r["nodes"] == r["base_nodes"] and r["max_nodes"] == r["base_max_nodes"]
         assert r["cpu_seconds"] > 0 and r["base_cpu_seconds"] > 0 and r["cpu_ratio"] > 0
         assert r["max_seconds"] >= r["seconds"]
-    assert "4 of 4 instances the same plan and search nodes" in captured.err
+    assert "4 of 4 instances the same plan (4 with the same search nodes too)" in captured.err
 
 
 def test_against_a_directory_without_the_code_is_a_clear_error(

@@ -207,3 +207,60 @@ def test_of_equally_cheap_plans_the_same_one_is_returned_as_without_the_new_boun
     old = [_plan(p) for p in problems]
     assert new == old
     assert sum(1 for p in new if p) >= 50
+
+
+def test_the_hard_offset_window_seed_takes_tens_of_nodes_not_hundreds() -> None:
+    # k = 6, V = 10, 101 x 36, offset windows, seed 8: 643 nodes (2.0 s on an
+    # idle machine) with the heading-free subset table, whose relaxation is
+    # 0.45 % under the optimum there (206.68 against 207.62).  The same table on
+    # costs plus the decoupled dual's heading prices is 0.11 % under it, and
+    # the cost and ordering passes prune on it.  Both passes count.
+    problem = make_problem(8, 10, 6, "101x36", "window")
+    solver = SOLVERS["exact"]
+    assert isinstance(solver, Exact)
+    sol = solver.solve(problem)
+    assert sol.feasible and violations(problem, sol) == []
+    assert sol.total_cost == pytest.approx(207.61681982034517, rel=1e-12)
+    assert solver.nodes < 150
+
+
+def _heading_priced_root_bound(search: exact_module._Search) -> float:
+    """The root bound of the heading-priced subset table, written out for the first task."""
+    assert search.hsuffix is not None
+    i = search.order[0]
+    bits = search.suffix_bit[search.vtables.compact[i]]
+    sets = np.where(bits >= 0, 1 << np.maximum(bits, 0), 0) if i in search.suffix_clique else 0
+    t = np.arange(search.cost[i].shape[1])[None, :, None]
+    after = search.hsuffix.table[i][t, sets]
+    own = search.hprice[i][None, None, :]
+    return float(np.min(search.cost[i] + own + after)) - search.hconstant
+
+
+def test_the_heading_priced_subset_table_never_exceeds_the_optimum(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Any heading prices >= 0 give a lower bound (docs/assign.md, point 5):
+    # checked at the root against brute force, where every group is priced.
+    searches: list[exact_module._Search] = []
+    run = exact_module._Search.run
+
+    def keep(self: exact_module._Search) -> object:
+        searches.append(self)
+        return run(self)
+
+    monkeypatch.setattr(exact_module._Search, "run", keep)
+    checked = 0
+    for seed in range(1, 31):
+        k, v = 2 + seed % 2 + (seed % 5 == 0), 3 + seed % 4
+        problem = make_problem(seed, v, k, "21x8", "window" if seed % 2 else "exact")
+        searches.clear()
+        with _mode("eager"):
+            exact = solve(problem, solver="exact")
+        oracle = solve(problem, solver="brute-force")
+        assert _same_cost(exact, oracle)
+        for s in searches:
+            if s.hsuffix is not None:
+                bound = _heading_priced_root_bound(s)
+                assert bound <= oracle.total_cost + 1e-9 * max(1.0, abs(oracle.total_cost))
+                checked += 1
+    assert checked >= 15

@@ -224,6 +224,11 @@ class _Search(NodeBounds):
         self.cconstant = 0.0
         self.cpriced = False
         """Whether the bounds that only prune are on (after the probe; see :meth:`run`)."""
+        self.hprice: list[FloatArray] = []
+        """Per task ``(H,)``: heading prices alone, for :attr:`hsuffix` (empty: none)."""
+        self.hconstant = 0.0
+        self.hsuffix: SuffixTable | None = None
+        """:class:`SuffixTable` on costs plus heading prices (see :meth:`_build_suffix`)."""
 
     def _price(self) -> None:
         """Compute Lagrangian prices, steered by the incumbent if there is one."""
@@ -240,6 +245,9 @@ class _Search(NodeBounds):
         self.cconstant = chained.constant
         self.cpriced = chained.constant > 0.0
         self._stacks.clear()
+        if priced.heading_constant > 0.0:
+            self.hprice = list(priced.heading)
+            self.hconstant = priced.heading_constant
         self._build_suffix()
 
     def _build_suffix(self) -> None:
@@ -248,6 +256,14 @@ class _Search(NodeBounds):
             return
         clique = set(greedy_clique(self.order, self.differ))
         per_all = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
+        per_h = (
+            [
+                self.vtables.per_vehicle_time(j, c + self.hprice[j][None, None, :])
+                for j, c in enumerate(self.cost)
+            ]
+            if self.hprice
+            else None
+        )
         n_used = self.vtables.n_used
         bit = np.arange(n_used, dtype=np.intp)
         pooled: list[FloatArray | None] | None = None
@@ -264,7 +280,13 @@ class _Search(NodeBounds):
             rest = bit < 0
             per_vt = [p[tracked] for p in per_all]
             pooled = [p[rest].min(axis=0) for p in per_all]
-        self.suffix = SuffixTable(per_vt, self.chain, clique, int((bit >= 0).sum()), pooled)
+        n_bits = int((bit >= 0).sum())
+        self.suffix = SuffixTable(per_vt, self.chain, clique, n_bits, pooled)
+        if per_h is not None:
+            hpooled = None if pooled is None else [p[bit < 0].min(axis=0) for p in per_h]
+            self.hsuffix = SuffixTable(
+                [p[bit >= 0] for p in per_h], self.chain, clique, n_bits, hpooled
+            )
         self.suffix_clique = clique
         self.suffix_bit = bit
 
@@ -562,6 +584,13 @@ class _Search(NodeBounds):
                 sets = sets | np.where(bits >= 0, 1 << np.maximum(bits, 0), 0)
             after = self.suffix.table[i][t_idx[None, :, None], sets]
             bound = np.maximum(bound, so_far + cost + after)
+            if self.hsuffix is not None:
+                # The same completions with the heading arcs priced (any prices >= 0
+                # give a bound: docs/assign.md); the prefix pays its own prices.
+                paid = sum(float(self.hprice[a][choice[a][2]]) for a in self.order[:level])
+                hafter = self.hsuffix.table[i][t_idx[None, :, None], sets]
+                own = self.hprice[i][h_idx][None, None, :]
+                bound = np.maximum(bound, so_far + paid + cost + own + hafter - self.hconstant)
             if level > 0 and tables is not None:
                 node = self._node_suffix(i, rest, tmask, t_idx, h_idx, tables[0], used)
                 bound = np.maximum(bound, so_far + cost + node)

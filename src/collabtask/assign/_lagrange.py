@@ -115,6 +115,10 @@ class Prices:
     """``sum(lam) + sum(mu)``: subtract from any bound computed on ``mcost``."""
     dual: float
     """The best dual value found: a lower bound on the group's optimum."""
+    heading: tuple[FloatArray, ...] = ()
+    """Per task, ``(H,)``: the heading prices alone (zeros off the heading clique)."""
+    heading_constant: float = 0.0
+    """``sum(mu)``: subtract from any bound computed on costs plus ``heading`` alone."""
 
 
 def vehicle_cliques(group: Group) -> list[list[int]]:
@@ -243,4 +247,11 @@ def prices(
         if theta < 1e-4:
             break
     lam, mu = best
-    return Prices(tuple(modified(lam, mu)), float(lam.sum()) + float(mu.sum()), best_dual)
+    heading = tuple(member[j] @ mu if j in member else np.zeros(cost[j].shape[2]) for j in range(n))
+    return Prices(
+        tuple(modified(lam, mu)),
+        float(lam.sum()) + float(mu.sum()),
+        best_dual,
+        heading,
+        float(mu.sum()),
+    )

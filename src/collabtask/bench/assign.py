@@ -540,7 +540,7 @@ def _against(args: argparse.Namespace) -> int:
     first alternates too), so both see the same machine moment; each times an
     instance as the median of up to 5 solves (fewer once 0.3 s is spent), wall
     and CPU, and reports its search nodes and a hash of the plan.  Exit 1 when
-    any plan or node count differs.
+    any plan differs (the node counts are reported: a new bound changes them).
     """
     import os
     import subprocess
@@ -582,13 +582,18 @@ def _against(args: argparse.Namespace) -> int:
                     if not reply:
                         raise RuntimeError(f"the {name} worker ({sides[name]}) stopped")
                     got[name].append(json.loads(reply))
-            same = sum(
-                a["plan"] == b["plan"] and a["nodes"] == b["nodes"]
-                for a, b in zip(got["base"], got["this"], strict=True)
-            )
-            differ += len(got["this"]) - same
+            pairs = list(zip(got["base"], got["this"], strict=True))
+            same = sum(a["plan"] == b["plan"] for a, b in pairs)
+            same_nodes = sum(a["plan"] == b["plan"] and a["nodes"] == b["nodes"] for a, b in pairs)
+            differ += len(pairs) - same
             row: dict[str, Any] = {"vehicles": v, "tasks": k, "grid": grid, "constraints": cons}
-            row |= {"instances": len(got["this"]), "identical": same}
+            row |= {"instances": len(pairs), "same_plan": same, "identical": same_nodes}
+            row |= {
+                "nodes": statistics.median(r["nodes"] for r in got["this"]),
+                "max_nodes": max(r["nodes"] for r in got["this"]),
+                "base_nodes": statistics.median(r["nodes"] for r in got["base"]),
+                "base_max_nodes": max(r["nodes"] for r in got["base"]),
+            }
             for name, prefix in (("base", "base_"), ("this", "")):
                 for key, field in (("cpu", "cpu_seconds"), ("wall", "seconds")):
                     vals = [r[key] for r in got[name]]
@@ -598,7 +603,9 @@ def _against(args: argparse.Namespace) -> int:
             out.append(row)
             if not args.json:
                 print(
-                    f"k={k} {grid} {cons} V={v}: identical {same}/{row['instances']}; CPU ms "
+                    f"k={k} {grid} {cons} V={v}: same plan {same}/{row['instances']}"
+                    f" (and nodes {same_nodes}); nodes max base {row['base_max_nodes']}"
+                    f", this {row['max_nodes']}; CPU ms "
                     f"base {row['base_cpu_seconds'] * 1e3:.1f} (max {row['base_max_cpu_seconds'] * 1e3:.1f})"
                     f", this {row['cpu_seconds'] * 1e3:.1f} (max {row['max_cpu_seconds'] * 1e3:.1f})"
                     f", {row['cpu_ratio']:.2f}x; wall ms base {row['base_seconds'] * 1e3:.1f}"
@@ -619,7 +626,8 @@ def _against(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=1))
     total = sum(r["instances"] for r in out)
     print(
-        f"bench assign --against: {total - differ} of {total} instances the same plan and search nodes",
+        f"bench assign --against: {total - differ} of {total} instances the same plan"
+        f" ({sum(r['identical'] for r in out)} with the same search nodes too)",
         file=sys.stderr,
     )
     return 1 if differ else 0
