@@ -42,8 +42,11 @@ using three facts about the problem's structure.
    candidate *time* of the current task, with every other task's times
    restricted to it), and a table of exact heading-free completions over the
    sets of vehicles already taken (:class:`~._bound.SuffixTable`), built once
-   per group and again, smaller, on each deeper node's domains.  Every one
-   is a relaxation of the remaining problem, so any maximum of them is a
+   per group and again, smaller, on each deeper node's domains; and once per
+   group the same table on costs plus the heading prices of the decoupled
+   dual (point 4), which brings back some of what dropping the headings
+   loses.  Every one is a relaxation of the remaining problem, or one priced
+   (prices >= 0, their constant subtracted), so any maximum of them is a
    valid bound.
 
 4. **Two bounds, the larger kept.**  Every bound above is computed both on
