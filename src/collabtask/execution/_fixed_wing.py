@@ -492,6 +492,20 @@ class FlyableBidder:
             best = masked if best is None else best.minimum(masked)
         return best
 
+    def cost_floor(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> float | None:
+        """The estimator's floor (``VehicleBidder.cost_floor``): the mask only adds ``inf``."""
+        floor = getattr(self._estimator, "cost_floor", None)
+        return None if floor is None else floor(task, now=now, commitments=commitments)
+
+    def arrival_floor(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> float | None:
+        """The estimator's earliest arrival bound (``VehicleBidder.arrival_floor``)."""
+        floor = getattr(self._estimator, "arrival_floor", None)
+        return None if floor is None else floor(task, now=now, commitments=commitments)
+
     def _mask(
         self, task: ExecutableTask, cf: CostFunction, kept: Sequence[Commitment]
     ) -> CostFunction:

@@ -238,6 +238,70 @@ class VehicleBidder:
             best = cf if best is None else best.minimum(cf)
         return best
 
+    def cost_floor(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> float | None:
+        """A cost no sample of :meth:`cost` is below (``None``: it cannot do the task).
+
+        Cheap: from the straight line to the target, from where each plan of
+        :meth:`options` starts (its current position, or the last pending task
+        it keeps, less the run a vehicle that cannot stop makes while
+        performing it).  No path is shorter (``CostEstimator.length_floor``)
+        nor flown faster than ``max_speed``, so fuel is at least ``burn_rate``
+        for that time and distance at least that length; waiting, urgency and
+        infeasible points only add.  A lead's round can then skip bidders that
+        cannot win (docs/protocol.md, "Bids that cannot win").
+        """
+        if not self.can_perform(task):
+            return None
+        kind, prefs = self._kind, self._preferences
+        per_metre = (
+            prefs.fuel_weight * kind.burn_rate / kind.max_speed + prefs.distance_weight / 1e3
+        )
+        scale = prefs.kind_multiplier.get(task.kind, 1.0)
+        return min(
+            scale * per_metre * d + penalty
+            for d, _, penalty in self._floors(task, now, commitments)
+        )
+
+    def arrival_floor(
+        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
+    ) -> float | None:
+        """A mission time before which it cannot cross ``task``'s target (``None``: cannot do it).
+
+        The straight line at ``max_speed`` from where each plan of :meth:`options`
+        starts, once the pending tasks it keeps are performed.
+        """
+        if not self.can_perform(task):
+            return None
+        speed = self._kind.max_speed
+        return min(free + d / speed for d, free, _ in self._floors(task, now, commitments))
+
+    def _floors(
+        self, task: ExecutableTask, now: float, commitments: Sequence[Commitment]
+    ) -> list[tuple[float, float, float]]:
+        """Per plan of :meth:`options`: a distance to the target no path is shorter than,
+        a time before which it is not free to fly it, and the plan's displacement penalty."""
+        kind, state = self._kind, self._state()
+        target = (float(task.location[0]), float(task.location[1]))
+        plans = [(list(commitments), 0.0)]
+        lower = [c for c in commitments if c.task.priority < task.priority]
+        if lower:
+            keep = [c for c in commitments if c.task.priority >= task.priority]
+            plans.append((keep, self._preferences.displacement_penalty * len(lower)))
+        out = []
+        for keep, penalty in plans:
+            start, run, free = (state.x, state.y), 0.0, max(now, state.time)
+            if keep:
+                last = sorted(keep, key=lambda c: c.values.get("time", math.inf))[-1]
+                start = (float(last.task.location[0]), float(last.task.location[1]))
+                # It cannot stop: while performing, it flies on at min speed.
+                run = kind.min_speed * last.task.duration
+                free = max(free, last.values.get("time", free) + last.task.duration)
+            d = self._estimator.length_floor(kind=kind, start=start, target=target)
+            out.append((max(d - run, 0.0), free, penalty))
+        return out
+
     def options(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> list[tuple[CostFunction, list[str]]]:
