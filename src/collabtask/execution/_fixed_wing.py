@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from collabtask.costs import CostFunction, FloatArray
-from collabtask.tasks import Bidder, Commitment, ExecutableTask
+from collabtask.tasks import Bidder, BoundedBidder, Commitment, ExecutableTask
 from collabtask.vehicles import VehicleKind, dubins_lengths, dubins_lengths_from
 
 from ._model import Correction, FlightModel, FlyableBody, Job
@@ -496,15 +496,19 @@ class FlyableBidder:
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> float | None:
         """The estimator's floor (``VehicleBidder.cost_floor``): the mask only adds ``inf``."""
-        floor = getattr(self._estimator, "cost_floor", None)
-        return None if floor is None else floor(task, now=now, commitments=commitments)
+        inner = self._estimator
+        if not isinstance(inner, BoundedBidder):
+            return 0.0  # no bound known: nothing is below zero
+        return inner.cost_floor(task, now=now, commitments=commitments)
 
     def arrival_floor(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> float | None:
         """The estimator's earliest arrival bound (``VehicleBidder.arrival_floor``)."""
-        floor = getattr(self._estimator, "arrival_floor", None)
-        return None if floor is None else floor(task, now=now, commitments=commitments)
+        inner = self._estimator
+        if not isinstance(inner, BoundedBidder):
+            return math.inf  # no bound known: it claims as one that is not near
+        return inner.arrival_floor(task, now=now, commitments=commitments)
 
     def _mask(
         self, task: ExecutableTask, cf: CostFunction, kept: Sequence[Commitment]

@@ -8,6 +8,7 @@ from typing import overload
 
 from collabtask.costs import CostFunction, decode_cost, encode_cost, encoded_size
 from collabtask.tasks import (
+    BoundedBidder,
     Commitment,
     ExecutableTask,
 )
@@ -181,10 +182,12 @@ class BidderRole:
         error by the function's *dearest* sample, unknown before pricing, so
         with it every bidder bids.
         """
-        floor = getattr(self.ctx.bidder, "cost_floor", None)
-        if floor is None or self.wire_encoding(task, budget) not in ("grid16", "grid8"):
+        bidder = self.ctx.bidder
+        if not isinstance(bidder, BoundedBidder):
             return False
-        low = floor(task, now=now, commitments=commitments)
+        if self.wire_encoding(task, budget) not in ("grid16", "grid8"):
+            return False
+        low = bidder.cost_floor(task, now=now, commitments=commitments)
         return low is not None and min(low, 65504.0) * (1.0 - 2.0**-10) - 1e-6 > ceiling
 
     def wire_encoding(self, task: ExecutableTask, budget: int) -> str | None:

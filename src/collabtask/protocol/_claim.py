@@ -38,6 +38,8 @@ from __future__ import annotations
 import hashlib
 import math
 
+from collabtask.tasks import BoundedBidder
+
 from . import _problem as pb
 from . import _state as st
 from ._assignee import AssigneeRole
@@ -97,8 +99,8 @@ class ClaimRole:
         the tasks in time (or do none of them).  ``None``: it cannot tell (no
         such bidder, a request it cannot decompose, no task with a time axis).
         """
-        floor = getattr(self.ctx.bidder, "arrival_floor", None)
-        if floor is None:
+        bidder = self.ctx.bidder
+        if not isinstance(bidder, BoundedBidder):
             return None
         try:
             dec = self.ctx.decompose(request, now)
@@ -110,7 +112,7 @@ class ClaimRole:
             last = max((a.stop for a in task.axes if a.name == "time"), default=None)
             if last is None or not last > now:
                 continue
-            arrival = floor(task, now=now, commitments=commitments)
+            arrival = bidder.arrival_floor(task, now=now, commitments=commitments)
             share = 1.0
             if arrival is not None and arrival <= last:
                 share = (max(arrival - now, 0.0) / (last - now)) ** 2

@@ -11,6 +11,7 @@ from ._errors import TaskLanguageError
 from ._library import AXIS_NAMES, PARAMS, Decomposition, GridSpec, Role, TaskLibrary, Template
 from ._model import (
     Bidder,
+    BoundedBidder,
     Commitment,
     Constraint,
     DistinctVehicles,
@@ -26,6 +27,7 @@ __all__ = [
     "AXIS_NAMES",
     "PARAMS",
     "Bidder",
+    "BoundedBidder",
     "Commitment",
     "Constraint",
     "Decomposition",
