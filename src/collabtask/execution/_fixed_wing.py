@@ -473,6 +473,7 @@ class FlyableBidder:
     def __init__(self, estimator: Bidder, executor: FlyableBody) -> None:
         self._estimator = estimator
         self._executor = executor
+        self._bounded = estimator if isinstance(estimator, BoundedBidder) else None
 
     def cost(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
@@ -496,19 +497,17 @@ class FlyableBidder:
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> float | None:
         """The estimator's floor (``VehicleBidder.cost_floor``): the mask only adds ``inf``."""
-        inner = self._estimator
-        if not isinstance(inner, BoundedBidder):
+        if self._bounded is None:
             return 0.0  # no bound known: nothing is below zero
-        return inner.cost_floor(task, now=now, commitments=commitments)
+        return self._bounded.cost_floor(task, now=now, commitments=commitments)
 
     def arrival_floor(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
     ) -> float | None:
         """The estimator's earliest arrival bound (``VehicleBidder.arrival_floor``)."""
-        inner = self._estimator
-        if not isinstance(inner, BoundedBidder):
+        if self._bounded is None:
             return math.inf  # no bound known: it claims as one that is not near
-        return inner.arrival_floor(task, now=now, commitments=commitments)
+        return self._bounded.arrival_floor(task, now=now, commitments=commitments)
 
     def _mask(
         self, task: ExecutableTask, cf: CostFunction, kept: Sequence[Commitment]

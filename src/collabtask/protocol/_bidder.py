@@ -8,7 +8,6 @@ from typing import overload
 
 from collabtask.costs import CostFunction, decode_cost, encode_cost, encoded_size
 from collabtask.tasks import (
-    BoundedBidder,
     Commitment,
     ExecutableTask,
 )
@@ -182,8 +181,8 @@ class BidderRole:
         error by the function's *dearest* sample, unknown before pricing, so
         with it every bidder bids.
         """
-        bidder = self.ctx.bidder
-        if not isinstance(bidder, BoundedBidder):
+        bidder = self.ctx.bounded_bidder()
+        if bidder is None:
             return False
         if self.wire_encoding(task, budget) not in ("grid16", "grid8"):
             return False

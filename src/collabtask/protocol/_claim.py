@@ -38,8 +38,6 @@ from __future__ import annotations
 import hashlib
 import math
 
-from collabtask.tasks import BoundedBidder
-
 from . import _problem as pb
 from . import _state as st
 from ._assignee import AssigneeRole
@@ -99,8 +97,8 @@ class ClaimRole:
         the tasks in time (or do none of them).  ``None``: it cannot tell (no
         such bidder, a request it cannot decompose, no task with a time axis).
         """
-        bidder = self.ctx.bidder
-        if not isinstance(bidder, BoundedBidder):
+        bidder = self.ctx.bounded_bidder()
+        if bidder is None:
             return None
         try:
             dec = self.ctx.decompose(request, now)
