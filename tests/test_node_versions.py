@@ -437,3 +437,42 @@ def test_an_assignee_does_not_believe_a_report_that_it_performed_a_part_it_has_n
     net.run_until(200)
     assert net.executions() == {f"{gid}/0": 1}
     assert net.executed[0][1] == holder
+
+
+def test_a_record_that_passed_is_checked_again_once_a_part_it_names_is_ours() -> None:
+    # A record equal to the last one of its group that passed is not checked again
+    # (status reports repeat it), unless the parts this node holds changed: "performed
+    # by us" is believable of a part we do not hold and a forgery of one we hold.
+    from collabtask.protocol import _merge
+    from collabtask.protocol._state import Assignee
+
+    net = team()
+    gid = net.inject("op", "verify", FAR)
+    net.run_until(3)
+    holder, rec = _awarded(net, gid)
+    peer = next(v for v in PAPER if v != holder)
+    s = rec.slots[0]
+    said = msgspec.structs.replace(
+        s, assignee=peer, done=True, values={**s.values, "time": net.now}
+    )
+    forged = Status(msgspec.structs.replace(rec, slots=(said,)), -1, 0)
+    anew = _merge.Knowledge.check_record_anew
+    checks: list[str] = []
+
+    def counted(self: _merge.Knowledge, *a: Any) -> None:
+        checks.append(self.ctx.id)
+        anew(self, *a)
+
+    _merge.Knowledge.check_record_anew = counted  # type: ignore[method-assign]
+    try:
+        _forge(net, peer, "someone", forged)  # the peer holds nothing: believable
+        _forge(net, peer, "someone", forged)  # the same record again: not checked again
+        assert checks == [peer] and net.nodes[peer].stats["drop.implausible"] == 0
+        (g,) = net.nodes[peer]._ctx.groups.values()
+        g.slots[0].done, g.slots[0].assignee = False, peer
+        g.slots[0].mine = Assignee.ASSIGNED  # now the part is the peer's own
+        _forge(net, peer, "someone", forged)
+    finally:
+        _merge.Knowledge.check_record_anew = anew  # type: ignore[method-assign]
+    assert checks == [peer, peer]
+    assert net.nodes[peer].stats["drop.implausible"] == 1
