@@ -302,9 +302,7 @@ def test_soak_ground_seed_20_a_vehicle_parked_near_its_target_leaves_in_time() -
 def test_soak_inspection_seed_5_a_lost_first_view_is_flown_relaxed_not_given_up() -> None:
     # `soak --template multi-angle-inspection`, seed 5: view-1's vehicle was lost 2 s
     # before the four views crossed; relaxed, view-1 kept "within 2 s" of the three
-    # flown (it is the first of those offsets) and was given up.  Since claims go
-    # nearest first (284ac1d) other leads plan other times: the second loss is now
-    # v3, view-1's vehicle there, at 88 s, 2 s before its crossing at 90 s, as before.
+    # flown (it is the first of those offsets) and was given up.
     report = run(load_scenario(DATA / "soak-inspect-5.toml"), 5, log_events=False)
     assert report.tasks.given_up == 0 and report.tasks.lost == 0
     assert report.coupling.violated == report.coupling.violated_unavoidable == 1

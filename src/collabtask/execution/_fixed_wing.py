@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from collabtask.costs import CostFunction, FloatArray
-from collabtask.tasks import Bidder, BoundedBidder, Commitment, ExecutableTask
+from collabtask.tasks import Bidder, Commitment, ExecutableTask
 from collabtask.vehicles import VehicleKind, dubins_lengths, dubins_lengths_from
 
 from ._model import Correction, FlightModel, FlyableBody, Job
@@ -473,7 +473,6 @@ class FlyableBidder:
     def __init__(self, estimator: Bidder, executor: FlyableBody) -> None:
         self._estimator = estimator
         self._executor = executor
-        self._bounded = estimator if isinstance(estimator, BoundedBidder) else None
 
     def cost(
         self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
@@ -492,22 +491,6 @@ class FlyableBidder:
             masked = self._mask(task, cf, kept)
             best = masked if best is None else best.minimum(masked)
         return best
-
-    def cost_floor(
-        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
-    ) -> float | None:
-        """The estimator's floor (``VehicleBidder.cost_floor``): the mask only adds ``inf``."""
-        if self._bounded is None:
-            return 0.0  # no bound known: nothing is below zero
-        return self._bounded.cost_floor(task, now=now, commitments=commitments)
-
-    def arrival_floor(
-        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
-    ) -> float | None:
-        """The estimator's earliest arrival bound (``VehicleBidder.arrival_floor``)."""
-        if self._bounded is None:
-            return math.inf  # no bound known: it claims as one that is not near
-        return self._bounded.arrival_floor(task, now=now, commitments=commitments)
 
     def _mask(
         self, task: ExecutableTask, cf: CostFunction, kept: Sequence[Commitment]

@@ -6,7 +6,7 @@ import math
 from collections.abc import Callable, Iterator, Sequence
 from typing import overload
 
-from collabtask.costs import CostFunction, decode_cost, encode_cost, encoded_size
+from collabtask.costs import CostFunction, encode_cost, encoded_size
 from collabtask.tasks import (
     Commitment,
     ExecutableTask,
@@ -138,68 +138,6 @@ class BidderRole:
             return  # the group moved on (a re-plan, a retraction): that round is gone
         self.bid_now(m, lead, now)
 
-    def own_costs(self, m: Solicitation, now: float) -> dict[int, CostFunction] | None:
-        """This node's bid on its own solicitation ``m``, as its assigner will read it.
-
-        The cost functions it would send now, decoded (the lead compares
-        decoded bids); ``None`` when it would not bid at once (a deferred bid is
-        priced later) or cannot bid at all.
-        """
-        bidder = self.ctx.bidder
-        due = m.reply_by - self.ctx.config.t_bid
-        if bidder is None or (due > now + 1e-9 and self.starts_after(m, m.reply_by)):
-            return None
-        g = self.ctx.groups[m.record.group]
-        commitments = _Pending(self.ctx.commitments)
-        budget = _bid_budget(self.ctx.id, m.record.group, self.ctx.auth_overhead)
-        out: dict[int, CostFunction] = {}
-        for i in m.indices:
-            s, task = g.slots[i], g.tasks[i]
-            if s.done or s.mine is st.Assignee.ASSIGNED or self.too_large(task, budget):
-                continue
-            cf = bidder.cost(task, now=now, commitments=commitments)
-            wc = None if cf is None or not cf.feasible() else self.encode_bid_cost(i, cf, budget)
-            if wc is not None:
-                out[i] = decode_cost(task.axes, wc.data, wc.encoding)
-        return out
-
-    def cannot_win(
-        self,
-        task: ExecutableTask,
-        ceiling: float,
-        now: float,
-        commitments: Sequence[Commitment],
-        budget: int,
-    ) -> bool:
-        """Whether every cost this vehicle could bid on ``task`` exceeds ``ceiling``, decoded.
-
-        The bidder's ``cost_floor`` (a lower bound on every sample of its cost
-        function, from the straight-line distance; absent: no bound) is
-        compared as the lead will read the bid: ``grid16`` rounds a sample by
-        at most 2**-11 of itself and clamps it at 65504, ``grid8`` decodes its
-        cheapest sample to it (float32, rounded down); ``pwl16`` bounds its
-        error by the function's *dearest* sample, unknown before pricing, so
-        with it every bidder bids.
-        """
-        bidder = self.ctx.bounded_bidder()
-        if bidder is None:
-            return False
-        if self.wire_encoding(task, budget) not in ("grid16", "grid8"):
-            return False
-        low = bidder.cost_floor(task, now=now, commitments=commitments)
-        return low is not None and min(low, 65504.0) * (1.0 - 2.0**-10) - 1e-6 > ceiling
-
-    def wire_encoding(self, task: ExecutableTask, budget: int) -> str | None:
-        """The encoding a bid on ``task`` goes out in, where the grid alone decides it."""
-        n = math.prod(a.count for a in task.axes)
-        for name in dict.fromkeys((self.ctx.config.encoding, *BID_FALLBACK)):
-            size = encoded_size(name, n)
-            if size is None:
-                return None  # a size known only once encoded: the cost decides
-            if _cost_bytes(name, size) <= budget:
-                return name
-        return None
-
     def bid_now(self, m: Solicitation, lead: str, now: float) -> None:
         key = (m.record.group, m.record.epoch, m.epoch, lead)
         if self.ctx.bidder is None or key in self.ctx.bids or now > m.reply_by:
@@ -208,9 +146,6 @@ class BidderRole:
         # Listed only if the estimator asks: one that cannot do the task says so first.
         commitments = _Pending(self.ctx.commitments)
         budget = _bid_budget(self.ctx.id, m.record.group, self.ctx.auth_overhead)
-        # A single task's round names the lead's own cost: a bid that cannot beat it
-        # would only be read and dropped (docs/protocol.md, "Bids that cannot win").
-        ceiling = m.ceiling if len(m.indices) == 1 and lead != self.ctx.id else None
         costs: list[WireCost] = []
         for i in m.indices:
             if g.slots[i].done:
@@ -219,9 +154,6 @@ class BidderRole:
             if g.slots[i].mine is st.Assignee.ASSIGNED:
                 continue  # ours already (one of our commitments)
             if self.too_large(task, budget):
-                continue
-            if ceiling is not None and self.cannot_win(task, ceiling, now, commitments, budget):
-                self.ctx.stats["bid.cannot_win"] += 1
                 continue
             cf = self.ctx.bidder.cost(task, now=now, commitments=commitments)
             if cf is None or not cf.feasible():

@@ -24,19 +24,11 @@ price is the first claim's latency when ``claim_team`` overstates the team
 100), which is why a node that knows its team says so.  Claims that cross
 anyway are settled as before: the injector acknowledges the first it hears and
 repeats that answer to later claimers.
-
-Nearest first: a candidate that can tell how soon it could reach the task
-multiplies its hashed place by its nearness (:meth:`ClaimRole.nearness`) and
-waits on the transformed product (:func:`claim_place`), so that the lead is
-usually among the vehicles nearest the task, where its own bid is cheap and
-the ceiling it names silences most bidders (docs/protocol.md, "Bids that
-cannot win"), while over an evenly spread team the claims spread as before.
 """
 
 from __future__ import annotations
 
 import hashlib
-import math
 
 from . import _problem as pb
 from . import _state as st
@@ -52,7 +44,6 @@ from ._wire import (
     ClaimLead,
     LeadAck,
     Status,
-    WireRequest,
 )
 
 
@@ -75,47 +66,11 @@ class ClaimRole:
         # never heard the old version's epochs still leads the new one above all of them.
         epoch = max(g.epoch + 1 if g.slots else g.epoch, latest.version << VERSION_SHIFT)
         self.ctx.claims[key] = _Claim(g.id, -1, epoch, st.ClaimKind.OFFER)
-        # Back off by rank so that usually one vehicle answers (Claim 3 counts one),
-        # the vehicles nearest the task first (module docstring).
+        # Back off by rank so that usually one vehicle answers (Claim 3 counts one).
         wait = offer_backoff(
-            self.ctx.claim_window(),
-            self.ctx.claim_ranks(),
-            g.id,
-            epoch,
-            self.ctx.id,
-            self.nearness(latest, now),
+            self.ctx.claim_window(), self.ctx.claim_ranks(), g.id, epoch, self.ctx.id
         )
         self.ctx.set_timer(("claim", g.id, -1), now + wait)
-
-    def nearness(self, request: WireRequest, now: float) -> float | None:
-        """How near this vehicle is to the request's nearest task, in (0, 1] (1: not at all).
-
-        The square of the share of a task's time it would spend getting there,
-        ``((arrival - now) / (last time - now))**2`` from its bidder's
-        ``arrival_floor`` -- the share of the disc it can reach in that time
-        that lies nearer the task than it -- and 1 when it can get to none of
-        the tasks in time (or do none of them).  ``None``: it cannot tell (no
-        such bidder, a request it cannot decompose, no task with a time axis).
-        """
-        bidder = self.ctx.bounded_bidder()
-        if bidder is None:
-            return None
-        try:
-            dec = self.ctx.decompose(request, now)
-        except ValueError:
-            return None
-        commitments = self.ctx.commitments()
-        best: float | None = None
-        for task in dec.tasks:
-            last = max((a.stop for a in task.axes if a.name == "time"), default=None)
-            if last is None or not last > now:
-                continue
-            arrival = bidder.arrival_floor(task, now=now, commitments=commitments)
-            share = 1.0
-            if arrival is not None and arrival <= last:
-                share = (max(arrival - now, 0.0) / (last - now)) ** 2
-            best = share if best is None else min(best, share)
-        return best
 
     def on_ClaimLead(self, m: ClaimLead, sender: str, now: float) -> None:
         if self.ctx.answer_tombstone(m.group, now):
@@ -296,31 +251,6 @@ def claim_rank(group: str, epoch: int, node: str) -> float:
     return (int.from_bytes(digest, "big") + 1) / 2.0**64
 
 
-def offer_backoff(
-    window: float, team: int, group: str, epoch: int, node: str, nearness: float | None = None
-) -> float:
+def offer_backoff(window: float, team: int, group: str, epoch: int, node: str) -> float:
     """Seconds ``node`` waits before claiming the offer (module docstring)."""
-    return ranked_wait(window, team, claim_place(claim_rank(group, epoch, node), nearness, team))
-
-
-def claim_place(rank: float, nearness: float | None, ranks: int) -> float:
-    """A candidate's place in (0, 1] from its hashed ``rank`` and its ``nearness``.
-
-    ``p = rank x nearness`` orders the candidates nearest first, the hash
-    mixing those about as near; the place is ``p x (1 - ln p)``, the chance
-    that the product of two uniform draws is at most ``p``, so that over a
-    team spread evenly (``nearness`` uniform, as for vehicles spread evenly
-    over the disc the task's time reaches) the places are uniform, as the
-    hashed ranks alone were, and the claims spread as before.  (Weighting
-    nearness more, ``rank x nearness**2`` with its own such transform, put
-    the leads nearer but stormed: 3.5 claims per task at 1,000 vehicles, whose
-    nearness is far from uniform.)  ``nearness`` is held at least ``4 /
-    ranks`` (one candidate in ``claim_team``): vehicles parked together at
-    the target are told apart by the hash, not all first.  A node that
-    cannot tell its nearness (``None``) keeps its hashed rank as its place,
-    as every node did before nearness was told.
-    """
-    if nearness is None:
-        return rank
-    p = rank * min(max(nearness, 4.0 / max(ranks, 4)), 1.0)
-    return p * (1.0 - math.log(p))
+    return ranked_wait(window, team, claim_rank(group, epoch, node))

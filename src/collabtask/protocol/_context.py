@@ -11,7 +11,7 @@ import secrets
 from array import array
 from collections import Counter, deque
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any, Protocol
 
 import msgspec
 
@@ -19,7 +19,6 @@ from collabtask.costs import CostFunction
 from collabtask.geo import Frame, GeoPoint
 from collabtask.tasks import (
     Bidder,
-    BoundedBidder,
     Commitment,
     Decomposition,
     GridSpec,
@@ -99,10 +98,6 @@ def ranked_wait(window: float, team: int, place: float) -> float:
     if window <= 0:
         return 0.0
     return window * max(0.0, 1.0 + math.log(place) / math.log(max(team, 2)))
-
-
-_BOUNDED: dict[type, bool] = {}
-"""Bidder classes, and whether each is a ``BoundedBidder``."""
 
 
 class RemoteProtocolError(ValueError):
@@ -227,8 +222,6 @@ class Ports(Protocol):
     def apply_retract(self, group: str, retract: Retract | None = None) -> None: ...
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None: ...
-
-    def own_costs(self, m: Solicitation, now: float) -> dict[int, CostFunction] | None: ...
 
     def drop_claim(self, claim: _Claim) -> None: ...
 
@@ -578,17 +571,6 @@ class Context:
 
     def default_t_peer(self) -> float:
         return self.config.t_peer if self.config.t_peer is not None else 30.0
-
-    def bounded_bidder(self) -> BoundedBidder | None:
-        """The bidder, if it can bound its bids (``BoundedBidder``; checked once per class:
-        a runtime protocol check walks the protocol's attributes every time)."""
-        b = self.bidder
-        if b is None:
-            return None
-        ok = _BOUNDED.get(type(b))
-        if ok is None:
-            ok = _BOUNDED[type(b)] = isinstance(b, BoundedBidder)
-        return cast(BoundedBidder, b) if ok else None
 
     def commitments(self, exclude: tuple[str, int] | None = None) -> list[Commitment]:
         out = []

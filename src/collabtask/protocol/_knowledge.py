@@ -334,9 +334,6 @@ class _Round:
     heading separation)."""
     next_epoch: dict[int, int] = field(default_factory=dict)
     """Task epoch of the next award of each index (raised by every decline)."""
-    ceiling: float | None = None
-    """The cost of this lead's own bid the solicitation named (``Solicitation.ceiling``):
-    an award dearer than it may have been beaten by a bid never sent."""
 
     def move(self, event: str) -> None:
         """The round state, moved by ``event`` (the LEAD table)."""

@@ -105,14 +105,7 @@ class LeadRole:
             self.solicit(g, todo, 0, now)
 
     def solicit(
-        self,
-        g: _Group,
-        indices: tuple[int, ...],
-        epoch: int,
-        now: float,
-        *,
-        relax: int = 0,
-        ceiling: bool = True,
+        self, g: _Group, indices: tuple[int, ...], epoch: int, now: float, *, relax: int = 0
     ) -> None:
         """Open a round for ``indices`` (docs/protocol.md, re-offers that keep the coupling).
 
@@ -187,47 +180,12 @@ class LeadRole:
             self.ctx.set_timer(("resolicit", r.rid), now + self.backoff(g.id, indices))
             return
         sol = Solicitation(g.record(), indices, epoch, r.reply_by)
-        if ceiling and len(indices) == 1:
-            r.ceiling = self.own_ceiling(g, r, sol, now)
-            if r.ceiling is not None:
-                sol = Solicitation(sol.record, indices, epoch, r.reply_by, r.ceiling)
         self.ctx.send(sol)
         self.ctx.set_timer(("reply_by", r.rid), r.reply_by)
         self.ctx.set_timer(("echo", r.rid), r.reply_by - self.ctx.config.t_bid / 2)
         self.ctx.set_timer(("lead_status", r.rid), now + self.ctx.config.t_status)
         # The lead is one of the team: it bids on its own solicitation like everyone else.
         self.ctx.ports.bid_on(sol, self.ctx.id, now)
-
-    def own_ceiling(self, g: _Group, r: _Round, sol: Solicitation, now: float) -> float | None:
-        """What this lead's own bid would cost as the round's award, if it bids at once.
-
-        Its bid is priced and decoded as the assigner will read it and put
-        through the round's assignment alone (windows, vehicles already taken,
-        times its awards elsewhere fill), so that a bidder whose every cost is
-        dearer cannot be the award (docs/protocol.md, "Bids that cannot win").
-        """
-        own = self.ctx.ports.own_costs(sol, now)
-        if not own:
-            return None
-        r.bids = {self.ctx.id: own}
-        try:
-            alone = pb.assign(self.ctx.config, g, r, others=self.ctx.groups.values())
-        finally:
-            r.bids = {}
-        cost = alone.total_cost
-        return cost if alone.feasible and 0.0 <= cost <= 1e12 else None
-
-    def beaten_ceiling(self, r: _Round, sol: Solution) -> bool:
-        """Whether the round named a ceiling its assignment no longer keeps.
-
-        Its lead's own bid may since have lost times to awards elsewhere, or
-        been declined: then a bidder that kept quiet might have been cheaper
-        than anything in hand, and only a round open to all can tell.
-        """
-        if r.ceiling is None:
-            return False
-        keep = r.ceiling + 1e-9 * max(1.0, r.ceiling)
-        return not (sol.feasible and sol.total_cost <= keep)
 
     def give_up(self, g: _Group, parts: Sequence[int], why: str) -> None:
         """Close ``parts`` as failed: never re-offered, announced with the reason.
@@ -279,7 +237,7 @@ class LeadRole:
         if len(r.bids) >= len(r.indices):
             return
         self.ctx.stats["solicit.repeated"] += 1
-        self.ctx.send(Solicitation(g.record(), r.indices, r.epoch, r.reply_by, r.ceiling))
+        self.ctx.send(Solicitation(g.record(), r.indices, r.epoch, r.reply_by))
 
     def on_timer_lead_status(self, now: float, rid: int) -> None:
         r = self.ctx.rounds.get(rid)
@@ -331,9 +289,6 @@ class LeadRole:
             self.forget_round(r)
             return
         sol = pb.assign(self.ctx.config, g, r, others=self.ctx.groups.values())
-        if self.beaten_ceiling(r, sol):
-            self.reopen(g, r, now)
-            return
         if not sol.feasible:
             r.move("no_feasible_assignment")
             step = pb.escalate(self.ctx.config, g, r.indices, r.relaxed, now)
@@ -474,9 +429,6 @@ class LeadRole:
             sol = pb.assign(
                 self.ctx.config, g, r, hold=set(r.accepted), others=self.ctx.groups.values()
             )
-        if self.beaten_ceiling(r, sol):
-            self.reopen(g, r, now)
-            return
         if not sol.feasible:
             r.move("no_feasible_assignment")
             if r.accepted and len(r.indices) > 1:
@@ -490,12 +442,6 @@ class LeadRole:
             self.ctx.set_timer(("resolicit", r.rid), now + self.backoff(g.id, r.indices))
             return
         self.award(g, r, sol, now)
-
-    def reopen(self, g: _Group, r: _Round, now: float) -> None:
-        """At once, the same tasks again with no ceiling (see :meth:`beaten_ceiling`)."""
-        self.ctx.stats["solicit.reopened"] += 1
-        r.move("no_feasible_assignment")
-        self.resolicit(g, r, now, indices=r.indices, relax=r.relaxed, ceiling=False)
 
     def on_timer_resolicit(self, now: float, rid: int) -> None:
         r = self.ctx.rounds.get(rid)
@@ -512,7 +458,6 @@ class LeadRole:
         *,
         indices: tuple[int, ...] | None = None,
         relax: int = 0,
-        ceiling: bool = True,
     ) -> None:
         """A new round (next epoch) for the tasks of a round that found no assignment.
 
@@ -530,7 +475,7 @@ class LeadRole:
         )
         if not todo:
             return
-        self.solicit(g, todo, self.replan(g, todo, now), now, relax=relax, ceiling=ceiling)
+        self.solicit(g, todo, self.replan(g, todo, now), now, relax=relax)
 
     def backoff(self, group: str, indices: tuple[int, ...]) -> float:
         n = self.ctx.resolicits[(group, indices)]

@@ -68,7 +68,6 @@ from collections.abc import Callable, Mapping
 from functools import partial
 from typing import Any, ClassVar
 
-from collabtask.costs import CostFunction
 from collabtask.tasks import Bidder, Commitment, TaskLibrary
 
 from . import _admission as adm
@@ -220,9 +219,6 @@ class _Ports:
 
     def bid_on(self, m: Solicitation, lead: str, now: float) -> None:
         self._bidding.bid_on(m, lead, now)
-
-    def own_costs(self, m: Solicitation, now: float) -> dict[int, CostFunction] | None:
-        return self._bidding.own_costs(m, now)
 
     def drop_claim(self, claim: _Claim) -> None:
         self._claim.drop_claim(claim)

@@ -329,10 +329,6 @@ class Solicitation(Struct, tag=4, array_like=True, frozen=True):
     """Task epoch of a single re-offer (0 for a group round)."""
     reply_by: Seconds
     """Bids after this mission time are ignored."""
-    ceiling: Annotated[float, Meta(ge=0.0, le=1e12)] | None = None
-    """A single task's round: the cost of the lead's own bid, as its assigner reads it.
-    A bidder that provably cannot bid below it does not bid (docs/protocol.md, "Bids
-    that cannot win"); ``None``: everyone able bids."""
 
 
 class Bid(Struct, tag=5, array_like=True, frozen=True):

@@ -11,7 +11,6 @@ from ._errors import TaskLanguageError
 from ._library import AXIS_NAMES, PARAMS, Decomposition, GridSpec, Role, TaskLibrary, Template
 from ._model import (
     Bidder,
-    BoundedBidder,
     Commitment,
     Constraint,
     DistinctVehicles,
@@ -27,7 +26,6 @@ __all__ = [
     "AXIS_NAMES",
     "PARAMS",
     "Bidder",
-    "BoundedBidder",
     "Commitment",
     "Constraint",
     "Decomposition",

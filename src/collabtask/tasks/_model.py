@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Protocol, runtime_checkable
+from typing import Protocol
 
 from collabtask.costs import Axis, CostFunction
 
@@ -144,27 +144,4 @@ class Bidder(Protocol):
         commitments: Sequence[Commitment],
     ) -> list[str]:
         """Task ids of lower-priority commitments that accepting this award would displace."""
-        ...
-
-
-@runtime_checkable
-class BoundedBidder(Bidder, Protocol):
-    """A bidder that can also bound its bids before pricing them (cheap, and never above).
-
-    With these a lead's round skips bidders that cannot win and claims go to the
-    vehicles nearest a task (docs/protocol.md, "Bids that cannot win");
-    :class:`collabtask.vehicles.VehicleBidder` is one.  A bidder without them
-    always bids and claims by its hashed rank alone.
-    """
-
-    def cost_floor(
-        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
-    ) -> float | None:
-        """A cost no sample of :meth:`cost` is below (``None``: cannot do the task)."""
-        ...
-
-    def arrival_floor(
-        self, task: ExecutableTask, *, now: float, commitments: Sequence[Commitment]
-    ) -> float | None:
-        """A mission time before which it cannot cross ``task``'s target (``None``: cannot)."""
         ...

@@ -92,19 +92,6 @@ class CostEstimator(ABC):
     ) -> Approach:
         """Shortest approach from ``start`` crossing ``target`` on each of ``headings`` (deg)."""
 
-    def length_floor(
-        self, *, kind: VehicleKind, start: tuple[float, float], target: tuple[float, float]
-    ) -> float:
-        """A length no approach from ``start`` (m) to ``target`` is shorter than, on any heading.
-
-        The straight line, for every estimator here (Dubins paths, run-ins and
-        roads are never shorter; a road is ``detour_factor >= 1`` times its
-        route).  Together with ``min_duration >= length / max_speed`` it lets a
-        bidder bound its cost before pricing it (``VehicleBidder.cost_floor``);
-        an estimator that can be shorter must override this.
-        """
-        return math.hypot(target[0] - start[0], target[1] - start[1])
-
     def effort(
         self, *, kind: VehicleKind, approach: Approach, duration: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
