@@ -153,11 +153,6 @@ class _Group:
     seal: bytes = b""
     """The first retraction seal learnt for the group (``WireRequest.seal``), kept
     whatever later copies and versions say: a retraction must match this one."""
-    validated: tuple[GroupRecord, frozenset[int] | None] | None = field(
-        default=None, repr=False, compare=False
-    )
-    """The last record of the group that passed the checks of ``Knowledge.check_record``,
-    and the parts that were ours then (see there)."""
 
     def __post_init__(self) -> None:
         self.seal = self.seal or self.request.seal

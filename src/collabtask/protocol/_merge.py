@@ -101,28 +101,6 @@ class Knowledge:
             self.ctx.admit(rec.group, rec.request)
 
     def check_record(self, rec: GroupRecord) -> None:
-        known = self.ctx.groups.get(rec.group)
-        mine = None
-        if known is not None and known.epoch >> VERSION_SHIFT == rec.epoch >> VERSION_SHIFT:
-            mine = frozenset(
-                i for i, sl in enumerate(known.slots) if sl.mine is st.Assignee.ASSIGNED
-            )
-        if known is not None and known.validated is not None:
-            # Status reports repeat one record every few seconds.  Equal to the last
-            # that passed, with the same parts ours, it passes again: every check is
-            # of its content, of this node's fixed settings, or a bound that only
-            # grows with the clock (times at most now + reach, performed at most a
-            # little ahead of now), and its only effect, a first seal, is learnt.
-            seen, seen_mine = known.validated
-            if seen_mine == mine and seen == rec:
-                return
-        self.check_record_anew(rec, known, mine)
-        if known is not None:
-            known.validated = (rec, mine)
-
-    def check_record_anew(
-        self, rec: GroupRecord, known: _Group | None, mine: frozenset[int] | None
-    ) -> None:
         n = len(rec.tasks)
         if n > MAX_GROUP_TASKS:
             raise RemoteProtocolError("bad_record", f"{n} tasks")
@@ -131,6 +109,7 @@ class Knowledge:
             raise RemoteProtocolError("bad_record", "non-finite parameter")
         self.ctx.check_origin(rec.group, rec.request)
         latest = self.ctx.now + self.ctx.reach
+        known = self.ctx.groups.get(rec.group)
         # Status reports repeat the same tasks and constraints every few seconds: what
         # equals what we already hold was checked when it first arrived.
         same = known is not None and known.record_tasks() == rec.tasks
@@ -139,6 +118,9 @@ class Knowledge:
             problem = adm.coupling_problem(inc.all_tasks(), inc.constraints())
             if problem is not None:
                 raise RemoteProtocolError(*problem)
+        mine = None
+        if known is not None and known.epoch >> VERSION_SHIFT == rec.epoch >> VERSION_SHIFT:
+            mine = {i for i, sl in enumerate(known.slots) if sl.mine is st.Assignee.ASSIGNED}
         seen = set()
         for s in rec.slots:
             if s.index >= n or s.index in seen:

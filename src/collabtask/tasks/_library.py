@@ -237,7 +237,7 @@ class TaskLibrary:
     ['verify', 'act', 'assess']
     """
 
-    __slots__ = ("_documents", "_kind_sources", "_kinds", "_memo", "_templates")
+    __slots__ = ("_documents", "_kind_sources", "_kinds", "_templates")
 
     def __init__(
         self,
@@ -262,9 +262,6 @@ class TaskLibrary:
         self._templates: Mapping[str, Template] = MappingProxyType(templates)
         self._documents = _documents
         self._kind_sources: Mapping[str, str] = MappingProxyType(dict(_kind_sources or {}))
-        self._memo: dict[tuple[Any, ...], Decomposition] = {}
-        """The last decompositions (immutable, so shared): a node decomposes one request at
-        one moment several times over (checking an offer, ranking its claim, leading)."""
 
     # -- construction -------------------------------------------------------
 
@@ -386,28 +383,6 @@ class TaskLibrary:
         ``deadline``) on every task.  The template's
         coupling constraints come out by task index, windows made absolute.
         """
-        try:
-            key = (name, float(location[0]), float(location[1]), now, grid, _items(params))
-        except (TypeError, ValueError, IndexError):
-            key = None  # not even numbers: the checks below say what is wrong
-        got = self._memo.get(key) if key is not None else None
-        if got is None:
-            got = self._decompose(name, location, now=now, grid=grid, params=params)
-            if key is not None:
-                if len(self._memo) >= _MEMO_SIZE:
-                    self._memo.clear()
-                self._memo[key] = got
-        return got
-
-    def _decompose(
-        self,
-        name: str,
-        location: tuple[float, float],
-        *,
-        now: float,
-        grid: GridSpec,
-        params: Mapping[str, float] | None,
-    ) -> Decomposition:
         template = self.template(name)
         p = _check_params(params)
         if not (len(location) == 2 and all(_is_number(v) and math.isfinite(v) for v in location)):
@@ -449,17 +424,6 @@ class TaskLibrary:
             hi = now + p["deadline"] if "deadline" in p else math.inf
             constraints += [TimeWindow(i, lo, hi) for i in range(len(tasks))]
         return Decomposition(template.name, tuple(tasks), tuple(constraints))
-
-
-_MEMO_SIZE = 64
-"""Decompositions a library keeps (then it starts again: requests come and go)."""
-
-
-def _items(params: Mapping[str, float] | None) -> tuple[tuple[str, Any], ...]:
-    """``params`` as a hashable key (sorted items; unhashable values raise ``TypeError``)."""
-    out = tuple(sorted((params or {}).items()))
-    hash(out)
-    return out
 
 
 @functools.cache
