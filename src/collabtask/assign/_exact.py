@@ -259,18 +259,8 @@ class _Search(NodeBounds):
             return
         clique = set(greedy_clique(self.order, self.differ))
         per_all = [self.vtables.per_vehicle_time(j, c) for j, c in enumerate(self.cost)]
-        per_h = (
-            [
-                self.vtables.per_vehicle_time(j, c + self.hprice[j][None, None, :])
-                for j, c in enumerate(self.cost)
-            ]
-            if self.hprice
-            else None
-        )
         n_used = self.vtables.n_used
         bit = np.arange(n_used, dtype=np.intp)
-        pooled: list[FloatArray | None] | None = None
-        per_vt = per_all
         if n_used > MAX_SUBSET_VEHICLES:
             # Track the vehicles the clique's tasks want most (cheapest best
             # bids); the others share one reusable row (a relaxation).
@@ -280,15 +270,22 @@ class _Search(NodeBounds):
             tracked = np.sort(np.argsort(score, kind="stable")[:MAX_SUBSET_VEHICLES])
             bit = np.full(n_used, -1, dtype=np.intp)
             bit[tracked] = np.arange(len(tracked))
-            rest = bit < 0
-            per_vt = [p[tracked] for p in per_all]
-            pooled = [p[rest].min(axis=0) for p in per_all]
         n_bits = int((bit >= 0).sum())
-        self.suffix = SuffixTable(per_vt, self.chain, clique, n_bits, pooled)
-        if per_h is not None:
-            hpooled = None if pooled is None else [p[bit < 0].min(axis=0) for p in per_h]
-            self.hsuffix = SuffixTable(
-                [p[bit >= 0] for p in per_h], self.chain, clique, n_bits, hpooled
+
+        def table(per: list[FloatArray]) -> SuffixTable:
+            """The table on per-(vehicle, time) costs ``per``, with these tracked vehicles."""
+            if n_bits == n_used:
+                return SuffixTable(per, self.chain, clique, n_bits)
+            pooled: list[FloatArray | None] = [p[bit < 0].min(axis=0) for p in per]
+            return SuffixTable([p[bit >= 0] for p in per], self.chain, clique, n_bits, pooled)
+
+        self.suffix = table(per_all)
+        if self.hprice:
+            self.hsuffix = table(
+                [
+                    self.vtables.per_vehicle_time(j, c + self.hprice[j][None, None, :])
+                    for j, c in enumerate(self.cost)
+                ]
             )
         self.suffix_clique = clique
         self.suffix_bit = bit
